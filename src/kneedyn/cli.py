@@ -1,0 +1,143 @@
+"""The ``kneedyn`` command."""
+
+from __future__ import annotations
+
+import sys
+from enum import Enum
+from pathlib import Path
+from typing import Annotated, Optional
+
+import typer
+from rich.console import Console
+from rich.markup import escape
+from rich.table import Table
+
+from .errors import KneedynError
+
+app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
+                  help="Dynamic simulation of the human knee (Moeinzadeh, Engin & Akkas 1983).")
+out = Console()
+err = Console(stderr=True)
+
+
+@app.callback()
+def _root() -> None:
+    """kneedyn: dynamic simulation of the human knee."""
+
+
+class PulseShape(str, Enum):
+    RECT = "rect"
+    EXPSINE = "expsine"
+    TABLE = "table"
+
+
+def fail(message: str, code: int = 2) -> None:
+    err.print(f"[bold red]error:[/] {message}", highlight=False)
+    raise typer.Exit(code)
+
+
+def resolve_model(preset: Optional[str], model_file: Optional[Path]):
+    from .presets import load_model, load_preset
+
+    if preset and model_file:
+        raise KneedynError("--preset and --model exclude each other; give one.")
+    return load_model(model_file) if model_file else load_preset(preset or "moeinzadeh1983")
+
+
+def make_load(shape: PulseShape, amplitude: float, duration: float, pulse_file: Optional[Path]):
+    from .errors import InputError
+    from .model.loads import ExpSinePulse, RectangularPulse, TabulatedLoad
+
+    if shape is PulseShape.TABLE:
+        if pulse_file is None:
+            raise InputError("--pulse-file", "--pulse table needs --pulse-file with (time, value) rows.")
+        return TabulatedLoad.from_csv(pulse_file)
+    try:
+        cls = RectangularPulse if shape is PulseShape.RECT else ExpSinePulse
+        return cls(amplitude=amplitude, duration=duration)
+    except InputError as exc:
+        raise InputError(f"--{exc.field.split('.')[-1]}", str(exc).split(": ", 1)[1]) from None
+
+
+def summary_table(result) -> Table:
+    s = result.summary()
+    tab = Table(title=f"kneedyn run: {result.metadata['model']['name']}, {result.metadata['loads']['force'].get('shape')}")
+    tab.add_column("quantity")
+    row = tab.add_row
+    tab.add_row = lambda label, *cells: row(escape(label) if "[/" not in label else label, *cells)  # type: ignore[method-assign]
+    tab.add_column("value", justify="right")
+    tab.add_column("at t [s]", justify="right")
+    for name in result.ligament_names:
+        tab.add_row(f"peak F_{name} [N]", f"{s[f'peak_F_{name}']:.1f}", f"{s[f't_peak_F_{name}']:.4f}")
+    k = int(result.table["N"].to_numpy().argmax())
+    tab.add_row("peak contact force N [N]", f"{s['peak_N']:.1f}", f"{result.table['time'].iloc[k]:.4f}")
+    tab.add_row("flexion at start [deg]", f"{result.table['flexion'].iloc[0]:.2f}", "0")
+    tab.add_row("flexion at end [deg]", f"{s['end_flexion']:.2f}", f"{s['end_time']:.4f}")
+    tp = result.metadata.get("turning_point")
+    if tp:
+        tab.add_row("turning point flexion [deg]", f"{tp['flexion']:.2f}", f"{tp['time']:.4f}")
+    ct = result.metadata["contact_tension"]
+    if ct["occurred"]:
+        tab.add_row("[yellow]contact tension: most negative N [N][/]", f"{ct['min_N']:.2f}",
+                    f"{ct['first_time_s']:.4f}-{ct['last_time_s']:.4f}")
+    tab.add_row("stopped because", result.metadata["status"].lower().replace("_", " "), f"{s['end_time']:.4f}")
+    return tab
+
+
+@app.command()
+def run(
+    preset: Annotated[Optional[str], typer.Option(help="Preset name (default moeinzadeh1983).")] = None,
+    model: Annotated[Optional[Path], typer.Option("--model", help="A model TOML file in the preset format.")] = None,
+    pulse: Annotated[PulseShape, typer.Option(help="Force pulse shape.")] = PulseShape.RECT,
+    amplitude: Annotated[float, typer.Option(help="Pulse amplitude A [N]; positive extends.")] = 60.0,
+    duration: Annotated[float, typer.Option(help="Pulse duration t0 [s].")] = 0.05,
+    pulse_file: Annotated[Optional[Path], typer.Option(help="CSV of (time [s], force [N]) for --pulse table.")] = None,
+    t_end: Annotated[float, typer.Option(help="End time [s].")] = 0.6,
+    dt: Annotated[float, typer.Option(help="Time step [s].")] = 1e-4,
+    stop_flexion: Annotated[float, typer.Option(help="Stop when flexion reaches this [deg] (-6: 6 deg hyperextension).")] = -6.0,
+    stop_at_turning: Annotated[bool, typer.Option(help="Stop at the turning point of the extension.")] = False,
+    unilateral: Annotated[bool, typer.Option(help="Stop with an error if the contact would have to pull.")] = False,
+    out_file: Annotated[Optional[Path], typer.Option("--out", help="Write the full series (.csv or .parquet).")] = None,
+) -> None:
+    """Simulate one load case and print a summary."""
+    from .simulate import simulate
+    from .solve.result import SimulationFailed
+
+    try:
+        knee = resolve_model(preset, model)
+        force = make_load(pulse, amplitude, duration, pulse_file)
+        if out_file is not None and out_file.suffix.lower() not in (".csv", ".parquet", ".pq"):
+            raise KneedynError(f"--out: the output file must end in .csv or .parquet, got {out_file.name!r}.")
+        try:
+            result = simulate(knee, force=force, t_end=t_end, dt=dt, stop_flexion_deg=stop_flexion,
+                              stop_at_turning_point=stop_at_turning, unilateral=unilateral)
+            failed = None
+        except SimulationFailed as exc:
+            result, failed = exc.result, exc
+    except KneedynError as exc:
+        fail(str(exc))
+        return
+    out.print(summary_table(result))
+    if out_file is not None:
+        result.save(out_file)
+        out.print(f"wrote {len(result.table)} rows to {out_file}")
+    if result.metadata["contact_tension"]["occurred"]:
+        ct = result.metadata["contact_tension"]
+        out.print(f"[yellow]note:[/] the bilateral contact carried tension (N < 0) for {ct['steps']} steps "
+                  f"between t = {ct['first_time_s']:.4f} and {ct['last_time_s']:.4f} s, most negative N = {ct['min_N']:.3g} N; "
+                  "use --unilateral to make this an error.", highlight=False)
+    if failed is not None:
+        fail(result.message, code=1)
+    out.print(result.message)
+
+
+def main() -> None:
+    try:
+        app()
+    except KneedynError as exc:  # pragma: no cover - commands catch their own
+        err.print(f"error: {exc}")
+        sys.exit(2)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,20 @@
+"""The knee model: plain data (frozen dataclasses) plus the compiled kinematics they evaluate."""
+
+from .knee import KneeModel, StartContact, Tibia
+from .ligaments import Ligament, LigamentLaw
+from .loads import ExpSinePulse, Load, RectangularPulse, TabulatedLoad, ZeroLoad
+from .profiles import PolynomialProfile
+
+__all__ = [
+    "ExpSinePulse",
+    "KneeModel",
+    "Ligament",
+    "LigamentLaw",
+    "Load",
+    "PolynomialProfile",
+    "RectangularPulse",
+    "StartContact",
+    "TabulatedLoad",
+    "Tibia",
+    "ZeroLoad",
+]

@@ -1,0 +1,200 @@
+"""The facade: ``simulate(model, force=..., moment=..., t_end=..., dt=...)``."""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import asdict
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from ._version import __version__
+from .errors import InputError
+from .model.knee import KneeModel, external_work, strain_energy_history
+from .model.loads import Load, ZeroLoad
+from .solve.newmark import NewtonSettings, newmark_run
+from .solve.result import Result, SimulationFailed, column_units
+from .solve.status import DESCRIPTION, Status
+
+
+def _check_settings(t_end: float, dt: float, stop_flexion_deg: float | None, newton: NewtonSettings) -> int:
+    if not (math.isfinite(dt) and dt > 0.0):
+        raise InputError("dt", f"the time step must be > 0 s, got {dt}.")
+    if not (math.isfinite(t_end) and t_end > 0.0):
+        raise InputError("t_end", f"the end time must be > 0 s, got {t_end}.")
+    if stop_flexion_deg is not None and not math.isfinite(stop_flexion_deg):
+        raise InputError("stop_flexion", f"the flexion limit must be a finite angle in degrees, got {stop_flexion_deg}.")
+    if not (0.0 < newton.rtol < 1.0) or newton.max_iter < 1:
+        raise InputError("newton", "Newton settings need 0 < rtol < 1 and max_iter >= 1.")
+    nsteps = int(round(t_end / dt))
+    if nsteps < 1:
+        raise InputError("t_end", f"the end time {t_end} s is shorter than one time step {dt} s.")
+    return nsteps
+
+
+def _tension_record(time_s: np.ndarray, nforce: np.ndarray) -> dict[str, Any]:
+    neg = nforce < 0.0
+    if not neg.any():
+        return {"occurred": False}
+    idx = np.flatnonzero(neg)
+    k = int(idx[np.argmin(nforce[idx])])
+    peak = float(nforce.max())
+    return {
+        "occurred": True,
+        "first_time_s": float(time_s[idx[0]]),
+        "last_time_s": float(time_s[idx[-1]]),
+        "steps": int(idx.size),
+        "min_N": float(nforce[k]),
+        "time_of_min_N_s": float(time_s[k]),
+        "relative_to_peak_N": float(-nforce[k] / peak) if peak > 0 else None,
+    }
+
+
+def simulate(
+    model: KneeModel,
+    force: Load | None = None,
+    moment: Load | None = None,
+    *,
+    t_end: float = 0.6,
+    dt: float = 1e-4,
+    stop_flexion_deg: float | None = -6.0,
+    stop_at_turning_point: bool = False,
+    turning_tolerance_deg: float = 2.0,
+    unilateral: bool = False,
+    newton: NewtonSettings = NewtonSettings(),
+    throw: bool = True,
+) -> Result:
+    """Simulate the knee from its starting configuration at rest.
+
+    Parameters
+    ----------
+    model : the knee (e.g. ``kneedyn.load_preset("moeinzadeh1983")``).
+    force : external force F_e(t) [N] perpendicular to the tibial axis through the centre of
+        mass; positive extends the knee. ``None``: no force.
+    moment : external moment M_e(t) [N m]; positive extends the knee. ``None``: no moment.
+    t_end : end time [s]. dt : time step [s] (the paper: 1e-4).
+    stop_flexion_deg : stop when flexion [deg] reaches this value (the paper: -6, i.e. 6 deg of
+        hyperextension); ``None`` disables.
+    stop_at_turning_point : stop at the turning point, where the extension reverses (the
+        row of least flexion, confirmed once flexion has risen ``turning_tolerance_deg`` [deg]
+        above it; the table ends at the turning point). The hysteresis keeps the fast
+        anterior-posterior rocking of the tibia, whose flexion velocity changes sign many times,
+        from being taken for the reversal.
+    unilateral : treat contact tension (N < 0) as a stopping error instead of recording it.
+    newton : Newton-Raphson settings (the paper's 0.01 % increment rule by default).
+    throw : raise :class:`SimulationFailed` (with ``.result`` holding the rows computed) when the
+        run stops for a failure; with ``False`` the status is only recorded.
+
+    Examples
+    --------
+    >>> import kneedyn
+    >>> m = kneedyn.load_preset("moeinzadeh1983")
+    >>> r = kneedyn.simulate(m, force=kneedyn.RectangularPulse(60.0, 0.05), t_end=0.1)
+    >>> r.table["flexion"].iloc[-1] < r.table["flexion"].iloc[0]
+    True
+    """
+    force = force if force is not None else ZeroLoad()
+    moment = moment if moment is not None else ZeroLoad()
+    for name, ld in (("force", force), ("moment", moment)):
+        if not isinstance(ld, Load):
+            raise InputError(name, f"expected a kneedyn load (RectangularPulse, ExpSinePulse, TabulatedLoad), got {type(ld).__name__}.")
+    nsteps = _check_settings(t_end, dt, stop_flexion_deg, newton)
+    arr = model.arrays()
+    nlig = arr.l0.shape[0]
+    x0, y0, alpha0 = model.start_pose()
+    z0 = np.array([x0, y0, alpha0, 0.0, model.start.femur_x, model.start.tibia_x])
+    Z = np.zeros((nsteps + 1, 6))
+    V = np.zeros((nsteps + 1, 3))
+    A = np.zeros((nsteps + 1, 3))
+    LF = np.zeros((nsteps + 1, nlig))
+    LL = np.zeros((nsteps + 1, nlig))
+    IT = np.zeros(nsteps + 1, dtype=np.int64)
+    FE = np.zeros(nsteps + 1)
+    ME = np.zeros(nsteps + 1)
+    alpha_stop = math.pi + math.radians(stop_flexion_deg) if stop_flexion_deg is not None else -np.inf
+    m = (arr.cf, arr.ct, arr.inertia, arr.law, arr.par, arr.tib, arr.fem, arr.l0)
+    t_wall = time.perf_counter()
+    if not (math.isfinite(turning_tolerance_deg) and turning_tolerance_deg > 0.0):
+        raise InputError("turning_tolerance_deg", f"must be a positive angle in degrees, got {turning_tolerance_deg}.")
+    code, last, fail_step, info, turn_row = newmark_run(
+        m, arr.dom_f, arr.dom_t, force.kernel_args(), moment.kernel_args(), z0, float(dt), nsteps,
+        alpha_stop, bool(stop_at_turning_point), math.radians(turning_tolerance_deg), bool(unilateral), float(newton.rtol), newton.atol(),
+        int(newton.max_iter), Z, V, A, LF, LL, IT, FE, ME,
+    )
+    wall = time.perf_counter() - t_wall
+    status = Status(code)
+    rows = last + 1
+    table = build_table(model, arr, dt, Z[:rows], V[:rows], LF[:rows], LL[:rows], IT[:rows], FE[:rows], ME[:rows])
+
+    settings = {
+        "method": "newmark-average-acceleration+newton-raphson",
+        "dt_s": float(dt), "t_end_s": float(t_end), "steps_requested": nsteps,
+        "stop_flexion_deg": stop_flexion_deg, "stop_at_turning_point": bool(stop_at_turning_point),
+        "turning_tolerance_deg": float(turning_tolerance_deg),
+        "unilateral": bool(unilateral), "newton": asdict(newton),
+    }
+    meta: dict[str, Any] = {
+        "package": "kneedyn", "version": __version__,
+        "model": model.to_dict(),
+        "loads": {"force": force.describe(), "moment": moment.describe()},
+        "solver": settings,
+        "start": {"x0_m": x0, "y0_m": y0, "alpha_deg": math.degrees(alpha0),
+                  "flexion_deg": math.degrees(alpha0) - 180.0, "N_N": float(Z[0, 3])},
+        "units": column_units([l.name for l in model.ligaments]),
+        "status": status.name,
+        "steps": int(last),
+        "stopped_at_s": float(table["time"].iloc[-1]),
+        "contact_tension": _tension_record(table["time"].to_numpy(), table["N"].to_numpy()),
+        "newton_iterations": {"total": int(IT[:rows].sum()), "max": int(IT[:rows].max())},
+    }
+    if turn_row >= 0:
+        meta["turning_point"] = {"time": float(table["time"].iloc[turn_row]), "flexion": float(table["flexion"].iloc[turn_row])}
+    meta["message"] = _message(status, table, fail_step, dt, info, stop_flexion_deg)
+    result = Result(table=table, metadata=meta, wall_time=wall)
+    if throw and not status.ok:
+        raise SimulationFailed(result)
+    return result
+
+
+def _message(status: Status, table: pd.DataFrame, fail_step: int, dt: float, info: float, stop_flexion: float | None) -> str:
+    t_last = float(table["time"].iloc[-1])
+    base = DESCRIPTION[status]
+    if status == Status.END_TIME:
+        return f"The run {base} at t = {t_last:.4f} s."
+    if status == Status.FLEXION_LIMIT:
+        return f"The run {base} of {stop_flexion:g} deg at t = {t_last:.4f} s."
+    if status == Status.TURNING_POINT:
+        return f"The run {base} at t = {t_last:.4f} s, flexion {table['flexion'].iloc[-1]:.2f} deg."
+    t_fail = fail_step * dt
+    if status == Status.NEWTON_FAILED:
+        return (f"Newton-Raphson did not converge at step {fail_step} (t = {t_fail:.4f} s), "
+                f"largest residual {info:.3g}; the {len(table)} rows before it are kept.")
+    if status == Status.CONTACT_TENSION:
+        return (f"The contact would have to pull at step {fail_step} (t = {t_fail:.4f} s, N = {info:.3g} N) and "
+                f"unilateral contact was requested; the {len(table)} rows before it are kept.")
+    return f"The run stopped at step {fail_step} (t = {t_fail:.4f} s): {base}; the {len(table)} rows before it are kept."
+
+
+def build_table(model: KneeModel, arr, dt: float, Z, V, LF, LL, IT, FE, ME) -> pd.DataFrame:
+    """The result table from the stepper's arrays (SI; angles in degrees)."""
+    n = Z.shape[0]
+    cols: dict[str, np.ndarray] = {
+        "time": np.arange(n) * dt,
+        "x0": Z[:, 0], "y0": Z[:, 1],
+        "alpha": np.degrees(Z[:, 2]), "flexion": np.degrees(Z[:, 2]) - 180.0,
+        "xc": Z[:, 4], "xpc": Z[:, 5], "N": Z[:, 3],
+        "vx0": V[:, 0], "vy0": V[:, 1], "flexion_rate": np.degrees(V[:, 2]),
+        "F_ext": FE, "M_ext": ME,
+    }
+    for k, lig in enumerate(model.ligaments):
+        cols[f"F_{lig.name}"] = LF[:, k]
+        cols[f"L_{lig.name}"] = LL[:, k]
+        cols[f"dL_{lig.name}"] = LL[:, k] - arr.l0[k]
+    mass, _, inertia = arr.inertia
+    cols["KE"] = 0.5 * mass * (V[:, 0] ** 2 + V[:, 1] ** 2) + 0.5 * inertia * V[:, 2] ** 2
+    cols["U_lig"] = strain_energy_history(arr.law, arr.par, np.ascontiguousarray(LL), arr.l0)
+    cols["W_ext"] = external_work(FE, ME, np.ascontiguousarray(Z[:, :3]))
+    cols["iterations"] = IT
+    return pd.DataFrame(cols)

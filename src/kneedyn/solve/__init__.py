@@ -1,0 +1,1 @@
+"""Solvers: the paper's Newmark/Newton-Raphson stepper and an independent reference."""

@@ -1,0 +1,219 @@
+"""The paper's method: Newmark average acceleration (eq. 21) + Newton-Raphson (eq. 22-23).
+
+Unknowns at each time station: z = (x0, y0, alpha, N, x_c, x'_c). Equations: the three
+equations of motion (eq. 19) with accelerations replaced by the Newmark operator
+a = 4/dt^2 (x - x_n) - 4/dt v_n - a_n, the two compatibility equations (eq. 7) and the
+collinearity equation (eq. 9). The Jacobian is analytic, assembled from the model's own
+derivative functions (:mod:`kneedyn.model.knee`); the whole loop is compiled with Numba and
+touches no Python object.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from ..model.knee import contact_constraints, tibia_loads
+from ..model.loads import load_value
+from .status import Status
+
+_END = int(Status.END_TIME)
+_FLEX = int(Status.FLEXION_LIMIT)
+_TURN = int(Status.TURNING_POINT)
+_NEWTON = int(Status.NEWTON_FAILED)
+_FDOM = int(Status.FEMUR_DOMAIN)
+_TDOM = int(Status.TIBIA_DOMAIN)
+_TENSION = int(Status.CONTACT_TENSION)
+_NONFINITE = int(Status.NON_FINITE)
+
+
+@dataclass(frozen=True)
+class NewtonSettings:
+    """Newton-Raphson settings.
+
+    Converged when every increment |dz_i| <= rtol |z_i| + atol_i (the paper: rtol = 1e-4, i.e.
+    0.01 %). ``atol_length`` [m], ``atol_angle`` [rad], ``atol_force`` [N] are the floors for
+    variables that pass through zero.
+    """
+
+    rtol: float = 1e-4
+    atol_length: float = 1e-10
+    atol_angle: float = 1e-10
+    atol_force: float = 1e-6
+    max_iter: int = 30
+
+    def atol(self) -> np.ndarray:
+        l, a, f = self.atol_length, self.atol_angle, self.atol_force
+        return np.array([l, l, a, f, l, l])
+
+
+@njit(cache=True)
+def newmark_system(m, z, xn, vn, an, c0, c1, fext, mext, res, jac, q, dq, cr, cj, force, length):
+    """Residual ``res`` (6) and Jacobian ``jac`` (6 x 6) of the discrete equations at z."""
+    cf, ct, inertia, law, par, tib, fem, l0 = m
+    x0, y0, a, nf, xc, xpc = z[0], z[1], z[2], z[3], z[4], z[5]
+    tibia_loads(cf, law, par, tib, fem, l0, x0, y0, a, nf, xc, fext, mext, q, dq, force, length)
+    contact_constraints(cf, ct, x0, y0, a, xc, xpc, cr, cj)
+    for i in range(6):
+        for j in range(6):
+            jac[i, j] = 0.0
+    for i in range(3):
+        acc = c0 * (z[i] - xn[i]) - c1 * vn[i] - an[i]
+        res[i] = inertia[i] * acc - q[i]
+        jac[i, i] = inertia[i] * c0
+        for j in range(5):  # dq columns (x0, y0, alpha, N, xc) -> z columns 0..4
+            jac[i, j] -= dq[i, j]
+        res[3 + i] = cr[i]
+        jac[3 + i, 0] = cj[i, 0]
+        jac[3 + i, 1] = cj[i, 1]
+        jac[3 + i, 2] = cj[i, 2]
+        jac[3 + i, 4] = cj[i, 3]
+        jac[3 + i, 5] = cj[i, 4]
+
+
+@njit(cache=True)
+def initial_state(m, z, fext, mext, acc, force, length):
+    """Contact force N and accelerations consistent with the equations of motion at rest.
+
+    With zero velocities the twice-differentiated contact conditions read C_z z'' = 0; together
+    with the three equations of motion they fix (x0'', y0'', alpha'', N, x_c'', x'_c'').
+    Returns N; writes the accelerations into ``acc``.
+    """
+    cf, ct, inertia, law, par, tib, fem, l0 = m
+    q = np.zeros(3)
+    dq = np.zeros((3, 5))
+    cr = np.zeros(3)
+    cj = np.zeros((3, 5))
+    tibia_loads(cf, law, par, tib, fem, l0, z[0], z[1], z[2], 0.0, z[4], fext, mext, q, dq, force, length)
+    contact_constraints(cf, ct, z[0], z[1], z[2], z[4], z[5], cr, cj)
+    mat = np.zeros((6, 6))
+    rhs = np.zeros(6)
+    for i in range(3):
+        mat[i, i] = inertia[i]
+        mat[i, 3] = -dq[i, 3]
+        rhs[i] = q[i]
+        mat[3 + i, 0] = cj[i, 0]
+        mat[3 + i, 1] = cj[i, 1]
+        mat[3 + i, 2] = cj[i, 2]
+        mat[3 + i, 4] = cj[i, 3]
+        mat[3 + i, 5] = cj[i, 4]
+    sol = np.linalg.solve(mat, rhs)
+    for i in range(3):
+        acc[i] = sol[i]
+    return sol[3]
+
+
+@njit(cache=True)
+def newmark_run(m, dom_f, dom_t, fload, mload, z0, dt, nsteps, alpha_stop, stop_turning,
+                turn_tol, unilateral, rtol, atol, max_iter, Z, V, A, LF, LL, IT, FE, ME):
+    """Integrate from the pose z0 at rest for ``nsteps`` steps of ``dt`` [s].
+
+    Outputs are written row by row into Z (n+1, 6), V, A (n+1, 3), LF, LL (n+1, n_lig), IT,
+    FE, ME (n+1). Returns ``(status, last_row, step_of_failure, info, turning_row)``.
+
+    The turning point is the end of the extension phase: the row of least alpha, confirmed once
+    alpha has risen ``turn_tol`` [rad] above it (after the knee has extended by ``turn_tol``).
+    The hysteresis keeps the fast anterior-posterior rocking that rides on the extension from
+    being taken for the reversal. ``turning_row`` is -1 when none was confirmed.
+    """
+    fkind, fpar, ftt, ftv = fload
+    mkind, mpar, mtt, mtv = mload
+    nlig = LF.shape[1]
+    force = np.zeros(nlig)
+    length = np.zeros(nlig)
+    res = np.zeros(6)
+    jac = np.zeros((6, 6))
+    q = np.zeros(3)
+    dq = np.zeros((3, 5))
+    cr = np.zeros(3)
+    cj = np.zeros((3, 5))
+    z = z0.copy()
+    fe = load_value(fkind, fpar, ftt, ftv, 0.0)
+    me = load_value(mkind, mpar, mtt, mtv, 0.0)
+    acc = np.zeros(3)
+    z[3] = initial_state(m, z, fe, me, acc, force, length)
+    for i in range(6):
+        Z[0, i] = z[i]
+    for i in range(3):
+        V[0, i] = 0.0
+        A[0, i] = acc[i]
+    for k in range(nlig):
+        LF[0, k] = force[k]
+        LL[0, k] = length[k]
+    IT[0] = 0
+    FE[0] = fe
+    ME[0] = me
+    c0 = 4.0 / (dt * dt)
+    c1 = 4.0 / dt
+    xn = np.zeros(3)
+    vn = np.zeros(3)
+    an = np.zeros(3)
+    alpha_min = z[2]
+    row_min = 0
+    turn_row = -1
+    for n in range(nsteps):
+        t = (n + 1) * dt
+        fe = load_value(fkind, fpar, ftt, ftv, t)
+        me = load_value(mkind, mpar, mtt, mtv, t)
+        for i in range(3):
+            xn[i] = Z[n, i]
+            vn[i] = V[n, i]
+            an[i] = A[n, i]
+            z[i] = xn[i] + dt * vn[i] + 0.5 * dt * dt * an[i]
+        for i in range(3, 6):
+            z[i] = Z[n, i] if n == 0 else 2.0 * Z[n, i] - Z[n - 1, i]
+        converged = False
+        it = 0
+        rnorm = 0.0
+        while it < max_iter:
+            it += 1
+            newmark_system(m, z, xn, vn, an, c0, c1, fe, me, res, jac, q, dq, cr, cj, force, length)
+            dz = np.linalg.solve(jac, -res)
+            done = True
+            for i in range(6):
+                if not np.isfinite(dz[i]):
+                    return _NONFINITE, n, n + 1, np.inf, turn_row
+                if abs(dz[i]) > rtol * abs(z[i]) + atol[i]:
+                    done = False
+                z[i] += dz[i]
+            if done:
+                converged = True
+                break
+        if not converged:
+            rnorm = 0.0
+            for i in range(6):
+                rnorm = max(rnorm, abs(res[i]))
+            return _NEWTON, n, n + 1, rnorm, turn_row
+        if z[4] < dom_f[0] or z[4] > dom_f[1]:
+            return _FDOM, n, n + 1, 0.0, turn_row
+        if z[5] < dom_t[0] or z[5] > dom_t[1]:
+            return _TDOM, n, n + 1, 0.0, turn_row
+        if unilateral and z[3] < 0.0:
+            return _TENSION, n, n + 1, z[3], turn_row
+        # ligament state at the converged point
+        newmark_system(m, z, xn, vn, an, c0, c1, fe, me, res, jac, q, dq, cr, cj, force, length)
+        for i in range(6):
+            Z[n + 1, i] = z[i]
+        for i in range(3):
+            a_new = c0 * (z[i] - xn[i]) - c1 * vn[i] - an[i]
+            A[n + 1, i] = a_new
+            V[n + 1, i] = vn[i] + 0.5 * dt * (an[i] + a_new)
+        for k in range(nlig):
+            LF[n + 1, k] = force[k]
+            LL[n + 1, k] = length[k]
+        IT[n + 1] = it
+        FE[n + 1] = fe
+        ME[n + 1] = me
+        if turn_row < 0:
+            if z[2] < alpha_min:
+                alpha_min = z[2]
+                row_min = n + 1
+            elif z[2] - alpha_min > turn_tol and Z[0, 2] - alpha_min > turn_tol:
+                turn_row = row_min
+                if stop_turning:
+                    return _TURN, turn_row, -1, 0.0, turn_row
+        if z[2] <= alpha_stop:
+            return _FLEX, n + 1, -1, 0.0, turn_row
+    return _END, nsteps, -1, 0.0, turn_row

@@ -1,0 +1,34 @@
+"""Why a run stopped. The compiled stepper returns these codes; the facade explains them."""
+
+from __future__ import annotations
+
+from enum import IntEnum
+
+
+class Status(IntEnum):
+    END_TIME = 0
+    FLEXION_LIMIT = 1
+    TURNING_POINT = 2
+    NEWTON_FAILED = 3
+    FEMUR_DOMAIN = 4
+    TIBIA_DOMAIN = 5
+    CONTACT_TENSION = 6
+    NON_FINITE = 7
+    SINGULAR = 8
+
+    @property
+    def ok(self) -> bool:
+        return self in (Status.END_TIME, Status.FLEXION_LIMIT, Status.TURNING_POINT)
+
+
+DESCRIPTION = {
+    Status.END_TIME: "reached the end time",
+    Status.FLEXION_LIMIT: "reached the flexion limit",
+    Status.TURNING_POINT: "reached the turning point (the extension reversed)",
+    Status.NEWTON_FAILED: "Newton-Raphson did not converge",
+    Status.FEMUR_DOMAIN: "the femoral contact point left the femoral profile's domain",
+    Status.TIBIA_DOMAIN: "the tibial contact point left the tibial profile's domain",
+    Status.CONTACT_TENSION: "the contact would have to pull (N < 0) and unilateral contact was requested",
+    Status.NON_FINITE: "the solution became non-finite",
+    Status.SINGULAR: "the Newton matrix became singular",
+}
