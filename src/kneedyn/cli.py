@@ -63,22 +63,20 @@ def summary_table(result) -> Table:
     s = result.summary()
     tab = Table(title=f"kneedyn run: {result.metadata['model']['name']}, {result.metadata['loads']['force'].get('shape')}")
     tab.add_column("quantity")
-    row = tab.add_row
-    tab.add_row = lambda label, *cells: row(escape(label) if "[/" not in label else label, *cells)  # type: ignore[method-assign]
     tab.add_column("value", justify="right")
-    tab.add_column("at t [s]", justify="right")
+    tab.add_column(escape("at t [s]"), justify="right")
     for name in result.ligament_names:
-        tab.add_row(f"peak F_{name} [N]", f"{s[f'peak_F_{name}']:.1f}", f"{s[f't_peak_F_{name}']:.4f}")
+        tab.add_row(escape(f"peak F_{name} [N]"), f"{s[f'peak_F_{name}']:.1f}", f"{s[f't_peak_F_{name}']:.4f}")
     k = int(result.table["N"].to_numpy().argmax())
-    tab.add_row("peak contact force N [N]", f"{s['peak_N']:.1f}", f"{result.table['time'].iloc[k]:.4f}")
-    tab.add_row("flexion at start [deg]", f"{result.table['flexion'].iloc[0]:.2f}", "0")
-    tab.add_row("flexion at end [deg]", f"{s['end_flexion']:.2f}", f"{s['end_time']:.4f}")
+    tab.add_row(escape("peak contact force N [N]"), f"{s['peak_N']:.1f}", f"{result.table['time'].iloc[k]:.4f}")
+    tab.add_row(escape("flexion at start [deg]"), f"{result.table['flexion'].iloc[0]:.2f}", "0")
+    tab.add_row(escape("flexion at end [deg]"), f"{s['end_flexion']:.2f}", f"{s['end_time']:.4f}")
     tp = result.metadata.get("turning_point")
     if tp:
-        tab.add_row("turning point flexion [deg]", f"{tp['flexion']:.2f}", f"{tp['time']:.4f}")
+        tab.add_row(escape("turning point flexion [deg]"), f"{tp['flexion']:.2f}", f"{tp['time']:.4f}")
     ct = result.metadata["contact_tension"]
     if ct["occurred"]:
-        tab.add_row("[yellow]contact tension: most negative N [N][/]", f"{ct['min_N']:.2f}",
+        tab.add_row("[yellow]" + escape("contact tension: most negative N [N]") + "[/]", f"{ct['min_N']:.2f}",
                     f"{ct['first_time_s']:.4f}-{ct['last_time_s']:.4f}")
     tab.add_row("stopped because", result.metadata["status"].lower().replace("_", " "), f"{s['end_time']:.4f}")
     return tab

@@ -30,10 +30,21 @@ class LoadKind(IntEnum):
 
 @njit(cache=True)
 def load_value(kind, par, tt, tv, t):
-    """Value of a load at time ``t`` [s]. ``par = (amplitude, duration, decay, start)``."""
+    """Value of a load at time ``t`` [s]. ``par = (amplitude, duration, decay, start)``.
+
+    At a jump of the rectangular pulse (within 1e-9 of its duration) the value is the mean of
+    the one-sided limits, so that the trapezoidal impulse of a time step ending or starting on
+    the jump is exact and Newmark keeps its second order; a pulse starting at t = 0 is on at
+    t = 0 (H(0) = 1), as the initial accelerations need.
+    """
     if kind == 1:
         s = t - par[3]
-        if s >= 0.0 and s < par[1]:
+        eps = 1e-9 * par[1]
+        if abs(s) <= eps:
+            return par[0] if par[3] == 0.0 else 0.5 * par[0]
+        if abs(s - par[1]) <= eps:
+            return 0.5 * par[0]
+        if s > 0.0 and s < par[1]:
             return par[0]
         return 0.0
     if kind == 2:

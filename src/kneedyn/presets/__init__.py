@@ -10,6 +10,7 @@ are errors.
 
 from __future__ import annotations
 
+import difflib
 import tomllib
 from importlib import resources
 from pathlib import Path
@@ -130,14 +131,18 @@ def load_model(path: str | Path) -> KneeModel:
 
 
 def _first_error(exc: ValidationError) -> InputError:
-    err = exc.errors()[0]
+    # a misspelt key also shows up as a missing one: report the spelling first
+    errors = sorted(exc.errors(), key=lambda e: e["type"] != "extra_forbidden")
+    err = errors[0]
     loc = [str(p) for p in err["loc"] if p != "value" and not str(p).isdigit()]
     where = ".".join(loc) or "model"
     kind = err["type"]
     if kind == "missing":
         return InputError(where, "this required field is missing.")
     if kind == "extra_forbidden":
-        return InputError(where, "unknown field (check its spelling against the preset format).")
+        missing = [str(e["loc"][-1]) for e in errors if e["type"] == "missing" and e["loc"][:-1] == err["loc"][:-1]]
+        hint = difflib.get_close_matches(str(err["loc"][-1]), missing, n=1)
+        return InputError(where, "unknown field" + (f" (did you mean {hint[0]!r}?)." if hint else " (check its spelling against the preset format)."))
     return InputError(where, f"{err['msg'][0].lower()}{err['msg'][1:]} (got {err.get('input')!r}).")
 
 

@@ -1,0 +1,87 @@
+"""The kneedyn command: output, files, exit codes."""
+
+import subprocess
+import sys
+
+import pytest
+from typer.testing import CliRunner
+
+import kneedyn
+from kneedyn.cli import app
+
+runner = CliRunner()
+
+
+def invoke(*args):
+    return runner.invoke(app, list(args))
+
+
+@pytest.mark.parametrize("pulse", ["rect", "expsine"])
+def test_run_prints_summary_and_writes_series(tmp_path, pulse):
+    out = tmp_path / f"{pulse}.parquet"
+    res = invoke("run", "--preset", "moeinzadeh1983", "--pulse", pulse, "--amplitude", "60", "--duration", "0.05",
+                 "--t-end", "0.3", "--out", str(out))
+    assert res.exit_code == 0, res.output
+    for word in ("peak F_AC", "peak F_PC", "peak contact force", "flexion at end", "stopped because"):
+        assert word in res.output
+    r = kneedyn.read_result(out)
+    assert len(r.table) == 3001 and r.metadata["loads"]["force"]["shape"] == pulse
+
+
+def test_table_pulse(tmp_path):
+    f = tmp_path / "p.csv"
+    f.write_text("t,F\n0,0\n0.02,100\n0.04,0\n")
+    res = invoke("run", "--pulse", "table", "--pulse-file", str(f), "--t-end", "0.1", "--out", str(tmp_path / "r.csv"))
+    assert res.exit_code == 0, res.output
+    assert kneedyn.read_result(tmp_path / "r.csv").metadata["loads"]["force"]["shape"] == "table"
+
+
+def test_user_model_file(tmp_path):
+    from kneedyn.presets import preset_path
+
+    text = preset_path("moeinzadeh1983").read_text().replace("value = 2.2,", "value = 3.4,")
+    f = tmp_path / "my.toml"
+    f.write_text(text)
+    res = invoke("run", "--model", str(f), "--t-end", "0.05", "--out", str(tmp_path / "r.csv"))
+    assert res.exit_code == 0, res.output
+    assert kneedyn.read_result(tmp_path / "r.csv").metadata["model"]["tibia"]["mass_kg"] == 3.4
+
+
+@pytest.mark.parametrize("args,needle", [
+    (["--preset", "nope"], "unknown preset 'nope'"),
+    (["--duration", "0"], "--duration: the pulse duration must be > 0 s"),
+    (["--pulse", "table"], "--pulse-file"),
+    (["--dt", "-1"], "dt: the time step must be > 0 s"),
+    (["--out", "r.txt"], "must end in .csv or .parquet"),
+])
+def test_bad_input_is_one_sentence_and_exit_2(args, needle):
+    res = invoke("run", *args)
+    assert res.exit_code == 2
+    assert needle in res.output
+    assert "Traceback" not in res.output
+
+
+def test_bad_model_file_field(tmp_path):
+    from kneedyn.presets import preset_path
+
+    f = tmp_path / "bad.toml"
+    f.write_text(preset_path("moeinzadeh1983").read_text().replace("stiffness = { value = 30e6", "stifness = { value = 30e6"))
+    res = invoke("run", "--model", str(f))
+    assert res.exit_code == 2
+    assert "ligaments.AC.stifness: unknown field" in res.output
+
+
+def test_failed_run_keeps_rows_and_exits_1(tmp_path):
+    out = tmp_path / "r.csv"
+    res = invoke("run", "--t-end", "0.6", "--out", str(out))  # the tibial contact leaves its domain at 0.51 s
+    assert res.exit_code == 1
+    assert "left the tibial profile's domain" in res.output
+    r = kneedyn.read_result(out)
+    assert r.metadata["status"] == "TIBIA_DOMAIN" and len(r.table) > 5000
+
+
+def test_installed_entry_point_no_traceback():
+    proc = subprocess.run([sys.executable, "-m", "kneedyn.cli", "run", "--amplitude", "nan"],
+                          capture_output=True, text=True)
+    assert proc.returncode == 2
+    assert "amplitude" in proc.stderr and "Traceback" not in proc.stderr
