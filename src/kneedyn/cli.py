@@ -16,8 +16,9 @@ from .errors import KneedynError
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
                   help="Dynamic simulation of the human knee (Moeinzadeh, Engin & Akkas 1983).")
-out = Console()
-err = Console(stderr=True)
+# Wide tables stay readable when piped to a file or a CI log (Rich assumes 80 columns there).
+out = Console(width=None if sys.stdout.isatty() else 160)
+err = Console(stderr=True, width=None if sys.stderr.isatty() else 160)
 
 
 @app.callback()
@@ -127,6 +128,61 @@ def run(
     if failed is not None:
         fail(result.message, code=1)
     out.print(result.message)
+
+
+@app.command()
+def verify(
+    preset: Annotated[Optional[str], typer.Option(help="Preset name (default moeinzadeh1983).")] = None,
+    model: Annotated[Optional[Path], typer.Option("--model", help="A model TOML file in the preset format.")] = None,
+    quick: Annotated[bool, typer.Option(help="Two cases instead of eight.")] = False,
+    as_json: Annotated[bool, typer.Option("--json", help="Print the report as JSON.")] = False,
+) -> None:
+    """Check Newmark against the independent reference: agreement, order 2, energy balance."""
+    import json
+
+    from .studies.verify import Tolerances, run_verify
+
+    try:
+        knee = resolve_model(preset, model)
+    except KneedynError as exc:
+        fail(str(exc))
+        return
+    tol = Tolerances()
+    if as_json:
+        report = run_verify(knee, quick=quick, tol=tol)
+        print(json.dumps(report, indent=2))
+    else:
+        with out.status("verifying ..."):
+            report = run_verify(knee, quick=quick, tol=tol)
+        out.print(verify_table(report))
+        out.print(escape(
+            f"tolerances: |d flexion| <= {tol.flexion_deg} deg; |dN|, |dF_lig| <= {tol.force_rel:.1%} of the peak; "
+            f"order in [{tol.order_min}, {tol.order_max}]; energy error <= {tol.energy_rel:g} of the external work"))
+        out.print("[bold green]all checks passed[/]" if report["passed"] else "[bold red]some checks failed[/]")
+    if not report["passed"]:
+        raise typer.Exit(1)
+
+
+def verify_table(report: dict) -> Table:
+    tab = Table(title=f"kneedyn verify: {report['model']} (Newmark dt = 1e-4 s vs minimal-coordinate reference)")
+    cols = [("case", None, "{}"), ("stop", None, "{}"), ("Δflex [deg]", "d_flexion_deg", "{:.1e}"),
+            ("Δxc [mm]", None, "{:.1e}"), ("Δx'c [mm]", None, "{:.1e}"), ("ΔN [N]", None, "{:.2f}"),
+            ("ΔN/peak", "d_N_rel", "{:.2%}"), ("ΔF_lig [N]", None, "{:.2f}"), ("ΔF/peak", "d_Flig_rel", "{:.2%}"),
+            ("order", "order", "{:.3f}"), ("energy", "energy_rel", "{:.1e}"), ("wall NM/ref [s]", None, "{}")]
+    for label, _, _ in cols:
+        tab.add_column(escape(label), justify="right")
+    for r in report["cases"]:
+        cells = [r["case"], r["status"].lower().replace("_", " ").replace("flexion ", ""), r["d_flexion_deg"], r["d_xc_mm"], r["d_xpc_mm"], r["d_N_N"],
+                 r["d_N_rel"], r["d_Flig_N"], r["d_Flig_rel"], r["order"], r["energy_rel"],
+                 f"{r['wall_newmark_s']:.3f}/{r['wall_reference_s']:.3f}"]
+        text = []
+        for (label, key, fmt), v in zip(cols, cells):
+            cell = fmt.format(v)
+            if key is not None:
+                cell = f"[green]{cell}[/]" if r["checks"][key] else f"[bold red]{cell}[/]"
+            text.append(cell)
+        tab.add_row(*text)
+    return tab
 
 
 def main() -> None:

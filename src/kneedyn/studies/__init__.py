@@ -1,0 +1,1 @@
+"""Studies built on :func:`kneedyn.simulate`: verification, paper reproduction, sweeps."""

@@ -1,0 +1,120 @@
+"""``kneedyn verify``: Newmark against the independent reference, convergence order, energy.
+
+For each case the Newmark run (the paper's protocol: until -6 deg, the turning point or t_end)
+is compared, on its own time grid, with the minimal-coordinate reference
+(:mod:`kneedyn.solve.reference`); the observed order comes from runs at dt, dt/2 and dt/4; the
+energy error is max |W_ext - KE - U_lig| / max |W_ext| of the Newmark run.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from ..model.knee import KneeModel
+from ..model.loads import ExpSinePulse, Load, RectangularPulse
+from ..simulate import simulate
+from ..solve.reference import simulate_reference
+
+
+@dataclass(frozen=True)
+class Tolerances:
+    """Pass/fail limits of ``kneedyn verify``.
+
+    The issue asked for 0.01 deg, 0.5 %, 1.8-2.2 and 1e-3; on the paper preset the eight cases
+    reach at most 0.0017 deg, 0.33 % (N; its period-2-dt ripple, a known trait of the
+    trapezoidal rule on index-3 constraints, sets this), 0.05 % (ligaments), 1.9994-2.0003 and
+    2.7e-5, so flexion, order and energy are tightened with a margin of 3-4x.
+    """
+
+    flexion_deg: float = 0.005  #: max |flexion_Newmark - flexion_reference| [deg]
+    force_rel: float = 5e-3  #: max |dF| / peak F, contact and ligament forces
+    order_min: float = 1.9
+    order_max: float = 2.1
+    energy_rel: float = 1e-4  #: max |W_ext - KE - U_lig| / max |W_ext|
+
+
+def verify_cases(quick: bool = False) -> list[tuple[str, Load]]:
+    """The fixed case set: both shapes, 60 and 180 N, 0.05 and 0.15 s (quick: two cases)."""
+    if quick:
+        return [("rect 60 N 0.05 s", RectangularPulse(60.0, 0.05)), ("expsine 180 N 0.15 s", ExpSinePulse(180.0, 0.15))]
+    cases = []
+    for shape, cls in (("rect", RectangularPulse), ("expsine", ExpSinePulse)):
+        for amp in (60.0, 180.0):
+            for dur in (0.05, 0.15):
+                cases.append((f"{shape} {amp:g} N {dur:g} s", cls(amp, dur)))
+    return cases
+
+
+def _run(model: KneeModel, load: Load, dt: float, t_end: float):
+    return simulate(model, force=load, t_end=t_end, dt=dt, stop_at_turning_point=True, throw=False)
+
+
+def observed_order(model: KneeModel, load: Load, dt: float, t_end: float) -> float:
+    """log2 of the ratio of successive flexion differences from dt, dt/2, dt/4."""
+    tabs = [_run(model, load, dt / 2**k, t_end).table for k in range(3)]
+    span = min(t["time"].iloc[-1] for t in tabs)
+    grid = np.arange(int(math.floor(span / dt + 1e-9)) + 1)
+    flex = [t["flexion"].to_numpy()[grid * 2**k] for k, t in enumerate(tabs)]
+    e1 = np.abs(flex[0] - flex[1]).max()
+    e2 = np.abs(flex[1] - flex[2]).max()
+    return math.log2(e1 / e2) if e2 > 0 else float("nan")
+
+
+def verify_case(model: KneeModel, name: str, load: Load, dt: float = 1e-4, t_end: float = 0.6) -> dict:
+    w0 = time.perf_counter()
+    nm = _run(model, load, dt, t_end)
+    w1 = time.perf_counter()
+    t = nm.table
+    ref = simulate_reference(model, force=load, t_eval=t["time"].to_numpy()).table
+    w2 = time.perf_counter()
+    ligs = [c for c in t.columns if c.startswith("F_") and c not in ("F_ext",)]
+    dflex = float(np.abs(t["flexion"] - ref["flexion"]).max())
+    dN = float(np.abs(t["N"] - ref["N"]).max())
+    dlig = {c: float(np.abs(t[c] - ref[c]).max()) for c in ligs}
+    peak_lig = max(float(ref[c].abs().max()) for c in ligs) if ligs else 1.0
+    w_ext = t["W_ext"].abs().max()
+    return {
+        "case": name,
+        "status": nm.metadata["status"],
+        "t_end_s": float(t["time"].iloc[-1]),
+        "d_flexion_deg": dflex,
+        "d_xc_mm": float(np.abs(t["xc"] - ref["xc"]).max() * 1e3),
+        "d_xpc_mm": float(np.abs(t["xpc"] - ref["xpc"]).max() * 1e3),
+        "d_N_N": dN,
+        "d_N_rel": dN / float(ref["N"].abs().max()),
+        "d_Flig_N": max(dlig.values()) if dlig else 0.0,
+        "d_Flig_rel": (max(dlig.values()) / peak_lig) if dlig else 0.0,
+        "worst_ligament": max(dlig, key=dlig.get)[2:] if dlig else "",
+        "order": observed_order(model, load, dt, t_end),
+        "energy_rel": float(np.abs(t["W_ext"] - t["KE"] - t["U_lig"]).max() / w_ext) if w_ext > 0 else 0.0,
+        "wall_newmark_s": w1 - w0,
+        "wall_reference_s": w2 - w1,
+    }
+
+
+def check(row: dict, tol: Tolerances) -> dict[str, bool]:
+    return {
+        "d_flexion_deg": row["d_flexion_deg"] <= tol.flexion_deg,
+        "d_N_rel": row["d_N_rel"] <= tol.force_rel,
+        "d_Flig_rel": row["d_Flig_rel"] <= tol.force_rel,
+        "order": tol.order_min <= row["order"] <= tol.order_max,
+        "energy_rel": row["energy_rel"] <= tol.energy_rel,
+    }
+
+
+def run_verify(model: KneeModel, quick: bool = False, tol: Tolerances = Tolerances(), progress=None) -> dict:
+    """Every case, its figures and its pass/fail checks."""
+    rows = []
+    for name, load in verify_cases(quick):
+        row = verify_case(model, name, load)
+        row["checks"] = check(row, tol)
+        row["passed"] = all(row["checks"].values())
+        rows.append(row)
+        if progress is not None:
+            progress(row)
+    return {"model": model.name, "quick": quick, "tolerances": asdict(tol), "cases": rows,
+            "passed": all(r["passed"] for r in rows)}
