@@ -163,6 +163,39 @@ def verify(
         raise typer.Exit(1)
 
 
+@app.command()
+def paper(
+    out_dir: Annotated[Path, typer.Option("--out", help="Directory for figures and reports.")] = Path("paper-out"),
+    preset: Annotated[Optional[str], typer.Option(help="Preset name (default moeinzadeh1983).")] = None,
+    model: Annotated[Optional[Path], typer.Option("--model", help="A model TOML file in the preset format.")] = None,
+) -> None:
+    """Reproduce the paper: every load case of Figs. 3-7, the figures and a report."""
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from .studies.paper import paper_cases
+    from .studies.report import write_paper
+
+    try:
+        knee = resolve_model(preset, model)
+    except KneedynError as exc:
+        fail(str(exc))
+        return
+    total = len(paper_cases()) + 5
+    with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), console=out) as bar:
+        task = bar.add_task("paper cases", total=total)
+        res = write_paper(knee, out_dir, progress=lambda what: bar.update(task, advance=1, description=f"done {what}"))
+    rows = res["statements"]
+    tab = Table(title="Statements of Moeinzadeh et al. (1983)")
+    tab.add_column("verdict")
+    tab.add_column("statement")
+    for r in rows:
+        color = {True: "green", False: "red", None: "white"}[r.verdict]
+        tab.add_row(f"[{color}]{r.verdict_text}[/]", escape(r.claim))
+    out.print(tab)
+    out.print(f"{sum(1 for r in rows if r.verdict)} of {len(rows)} statements reproduced; "
+              f"figures and report.md / report.html in {out_dir}")
+
+
 def verify_table(report: dict) -> Table:
     tab = Table(title=f"kneedyn verify: {report['model']} (Newmark dt = 1e-4 s vs minimal-coordinate reference)")
     cols = [("case", None, "{}"), ("stop", None, "{}"), ("Δflex [deg]", "d_flexion_deg", "{:.1e}"),

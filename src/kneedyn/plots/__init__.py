@@ -1,0 +1,1 @@
+"""Figures (Matplotlib, imported only when a plot is drawn)."""
