@@ -196,6 +196,52 @@ def paper(
               f"figures and report.md / report.html in {out_dir}")
 
 
+@app.command("fit-profile")
+def fit_profile_cmd(
+    points: Annotated[Path, typer.Argument(help="CSV of digitized (x, y) points.")],
+    confidence: Annotated[float, typer.Option(help="Confidence level of the F tests.")] = 0.95,
+    max_degree: Annotated[int, typer.Option(help="Largest degree considered.")] = 8,
+    unit: Annotated[str, typer.Option(help="Unit of the points: m, cm or mm.")] = "m",
+    as_json: Annotated[bool, typer.Option("--json", help="Print the fit as JSON.")] = False,
+    plot: Annotated[Optional[Path], typer.Option(help="Draw points, fit and residuals to this file.")] = None,
+) -> None:
+    """Fit the lowest-degree polynomial that adequately represents digitized profile points."""
+    import json
+
+    from .fit import fit_profile, plot_fit, read_points
+
+    try:
+        x, y = read_points(points, unit)
+        fit = fit_profile(x, y, confidence=confidence, max_degree=max_degree, where=str(points))
+        if plot is not None:
+            plot_fit(fit, x, y, plot)
+    except KneedynError as exc:
+        fail(str(exc))
+        return
+    if as_json:
+        print(json.dumps(fit.to_dict(), indent=2))
+        return
+    tab = Table(title=f"Polynomial degree selection: {fit.n_points} points, {fit.confidence:.0%} confidence")
+    for col in ("degree", "residual sd [mm]", "vs next: F", "df", "p", "next significantly better?"):
+        tab.add_column(escape(col), justify="right")
+    by_deg = {c.degree: c for c in fit.comparisons}
+    for n in sorted(fit.residual_sd):
+        c = by_deg.get(n)
+        mark = "  <- chosen" if n == fit.degree else ""
+        tab.add_row(f"{n}{mark}", f"{fit.residual_sd[n] * 1e3:.4f}",
+                    f"{c.f_statistic:.4g}" if c else "", f"1, {c.df_den}" if c else "",
+                    f"{c.p_value:.3g}" if c else "", ("yes" if c.significant else "no") if c else "")
+    out.print(tab)
+    terms = " ".join(f"{'+' if v >= 0 else '-'} {abs(v):.7g}" + (f" x^{k}" if k > 1 else " x" if k == 1 else "")
+                     for k, v in enumerate(fit.coefficients))
+    out.print(escape(f"y = {terms.lstrip('+ ')}   [x, y in m]"))
+    out.print(escape(f"coefficients (ascending, for a model file): {list(fit.coefficients)}"))
+    for note in fit.notes:
+        out.print(f"[yellow]note:[/] {escape(note)}")
+    if plot is not None:
+        out.print(f"wrote {plot}")
+
+
 def verify_table(report: dict) -> Table:
     tab = Table(title=f"kneedyn verify: {report['model']} (Newmark dt = 1e-4 s vs minimal-coordinate reference)")
     cols = [("case", None, "{}"), ("stop", None, "{}"), ("Δflex [deg]", "d_flexion_deg", "{:.1e}"),

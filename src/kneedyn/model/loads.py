@@ -199,28 +199,9 @@ class TabulatedLoad(Load):
     @classmethod
     def from_csv(cls, path: str | Path) -> "TabulatedLoad":
         """Read a two-column CSV (time [s], value [N or N m]); a header row is allowed."""
-        path = Path(path)
-        if not path.is_file():
-            raise InputError(str(path), "the load table file does not exist.")
-        rows = []
-        with path.open() as fh:
-            for lineno, line in enumerate(fh, start=1):
-                text = line.strip()
-                if not text or text.startswith("#"):
-                    continue
-                parts = [p.strip() for p in text.replace(";", ",").split(",")]
-                try:
-                    nums = [float(p) for p in parts if p != ""]
-                except ValueError:
-                    if not rows:  # a header line
-                        continue
-                    raise InputError(f"{path}:{lineno}", "every row after the header must hold two numbers (time, value).") from None
-                if len(nums) != 2:
-                    raise InputError(f"{path}:{lineno}", f"expected two columns (time, value), found {len(nums)}.")
-                rows.append(nums)
-        if not rows:
-            raise InputError(str(path), "the load table holds no numeric rows.")
-        arr = np.asarray(rows)
+        from ..tables import read_two_columns
+
+        arr = read_two_columns(path, "(time, value)")
         return cls(tuple(arr[:, 0]), tuple(arr[:, 1]), source=str(path))
 
     def table(self) -> tuple[np.ndarray, np.ndarray]:

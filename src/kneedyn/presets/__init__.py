@@ -50,6 +50,10 @@ class QList(_Quantity):
     value: conlist(float, min_length=1)
 
 
+class QStr(_Quantity):
+    value: str
+
+
 class _Section(BaseModel):
     model_config = ConfigDict(extra="forbid", strict=True)
 
@@ -66,8 +70,23 @@ class TibiaSpec(_Section):
 
 
 class ProfileSpec(_Section):
-    coefficients: QList
-    domain: QPair
+    """Either ``coefficients`` (+ ``domain``) or ``points``: a CSV of digitized (x, y), fitted at
+    load time by :func:`kneedyn.fit.fit_profile` (the domain defaults to the points' x range)."""
+
+    coefficients: QList | None = None
+    points: QStr | None = None
+    point_unit: Literal["m", "cm", "mm"] = "m"
+    confidence: float = 0.95
+    max_degree: int = 8
+    domain: QPair | None = None
+
+    @model_validator(mode="after")
+    def _one_source(self) -> "ProfileSpec":
+        if (self.coefficients is None) == (self.points is None):
+            raise ValueError("give either coefficients or points (a CSV of digitized x, y), not both or neither")
+        if self.coefficients is not None and self.domain is None:
+            raise ValueError("a profile given by coefficients needs its domain [x_min, x_max] in m")
+        return self
 
 
 class StartSpec(_Section):
@@ -93,10 +112,10 @@ class ModelSpec(_Section):
 
 
 #: the SI unit each quantity must be given in
-UNITS = {
+UNITS: dict[str, str | None] = {
     "tibia.mass": "kg", "tibia.inertia": "kg m^2",
-    "femur_profile.coefficients": "m^(1-k)", "femur_profile.domain": "m",
-    "tibia_profile.coefficients": "m^(1-k)", "tibia_profile.domain": "m",
+    "femur_profile.coefficients": "m^(1-k)", "femur_profile.domain": "m", "femur_profile.points": None,
+    "tibia_profile.coefficients": "m^(1-k)", "tibia_profile.domain": "m", "tibia_profile.points": None,
     "start.femur_x": "m", "start.tibia_x": "m",
     "stiffness": "N/m^2", "tibia": "m", "femur": "m", "prestrain": "1",
 }
@@ -137,6 +156,8 @@ def _first_error(exc: ValidationError) -> InputError:
     loc = [str(p) for p in err["loc"] if p != "value" and not str(p).isdigit()]
     where = ".".join(loc) or "model"
     kind = err["type"]
+    if kind == "value_error":
+        return InputError(where, err["msg"].removeprefix("Value error, ") + ".")
     if kind == "missing":
         return InputError(where, "this required field is missing.")
     if kind == "extra_forbidden":
@@ -148,7 +169,9 @@ def _first_error(exc: ValidationError) -> InputError:
 
 def _check_unit(path: str, key: str, q: _Quantity) -> None:
     want = UNITS[key]
-    if q.unit is not None and q.unit.replace(" ", "") != want.replace(" ", ""):
+    if want is None and q.unit is not None:  # a file of points: its unit is ``point_unit``
+        raise InputError(path, "give the unit of the points as point_unit = \"m\" | \"cm\" | \"mm\".")
+    if want is not None and q.unit is not None and q.unit.replace(" ", "") != want.replace(" ", ""):
         raise InputError(path, f"unit {q.unit!r} is not accepted; give the value in {want}.")
 
 
@@ -165,8 +188,20 @@ def model_from_dict(data: dict[str, Any], source: str = "") -> KneeModel:
         return q.value
 
     def profile(sec: str, ps: ProfileSpec) -> PolynomialProfile:
-        coeffs = take(f"{sec}.coefficients", f"{sec}.coefficients", ps.coefficients)
-        dom = take(f"{sec}.domain", f"{sec}.domain", ps.domain)
+        if ps.points is not None:
+            from ..fit import fit_profile_csv
+
+            csv = Path(take(f"{sec}.points", f"{sec}.points", ps.points))
+            if not csv.is_absolute() and source:
+                csv = Path(source).parent / csv
+            fit = fit_profile_csv(csv, unit=ps.point_unit, confidence=ps.confidence, max_degree=ps.max_degree)
+            coeffs = list(fit.coefficients)
+            dom = take(f"{sec}.domain", f"{sec}.domain", ps.domain) if ps.domain is not None else list(fit.x_range)
+            prov[f"{sec}.coefficients"] = {"status": prov[f"{sec}.points"]["status"], "source": f"fitted to {csv}",
+                                           "fit": fit.to_dict()}
+        else:
+            coeffs = take(f"{sec}.coefficients", f"{sec}.coefficients", ps.coefficients)
+            dom = take(f"{sec}.domain", f"{sec}.domain", ps.domain)
         try:
             return PolynomialProfile(tuple(coeffs), dom)
         except InputError as exc:
