@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 from typing import Any, NamedTuple
 
 import numpy as np
-from numba import njit
+from .._jit import jit
 
 from ..errors import InputError
 from .ligaments import Ligament, attachment_geometry, law_energy, law_force
@@ -27,7 +27,7 @@ from .profiles import PolynomialProfile, poly_derivs
 # ---------------------------------------------------------------- compiled physics
 
 
-@njit(cache=True)
+@jit
 def contact_pose(cf, ct, xc, xpc):
     """Tibial pose (x0, y0, alpha) that puts femoral abscissa xc on tibial abscissa xpc.
 
@@ -44,7 +44,7 @@ def contact_pose(cf, ct, xc, xpc):
     return x0, y0, a
 
 
-@njit(cache=True)
+@jit
 def contact_constraints(cf, ct, x0, y0, a, xc, xpc, r, jac):
     """Contact residuals r (3) and their Jacobian jac (3 x 5) in (x0, y0, alpha, xc, xpc).
 
@@ -73,7 +73,7 @@ def contact_constraints(cf, ct, x0, y0, a, xc, xpc, r, jac):
     jac[2, 4] = k2 * (ca + sa * s1)
 
 
-@njit(cache=True)
+@jit
 def femoral_normal(cf, xc):
     """Unit outward normal of the femur at xc (toward the tibia) and its xc-derivative."""
     _, s1, k1, _ = poly_derivs(cf, xc)
@@ -82,7 +82,7 @@ def femoral_normal(cf, xc):
     return -s1 / w, 1.0 / w, -k1 / w3, -k1 * s1 / w3
 
 
-@njit(cache=True)
+@jit
 def add_contact_load(cf, x0, y0, xc, nforce, q, dq):
     """Add the contact force N n(xc) at rc = (xc, f1(xc)) (eq. 16) to q; derivatives to dq.
 
@@ -107,14 +107,16 @@ def add_contact_load(cf, x0, y0, xc, nforce, q, dq):
     dq[2, 1] += nforce * nx
 
 
-@njit(cache=True)
+@jit
 def add_ligament_loads(law, par, tib, fem, l0, x0, y0, a, q, dq, force, length):
     """Add every ligament's pull (eq. 13-15) to q and its (x0, y0, alpha) derivatives to dq.
 
     Writes each ligament's tension [N] into ``force`` and length [m] into ``length``.
     """
+    ca = math.cos(a)
+    sa = math.sin(a)
     for m in range(law.shape[0]):
-        rx, ry, dx, dy, L = attachment_geometry(tib[m], fem[m], x0, y0, a)
+        rx, ry, dx, dy, L = attachment_geometry(tib[m], fem[m], x0, y0, ca, sa)
         F, dF = law_force(law[m], par[m], L, l0[m])
         force[m] = F
         length[m] = L
@@ -149,7 +151,7 @@ def add_ligament_loads(law, par, tib, fem, l0, x0, y0, a, q, dq, force, length):
             dq[2, j] += dmz
 
 
-@njit(cache=True)
+@jit
 def add_external_load(fext, mext, a, q, dq):
     """Force fext [N] along -x' through the centre of mass, moment mext [N m]; + extends."""
     ca = math.cos(a)
@@ -161,7 +163,7 @@ def add_external_load(fext, mext, a, q, dq):
     dq[1, 2] += -fext * ca
 
 
-@njit(cache=True)
+@jit
 def tibia_loads(cf, law, par, tib, fem, l0, x0, y0, a, nforce, xc, fext, mext, q, dq, force, length):
     """Resultant force and moment on the tibia q = (Fx, Fy, Mz) [N, N, N m] and dq (3 x 5)."""
     for i in range(3):
@@ -173,7 +175,7 @@ def tibia_loads(cf, law, par, tib, fem, l0, x0, y0, a, nforce, xc, fext, mext, q
     add_external_load(fext, mext, a, q, dq)
 
 
-@njit(cache=True)
+@jit
 def strain_energy(law, par, length, l0):
     """Total ligament strain energy [J] for lengths ``length`` [m]."""
     u = 0.0
@@ -289,7 +291,8 @@ class KneeModel:
 
     def ligament_lengths(self, x0: float, y0: float, alpha: float) -> np.ndarray:
         """Current length [m] of each ligament at pose (x0 [m], y0 [m], alpha [rad])."""
-        return np.array([attachment_geometry(np.asarray(l.tibia), np.asarray(l.femur), x0, y0, alpha)[4] for l in self.ligaments])
+        ca, sa = math.cos(alpha), math.sin(alpha)
+        return np.array([attachment_geometry(np.asarray(l.tibia), np.asarray(l.femur), x0, y0, ca, sa)[4] for l in self.ligaments])
 
     def slack_lengths(self) -> np.ndarray:
         """l0 [m] of each ligament: start length / (1 + prestrain)."""
@@ -329,7 +332,7 @@ class KneeModel:
         }
 
 
-@njit(cache=True)
+@jit
 def external_work(fe, me, pose):
     """Cumulative work [J] of the external load along a pose history (n, 3).
 
@@ -354,7 +357,7 @@ def external_work(fe, me, pose):
     return w
 
 
-@njit(cache=True)
+@jit
 def strain_energy_history(law, par, lengths, l0):
     """Ligament strain energy [J] for each row of ``lengths`` (n, n_lig)."""
     out = np.zeros(lengths.shape[0])

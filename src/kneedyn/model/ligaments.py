@@ -15,7 +15,7 @@ from dataclasses import dataclass
 from enum import IntEnum
 
 import numpy as np
-from numba import njit
+from .._jit import jit
 
 from ..errors import InputError
 
@@ -29,7 +29,7 @@ class LigamentLaw(IntEnum):
 N_LAW_PARAMS = 4
 
 
-@njit(cache=True)
+@jit
 def law_force(law, par, length, l0):
     """Tension F [N] and dF/dL [N/m] of one ligament of current length ``length`` [m]."""
     stretch = length - l0
@@ -41,7 +41,7 @@ def law_force(law, par, length, l0):
     return np.nan, np.nan
 
 
-@njit(cache=True)
+@jit
 def law_energy(law, par, length, l0):
     """Strain energy [J] stored at length ``length`` [m]: the integral of F dL from l0."""
     stretch = length - l0
@@ -52,11 +52,12 @@ def law_energy(law, par, length, l0):
     return np.nan
 
 
-@njit(cache=True)
-def attachment_geometry(tib, fem, x0, y0, a):
-    """Tibial lever arm rho = T(a) p' [m], ligament vector d = femur - tibia point [m], length L."""
-    ca = math.cos(a)
-    sa = math.sin(a)
+@jit
+def attachment_geometry(tib, fem, x0, y0, ca, sa):
+    """Tibial lever arm rho = T(a) p' [m], ligament vector d = femur - tibia point [m], length L.
+
+    ``ca``, ``sa`` are cos and sin of the tibial rotation alpha.
+    """
     rx = ca * tib[0] - sa * tib[1]
     ry = sa * tib[0] + ca * tib[1]
     dx = fem[0] - x0 - rx

@@ -16,7 +16,7 @@ from enum import IntEnum
 from pathlib import Path
 
 import numpy as np
-from numba import njit
+from .._jit import jit
 
 from ..errors import InputError
 
@@ -28,7 +28,7 @@ class LoadKind(IntEnum):
     TABLE = 3
 
 
-@njit(cache=True)
+@jit
 def load_value(kind, par, tt, tv, t):
     """Value of a load at time ``t`` [s]. ``par = (amplitude, duration, decay, start)``.
 

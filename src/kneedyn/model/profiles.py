@@ -11,12 +11,12 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
+from .._jit import jit
 
 from ..errors import InputError
 
 
-@njit(cache=True)
+@jit
 def poly_derivs(c, x):
     """Value and first three derivatives of the ascending-power polynomial ``c`` at ``x``.
 

@@ -13,7 +13,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
+from .._jit import jit
 
 from ..model.knee import contact_constraints, tibia_loads
 from ..model.loads import load_value
@@ -27,6 +27,7 @@ _FDOM = int(Status.FEMUR_DOMAIN)
 _TDOM = int(Status.TIBIA_DOMAIN)
 _TENSION = int(Status.CONTACT_TENSION)
 _NONFINITE = int(Status.NON_FINITE)
+_SINGULAR = int(Status.SINGULAR)
 
 
 @dataclass(frozen=True)
@@ -49,7 +50,47 @@ class NewtonSettings:
         return np.array([l, l, a, f, l, l])
 
 
-@njit(cache=True)
+@jit
+def solve_dense(a, b, x):
+    """Solve a x = b by Gaussian elimination with partial pivoting; a and b are overwritten.
+
+    The Newton matrix is 6 x 6: an in-place elimination avoids LAPACK's copies and allocations
+    in the hot loop. Returns False when a pivot vanishes (singular matrix).
+    """
+    n = b.shape[0]
+    for k in range(n):
+        p = k
+        big = abs(a[k, k])
+        for i in range(k + 1, n):
+            if abs(a[i, k]) > big:
+                big = abs(a[i, k])
+                p = i
+        if big == 0.0 or not np.isfinite(big):
+            return False
+        if p != k:
+            for j in range(k, n):
+                tmp = a[k, j]
+                a[k, j] = a[p, j]
+                a[p, j] = tmp
+            tmp = b[k]
+            b[k] = b[p]
+            b[p] = tmp
+        inv = 1.0 / a[k, k]
+        for i in range(k + 1, n):
+            f = a[i, k] * inv
+            if f != 0.0:
+                for j in range(k + 1, n):
+                    a[i, j] -= f * a[k, j]
+                b[i] -= f * b[k]
+    for i in range(n - 1, -1, -1):
+        acc = b[i]
+        for j in range(i + 1, n):
+            acc -= a[i, j] * x[j]
+        x[i] = acc / a[i, i]
+    return True
+
+
+@jit
 def newmark_system(m, z, xn, vn, an, c0, c1, fext, mext, res, jac, q, dq, cr, cj, force, length):
     """Residual ``res`` (6) and Jacobian ``jac`` (6 x 6) of the discrete equations at z."""
     cf, ct, inertia, law, par, tib, fem, l0 = m
@@ -73,7 +114,7 @@ def newmark_system(m, z, xn, vn, an, c0, c1, fext, mext, res, jac, q, dq, cr, cj
         jac[3 + i, 5] = cj[i, 4]
 
 
-@njit(cache=True)
+@jit
 def initial_state(m, z, fext, mext, acc, force, length):
     """Contact force N and accelerations consistent with the equations of motion at rest.
 
@@ -105,7 +146,7 @@ def initial_state(m, z, fext, mext, acc, force, length):
     return sol[3]
 
 
-@njit(cache=True)
+@jit
 def newmark_run(m, dom_f, dom_t, fload, mload, z0, dt, nsteps, alpha_stop, stop_turning,
                 turn_tol, unilateral, rtol, atol, max_iter, Z, V, A, LF, LL, IT, FE, ME):
     """Integrate from the pose z0 at rest for ``nsteps`` steps of ``dt`` [s].
@@ -125,6 +166,7 @@ def newmark_run(m, dom_f, dom_t, fload, mload, z0, dt, nsteps, alpha_stop, stop_
     length = np.zeros(nlig)
     res = np.zeros(6)
     jac = np.zeros((6, 6))
+    dz = np.zeros(6)
     q = np.zeros(3)
     dq = np.zeros((3, 5))
     cr = np.zeros(3)
@@ -162,15 +204,29 @@ def newmark_run(m, dom_f, dom_t, fload, mload, z0, dt, nsteps, alpha_stop, stop_
             vn[i] = V[n, i]
             an[i] = A[n, i]
             z[i] = xn[i] + dt * vn[i] + 0.5 * dt * dt * an[i]
-        for i in range(3, 6):
-            z[i] = Z[n, i] if n == 0 else 2.0 * Z[n, i] - Z[n - 1, i]
+        # algebraic unknowns: quadratic extrapolation (the contact points rock fast); N from
+        # every other station, because the trapezoidal rule leaves a period-2-dt ripple on the
+        # multiplier that extrapolating neighbours would amplify. A good predictor saves the
+        # second Newton iteration in most steps.
+        for i in range(4, 6):
+            if n >= 2:
+                z[i] = 3.0 * Z[n, i] - 3.0 * Z[n - 1, i] + Z[n - 2, i]
+            else:
+                z[i] = Z[n, i]
+        if n >= 5:
+            z[3] = 3.0 * Z[n - 1, 3] - 3.0 * Z[n - 3, 3] + Z[n - 5, 3]
+        else:
+            z[3] = Z[n, 3]
         converged = False
         it = 0
         rnorm = 0.0
         while it < max_iter:
             it += 1
             newmark_system(m, z, xn, vn, an, c0, c1, fe, me, res, jac, q, dq, cr, cj, force, length)
-            dz = np.linalg.solve(jac, -res)
+            for i in range(6):
+                res[i] = -res[i]
+            if not solve_dense(jac, res, dz):
+                return _SINGULAR, n, n + 1, 0.0, turn_row
             done = True
             for i in range(6):
                 if not np.isfinite(dz[i]):
@@ -193,7 +249,7 @@ def newmark_run(m, dom_f, dom_t, fload, mload, z0, dt, nsteps, alpha_stop, stop_
         if unilateral and z[3] < 0.0:
             return _TENSION, n, n + 1, z[3], turn_row
         # ligament state at the converged point
-        newmark_system(m, z, xn, vn, an, c0, c1, fe, me, res, jac, q, dq, cr, cj, force, length)
+        tibia_loads(m[0], m[3], m[4], m[5], m[6], m[7], z[0], z[1], z[2], z[3], z[4], fe, me, q, dq, force, length)
         for i in range(6):
             Z[n + 1, i] = z[i]
         for i in range(3):

@@ -22,7 +22,7 @@ import math
 import time
 
 import numpy as np
-from numba import njit
+from .._jit import jit
 from scipy.integrate import solve_ivp
 
 from ..model.knee import KneeModel, femoral_normal, tibia_loads
@@ -30,7 +30,7 @@ from ..model.loads import Load, ZeroLoad, load_value
 from ..model.profiles import poly_derivs
 
 
-@njit(cache=True)
+@jit
 def _rhs_core(cf, ct, inertia, law, par, tib, fem, l0, fload, mload, t, y, out_acc, force, length):
     """State derivative of (xc, xpc, xc', xpc', W) and the pose acceleration into out_acc."""
     xc, xpc, vxc, vxpc = y[0], y[1], y[2], y[3]
@@ -100,7 +100,7 @@ def _rhs_core(cf, ct, inertia, law, par, tib, fem, l0, fload, mload, t, y, out_a
     return dy, x0, y0, a, vx0, vy0, adot, q[0], q[1], fe, me
 
 
-@njit(cache=True)
+@jit
 def _rhs(t, y, cf, ct, inertia, law, par, tib, fem, l0, fload, mload):
     acc = np.zeros(3)
     n = l0.shape[0]

@@ -24,14 +24,14 @@ from ..solve.reference import simulate_reference
 class Tolerances:
     """Pass/fail limits of ``kneedyn verify``.
 
-    The issue asked for 0.01 deg, 0.5 %, 1.8-2.2 and 1e-3; on the paper preset the eight cases
-    reach at most 0.0017 deg, 0.33 % (N; its period-2-dt ripple, a known trait of the
-    trapezoidal rule on index-3 constraints, sets this), 0.05 % (ligaments), 1.9994-2.0003 and
-    2.7e-5, so flexion, order and energy are tightened with a margin of 3-4x.
+    The issue asked for 0.01 deg, 0.5 %, 1.8-2.2 and 1e-3. On the paper preset the eight cases
+    reach at most 0.0017 deg, 0.049 % (N), 0.054 % (ligaments), orders 1.9995-2.0003 and an
+    energy error of 2.7e-5, so every limit is tightened, keeping a margin of 3-4x for user
+    models: 0.005 deg, 0.2 %, 1.9-2.1, 1e-4.
     """
 
     flexion_deg: float = 0.005  #: max |flexion_Newmark - flexion_reference| [deg]
-    force_rel: float = 5e-3  #: max |dF| / peak F, contact and ligament forces
+    force_rel: float = 2e-3  #: max |dF| / peak F, contact and ligament forces
     order_min: float = 1.9
     order_max: float = 2.1
     energy_rel: float = 1e-4  #: max |W_ext - KE - U_lig| / max |W_ext|
