@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import asdict
+from dataclasses import asdict, dataclass
 from typing import Any
 
 import numpy as np
@@ -12,7 +12,7 @@ import pandas as pd
 
 from ._version import __version__
 from .errors import InputError
-from .model.knee import KneeModel, external_work, strain_energy_history
+from .model.knee import KneeModel, ModelArrays, external_work, strain_energy_history
 from .model.loads import Load, ZeroLoad
 from .solve.newmark import NewtonSettings, newmark_run
 from .solve.result import Result, SimulationFailed, column_units
@@ -95,12 +95,91 @@ def simulate(
     >>> r.table["flexion"].iloc[-1] < r.table["flexion"].iloc[0]
     True
     """
+    raw = integrate(model, force, moment, t_end=t_end, dt=dt, stop_flexion_deg=stop_flexion_deg,
+                    stop_at_turning_point=stop_at_turning_point, turning_tolerance_deg=turning_tolerance_deg,
+                    unilateral=unilateral, newton=newton)
+    table = build_table(model, raw.arr, dt, raw.Z, raw.V, raw.LF, raw.LL, raw.IT, raw.FE, raw.ME)
+    meta: dict[str, Any] = {
+        "package": "kneedyn", "version": __version__,
+        "model": model.to_dict(),
+        "loads": {"force": raw.force.describe(), "moment": raw.moment.describe()},
+        "solver": raw.settings,
+        "start": {"x0_m": raw.start[0], "y0_m": raw.start[1], "alpha_deg": math.degrees(raw.start[2]),
+                  "flexion_deg": math.degrees(raw.start[2]) - 180.0, "N_N": float(raw.Z[0, 3])},
+        "units": column_units([l.name for l in model.ligaments]),
+        "status": raw.status.name,
+        "steps": raw.rows - 1,
+        "stopped_at_s": float(table["time"].iloc[-1]),
+        "contact_tension": _tension_record(table["time"].to_numpy(), table["N"].to_numpy()),
+        "newton_iterations": {"total": int(raw.IT.sum()), "max": int(raw.IT.max())},
+    }
+    if raw.turn_row >= 0:
+        meta["turning_point"] = {"time": float(table["time"].iloc[raw.turn_row]), "flexion": float(table["flexion"].iloc[raw.turn_row])}
+    meta["message"] = raw.message
+    result = Result(table=table, metadata=meta, wall_time=raw.wall)
+    if throw and not raw.status.ok:
+        raise SimulationFailed(result)
+    return result
+
+
+@dataclass
+class RawRun:
+    """What the stepper returns, trimmed to the rows computed (SI, angles in radians)."""
+
+    arr: ModelArrays
+    force: Load
+    moment: Load
+    settings: dict[str, Any]
+    start: tuple[float, float, float]
+    status: Status
+    rows: int
+    turn_row: int
+    message: str
+    wall: float
+    Z: np.ndarray
+    V: np.ndarray
+    LF: np.ndarray
+    LL: np.ndarray
+    IT: np.ndarray
+    FE: np.ndarray
+    ME: np.ndarray
+
+    @property
+    def time(self) -> np.ndarray:
+        return np.arange(self.rows) * self.settings["dt_s"]
+
+    @property
+    def flexion_deg(self) -> np.ndarray:
+        return np.degrees(self.Z[:, 2]) - 180.0
+
+    def turning(self) -> dict[str, float] | None:
+        if self.turn_row < 0:
+            return None
+        return {"time": float(self.turn_row * self.settings["dt_s"]), "flexion": float(self.flexion_deg[self.turn_row])}
+
+
+def integrate(
+    model: KneeModel,
+    force: Load | None = None,
+    moment: Load | None = None,
+    *,
+    t_end: float = 0.6,
+    dt: float = 1e-4,
+    stop_flexion_deg: float | None = -6.0,
+    stop_at_turning_point: bool = False,
+    turning_tolerance_deg: float = 2.0,
+    unilateral: bool = False,
+    newton: NewtonSettings = NewtonSettings(),
+) -> RawRun:
+    """Run the compiled stepper; :func:`simulate` turns this into a :class:`Result`."""
     force = force if force is not None else ZeroLoad()
     moment = moment if moment is not None else ZeroLoad()
     for name, ld in (("force", force), ("moment", moment)):
         if not isinstance(ld, Load):
             raise InputError(name, f"expected a kneedyn load (RectangularPulse, ExpSinePulse, TabulatedLoad), got {type(ld).__name__}.")
     nsteps = _check_settings(t_end, dt, stop_flexion_deg, newton)
+    if not (math.isfinite(turning_tolerance_deg) and turning_tolerance_deg > 0.0):
+        raise InputError("turning_tolerance_deg", f"must be a positive angle in degrees, got {turning_tolerance_deg}.")
     arr = model.arrays()
     nlig = arr.l0.shape[0]
     x0, y0, alpha0 = model.start_pose()
@@ -116,18 +195,14 @@ def simulate(
     alpha_stop = math.pi + math.radians(stop_flexion_deg) if stop_flexion_deg is not None else -np.inf
     m = (arr.cf, arr.ct, arr.inertia, arr.law, arr.par, arr.tib, arr.fem, arr.l0)
     t_wall = time.perf_counter()
-    if not (math.isfinite(turning_tolerance_deg) and turning_tolerance_deg > 0.0):
-        raise InputError("turning_tolerance_deg", f"must be a positive angle in degrees, got {turning_tolerance_deg}.")
     code, last, fail_step, info, turn_row = newmark_run(
         m, arr.dom_f, arr.dom_t, force.kernel_args(), moment.kernel_args(), z0, float(dt), nsteps,
-        alpha_stop, bool(stop_at_turning_point), math.radians(turning_tolerance_deg), bool(unilateral), float(newton.rtol), newton.atol(),
-        int(newton.max_iter), Z, V, A, LF, LL, IT, FE, ME,
+        alpha_stop, bool(stop_at_turning_point), math.radians(turning_tolerance_deg), bool(unilateral),
+        float(newton.rtol), newton.atol(), int(newton.max_iter), Z, V, A, LF, LL, IT, FE, ME,
     )
     wall = time.perf_counter() - t_wall
     status = Status(code)
     rows = last + 1
-    table = build_table(model, arr, dt, Z[:rows], V[:rows], LF[:rows], LL[:rows], IT[:rows], FE[:rows], ME[:rows])
-
     settings = {
         "method": "newmark-average-acceleration+newton-raphson",
         "dt_s": float(dt), "t_end_s": float(t_end), "steps_requested": nsteps,
@@ -135,46 +210,29 @@ def simulate(
         "turning_tolerance_deg": float(turning_tolerance_deg),
         "unilateral": bool(unilateral), "newton": asdict(newton),
     }
-    meta: dict[str, Any] = {
-        "package": "kneedyn", "version": __version__,
-        "model": model.to_dict(),
-        "loads": {"force": force.describe(), "moment": moment.describe()},
-        "solver": settings,
-        "start": {"x0_m": x0, "y0_m": y0, "alpha_deg": math.degrees(alpha0),
-                  "flexion_deg": math.degrees(alpha0) - 180.0, "N_N": float(Z[0, 3])},
-        "units": column_units([l.name for l in model.ligaments]),
-        "status": status.name,
-        "steps": int(last),
-        "stopped_at_s": float(table["time"].iloc[-1]),
-        "contact_tension": _tension_record(table["time"].to_numpy(), table["N"].to_numpy()),
-        "newton_iterations": {"total": int(IT[:rows].sum()), "max": int(IT[:rows].max())},
-    }
-    if turn_row >= 0:
-        meta["turning_point"] = {"time": float(table["time"].iloc[turn_row]), "flexion": float(table["flexion"].iloc[turn_row])}
-    meta["message"] = _message(status, table, fail_step, dt, info, stop_flexion_deg)
-    result = Result(table=table, metadata=meta, wall_time=wall)
-    if throw and not status.ok:
-        raise SimulationFailed(result)
-    return result
+    flex_last = math.degrees(Z[last, 2]) - 180.0
+    message = _message(status, last * dt, flex_last, rows, fail_step, dt, info, stop_flexion_deg)
+    return RawRun(arr, force, moment, settings, (x0, y0, alpha0), status, rows, int(turn_row), message, wall,
+                  Z[:rows], V[:rows], LF[:rows], LL[:rows], IT[:rows], FE[:rows], ME[:rows])
 
 
-def _message(status: Status, table: pd.DataFrame, fail_step: int, dt: float, info: float, stop_flexion: float | None) -> str:
-    t_last = float(table["time"].iloc[-1])
+def _message(status: Status, t_last: float, flex_last: float, n_rows: int, fail_step: int, dt: float, info: float,
+             stop_flexion: float | None) -> str:
     base = DESCRIPTION[status]
     if status == Status.END_TIME:
         return f"The run {base} at t = {t_last:.4f} s."
     if status == Status.FLEXION_LIMIT:
         return f"The run {base} of {stop_flexion:g} deg at t = {t_last:.4f} s."
     if status == Status.TURNING_POINT:
-        return f"The run {base} at t = {t_last:.4f} s, flexion {table['flexion'].iloc[-1]:.2f} deg."
+        return f"The run {base} at t = {t_last:.4f} s, flexion {flex_last:.2f} deg."
     t_fail = fail_step * dt
     if status == Status.NEWTON_FAILED:
         return (f"Newton-Raphson did not converge at step {fail_step} (t = {t_fail:.4f} s), "
-                f"largest residual {info:.3g}; the {len(table)} rows before it are kept.")
+                f"largest residual {info:.3g}; the {n_rows} rows before it are kept.")
     if status == Status.CONTACT_TENSION:
         return (f"The contact would have to pull at step {fail_step} (t = {t_fail:.4f} s, N = {info:.3g} N) and "
-                f"unilateral contact was requested; the {len(table)} rows before it are kept.")
-    return f"The run stopped at step {fail_step} (t = {t_fail:.4f} s): {base}; the {len(table)} rows before it are kept."
+                f"unilateral contact was requested; the {n_rows} rows before it are kept.")
+    return f"The run stopped at step {fail_step} (t = {t_fail:.4f} s): {base}; the {n_rows} rows before it are kept."
 
 
 def build_table(model: KneeModel, arr, dt: float, Z, V, LF, LL, IT, FE, ME) -> pd.DataFrame:

@@ -61,22 +61,11 @@ class Result:
         return list(self.metadata["model"]["ligaments"])
 
     def summary(self) -> dict[str, Any]:
-        """Peak ligament and contact forces [N], end flexion [deg], stop reason."""
+        """Peak ligament and contact forces [N], end flexion [deg], stop reason (see :func:`summarize`)."""
         df = self.table
-        out: dict[str, Any] = {}
-        for name in self.ligament_names:
-            col = df[f"F_{name}"]
-            out[f"peak_F_{name}"] = float(col.max())
-            out[f"t_peak_F_{name}"] = float(df["time"].iloc[int(col.to_numpy().argmax())])
-        out["peak_N"] = float(df["N"].max())
-        out["min_N"] = float(df["N"].min())
-        out["end_time"] = float(df["time"].iloc[-1])
-        out["end_flexion"] = float(df["flexion"].iloc[-1])
-        out["min_flexion"] = float(df["flexion"].min())
-        out["status"] = self.metadata["status"]
-        out["turning_time"] = self.metadata.get("turning_point", {}).get("time")
-        out["turning_flexion"] = self.metadata.get("turning_point", {}).get("flexion")
-        return out
+        return summarize(df["time"].to_numpy(), df["flexion"].to_numpy(), df["N"].to_numpy(),
+                         {n: df[f"F_{n}"].to_numpy() for n in self.ligament_names}, self.metadata["status"],
+                         self.metadata.get("turning_point"))
 
     def save(self, path: str | Path) -> Path:
         """Write the table and metadata to ``.csv`` (metadata as a JSON comment line) or ``.parquet``."""
@@ -99,6 +88,33 @@ class Result:
         else:
             raise InputError("--out", f"the output file must end in .csv or .parquet, got {path.name!r}.")
         return path
+
+
+def summarize(time: np.ndarray, flexion: np.ndarray, nforce: np.ndarray, ligament_forces: dict[str, np.ndarray],
+              status: str, turning: dict[str, float] | None) -> dict[str, Any]:
+    """The scalar outputs of one run, as tables and sweeps report them.
+
+    ``peak_F_<NAME>`` [N] and its time ``t_peak_F_<NAME>`` [s]; ``peak_N``, ``min_N`` [N];
+    ``end_time`` [s]; ``end_flexion``, ``min_flexion`` [deg]; ``turning_time`` [s] and
+    ``turning_flexion`` [deg] (None without a turning point); ``reached_hyperextension`` (the run
+    stopped at the flexion limit); ``contact_tension`` (N < 0 occurred); ``status``.
+    """
+    out: dict[str, Any] = {}
+    for name, col in ligament_forces.items():
+        k = int(col.argmax())
+        out[f"peak_F_{name}"] = float(col[k])
+        out[f"t_peak_F_{name}"] = float(time[k])
+    out["peak_N"] = float(nforce.max())
+    out["min_N"] = float(nforce.min())
+    out["end_time"] = float(time[-1])
+    out["end_flexion"] = float(flexion[-1])
+    out["min_flexion"] = float(flexion.min())
+    out["turning_time"] = turning["time"] if turning else None
+    out["turning_flexion"] = turning["flexion"] if turning else None
+    out["reached_hyperextension"] = status == "FLEXION_LIMIT"
+    out["contact_tension"] = bool(nforce.min() < 0.0)
+    out["status"] = status
+    return out
 
 
 def _json_default(obj: Any) -> Any:
