@@ -242,6 +242,79 @@ def fit_profile_cmd(
         out.print(f"wrote {plot}")
 
 
+@app.command()
+def sweep(
+    study_file: Annotated[Path, typer.Argument(help="Study TOML (parameters, design, outputs).")],
+    workers: Annotated[Optional[int], typer.Option(help="Local worker processes (default: all cores).")] = None,
+    scheduler: Annotated[Optional[str], typer.Option(help="An existing Dask scheduler, tcp://host:port.")] = None,
+    out_dir: Annotated[Optional[Path], typer.Option("--out", help="Result directory (default: sweep-<name>).")] = None,
+    resume: Annotated[bool, typer.Option(help="Continue a stopped sweep; computes only the missing runs.")] = False,
+) -> None:
+    """Run a parameter sweep or a sampling design on Dask; rows stream into a Parquet dataset."""
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from .studies.study import Study
+    from .studies.sweep import run_sweep
+
+    try:
+        study = Study.from_file(study_file)
+        target = out_dir or Path(f"sweep-{study.spec.study.name}")
+        with Progress(TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
+                      TextColumn("failed {task.fields[failed]}"), TextColumn("{task.fields[rate]}"),
+                      TimeElapsedColumn(), console=out) as bar:
+            task = bar.add_task(study.spec.study.name, total=study.n_runs, failed=0, rate="")
+            t0 = [None, 0]
+
+            def update(done: int, failed: int, total: int) -> None:
+                import time as _t
+
+                if t0[0] is None:
+                    t0[0], t0[1] = _t.perf_counter(), done
+                dt = _t.perf_counter() - t0[0]
+                rate = f"{(done - t0[1]) / dt:.0f} runs/s" if dt > 0 and done > t0[1] else ""
+                bar.update(task, completed=done, failed=failed, rate=rate)
+
+            stats = run_sweep(study, target, workers=workers, scheduler=scheduler, resume=resume, progress=update)
+    except KneedynError as exc:
+        fail(str(exc))
+        return
+    except OSError as exc:
+        fail(f"--scheduler: cannot reach the Dask scheduler ({exc}).")
+        return
+    out.print(f"{stats.computed_runs} runs computed, {stats.skipped_runs} already done, {stats.failed_runs} failed; "
+              f"{stats.rate:.1f} runs/s; results in {target}/runs")
+
+
+@app.command()
+def sensitivity(
+    sweep_dir: Annotated[Path, typer.Argument(help="A finished sweep directory.")],
+    plot: Annotated[Optional[Path], typer.Option(help="Bar chart file (default DIR/sensitivity.png).")] = None,
+) -> None:
+    """Sobol or Morris indices (SALib) of a finished sweep: a table and a bar chart."""
+    from .studies.sensitivity import analyze, plot_indices
+
+    try:
+        table, notes = analyze(sweep_dir)
+    except KneedynError as exc:
+        fail(str(exc))
+        return
+    if table.empty:
+        for n in notes:
+            out.print(f"[yellow]note:[/] {escape(n)}")
+        fail("no output could be analysed.", code=1)
+    table.to_csv(sweep_dir / "sensitivity.csv", index=False, float_format="%.6g")
+    chart = plot_indices(table, plot or sweep_dir / "sensitivity.png")
+    tab = Table(title=f"Sensitivity indices: {sweep_dir}")
+    for col in table.columns:
+        tab.add_column(escape(col), justify="right" if col not in ("output", "parameter") else "left")
+    for rec in table.itertuples(index=False):
+        tab.add_row(*[f"{v:.3f}" if isinstance(v, float) else str(v) for v in rec])
+    out.print(tab)
+    for n in notes:
+        out.print(f"[yellow]note:[/] {escape(n)}")
+    out.print(f"wrote {sweep_dir / 'sensitivity.csv'} and {chart}")
+
+
 def verify_table(report: dict) -> Table:
     tab = Table(title=f"kneedyn verify: {report['model']} (Newmark dt = 1e-4 s vs minimal-coordinate reference)")
     cols = [("case", None, "{}"), ("stop", None, "{}"), ("Δflex [deg]", "d_flexion_deg", "{:.1e}"),

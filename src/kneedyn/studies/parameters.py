@@ -1,0 +1,72 @@
+"""Changing one model or load value by its dotted path, as sweeps and calibrations do.
+
+Paths: ``tibia.mass``, ``tibia.inertia``; ``ligaments.<NAME>.stiffness|prestrain|tibia_x|
+tibia_y|femur_x|femur_y``; ``start.femur_x|tibia_x``; ``femur_profile.c<k>``,
+``tibia_profile.c<k>`` (the x^k coefficient); ``load.amplitude|duration|decay``. Every change
+returns new frozen objects; the base model is never touched.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+from ..errors import InputError
+from ..model.knee import KneeModel
+
+LOAD_FIELDS = ("amplitude", "duration", "decay")
+LIGAMENT_FIELDS = ("stiffness", "prestrain", "tibia_x", "tibia_y", "femur_x", "femur_y")
+
+
+def base_value(model: KneeModel, load: dict[str, Any], path: str) -> float:
+    """The current value at ``path`` (SI)."""
+    head, *rest = path.split(".")
+    if head == "load" and len(rest) == 1 and rest[0] in LOAD_FIELDS:
+        return float(load.get(rest[0], 4.73 if rest[0] == "decay" else 0.0))
+    if head == "tibia" and rest in (["mass"], ["inertia"]):
+        return getattr(model.tibia, rest[0])
+    if head == "start" and rest in (["femur_x"], ["tibia_x"]):
+        return getattr(model.start, rest[0])
+    if head in ("femur_profile", "tibia_profile") and len(rest) == 1 and rest[0][:1] == "c" and rest[0][1:].isdigit():
+        coeffs = getattr(model, head).coefficients
+        k = int(rest[0][1:])
+        return coeffs[k] if k < len(coeffs) else 0.0
+    if head == "ligaments" and len(rest) == 2 and rest[1] in LIGAMENT_FIELDS:
+        lig = model.ligament(rest[0])
+        fld = rest[1]
+        if fld in ("stiffness", "prestrain"):
+            return getattr(lig, fld)
+        point = lig.tibia if fld.startswith("tibia") else lig.femur
+        return point[0] if fld.endswith("_x") else point[1]
+    raise InputError(path, "not a parameter path kneedyn can vary (see the sweep documentation for the list).")
+
+
+def with_value(model: KneeModel, load: dict[str, Any], path: str, value: float) -> tuple[KneeModel, dict[str, Any]]:
+    """(model, load) with ``path`` set to ``value``; checks the path like :func:`base_value`."""
+    base_value(model, load, path)  # validates the path
+    value = float(value)
+    head, *rest = path.split(".")
+    if head == "load":
+        return model, {**load, rest[0]: value}
+    if head == "tibia":
+        return model.replace(tibia=dataclasses.replace(model.tibia, **{rest[0]: value})), load
+    if head == "start":
+        return model.replace(start=dataclasses.replace(model.start, **{rest[0]: value})), load
+    if head in ("femur_profile", "tibia_profile"):
+        prof = getattr(model, head)
+        k = int(rest[0][1:])
+        coeffs = list(prof.coefficients) + [0.0] * max(0, k + 1 - len(prof.coefficients))
+        coeffs[k] = value
+        return model.replace(**{head: dataclasses.replace(prof, coefficients=tuple(coeffs))}), load
+    name, fld = rest
+    ligs = []
+    for lig in model.ligaments:
+        if lig.name == name:
+            if fld in ("stiffness", "prestrain"):
+                lig = dataclasses.replace(lig, **{fld: value})
+            else:
+                which = "tibia" if fld.startswith("tibia") else "femur"
+                x, y = getattr(lig, which)
+                lig = dataclasses.replace(lig, **{which: (value, y) if fld.endswith("_x") else (x, value)})
+        ligs.append(lig)
+    return model.replace(ligaments=tuple(ligs)), load

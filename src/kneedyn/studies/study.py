@@ -1,0 +1,260 @@
+"""Study files: the base model, the load, the solver, the parameters and the design.
+
+```toml
+[study]
+name = "sobol-attachments"
+model = { preset = "moeinzadeh1983" }        # or { file = "my_knee.toml" } (relative to this file)
+chunk_size = 25                              # runs per Dask task
+save_series = false                          # true: every run's full table to DIR/series/
+
+[load]
+shape = "rect"                               # rect | expsine
+amplitude = 60.0                             # N
+duration = 0.05                              # s
+
+[solver]                                     # any keyword of kneedyn.simulate
+t_end = 0.6
+stop_at_turning_point = true
+
+[design]
+method = "sobol"                             # grid | sobol | morris
+n = 64                                       # Saltelli base samples / Morris trajectories
+seed = 1983
+
+[parameters]
+"ligaments.AC.stiffness" = { relative = 0.2 }        # base value +- 20 %
+"ligaments.AC.tibia_x" = { bounds = [0.033, 0.038] } # m
+"load.amplitude" = { values = [20, 60, 100] }        # grid designs
+
+[outputs]
+summaries = ["peak_F_AC", "peak_N", "turning_time"]
+```
+"""
+
+from __future__ import annotations
+
+import hashlib
+import itertools
+import json
+import tomllib
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+import pandas as pd
+from pydantic import BaseModel, ConfigDict, ValidationError, model_validator
+
+from ..errors import InputError
+from ..model.knee import KneeModel
+from .parameters import base_value, with_value
+
+SUMMARY_SCALARS = ("peak_N", "min_N", "end_time", "end_flexion", "min_flexion", "turning_time", "turning_flexion",
+                   "reached_hyperextension", "contact_tension")
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+
+class ModelRef(_Strict):
+    preset: str | None = None
+    file: str | None = None
+
+    @model_validator(mode="after")
+    def _one(self) -> "ModelRef":
+        if (self.preset is None) == (self.file is None):
+            raise ValueError("give the base model as { preset = \"...\" } or { file = \"...\" }")
+        return self
+
+
+class StudySection(_Strict):
+    name: str
+    model: ModelRef = ModelRef(preset="moeinzadeh1983")
+    evaluator: Literal["knee", "ishigami"] = "knee"
+    chunk_size: int = 25
+    save_series: bool = False
+
+
+class LoadSection(_Strict):
+    shape: Literal["rect", "expsine"] = "rect"
+    amplitude: float = 60.0
+    duration: float = 0.05
+    decay: float = 4.73
+
+
+class SolverSection(_Strict):
+    t_end: float = 0.6
+    dt: float = 1e-4
+    stop_flexion_deg: float | None = -6.0
+    stop_at_turning_point: bool = True
+    turning_tolerance_deg: float = 2.0
+    unilateral: bool = False
+
+
+class DesignSection(_Strict):
+    method: Literal["grid", "sobol", "morris"] = "grid"
+    n: int = 64
+    seed: int = 1983
+    calc_second_order: bool = False
+    levels: int = 4
+
+
+class ParamSpec(_Strict):
+    values: list[float] | None = None
+    bounds: tuple[float, float] | None = None
+    relative: float | None = None
+    delta: float | None = None
+
+    @model_validator(mode="after")
+    def _one(self) -> "ParamSpec":
+        given = [k for k in ("values", "bounds", "relative", "delta") if getattr(self, k) is not None]
+        if len(given) != 1:
+            raise ValueError("give exactly one of values, bounds, relative, delta")
+        return self
+
+
+class OutputSection(_Strict):
+    summaries: list[str] = ["peak_F_AC", "peak_F_PC", "peak_F_LC", "peak_F_MC", "peak_N", "turning_time",
+                            "turning_flexion", "end_flexion", "reached_hyperextension"]
+
+
+class StudySpec(_Strict):
+    study: StudySection
+    load: LoadSection = LoadSection()
+    solver: SolverSection = SolverSection()
+    design: DesignSection = DesignSection()
+    parameters: dict[str, ParamSpec]
+    outputs: OutputSection = OutputSection()
+
+
+class Study:
+    """A validated study: spec, base model, parameter bounds and the design matrix."""
+
+    def __init__(self, spec: StudySpec, base_dir: Path):
+        self.spec = spec
+        self.base_dir = base_dir
+        if spec.study.chunk_size < 1:
+            raise InputError("study.chunk_size", "must be >= 1.")
+        if not spec.parameters:
+            raise InputError("parameters", "a study needs at least one parameter to vary.")
+        self.model = self._base_model() if spec.study.evaluator == "knee" else None
+        self.load = spec.load.model_dump()
+        self.names = list(spec.parameters)
+        self.bounds = {p: self._bounds(p, ps) for p, ps in spec.parameters.items()} if spec.design.method != "grid" else {}
+        self._check_outputs()
+        self.design = self._design()
+
+    # -- construction --------------------------------------------------------------
+    @classmethod
+    def from_file(cls, path: str | Path) -> "Study":
+        path = Path(path)
+        if not path.is_file():
+            raise InputError(str(path), "the study file does not exist.")
+        try:
+            data = tomllib.loads(path.read_text())
+        except tomllib.TOMLDecodeError as exc:
+            raise InputError(str(path), f"not valid TOML ({exc}).") from None
+        return cls.from_dict(data, path.parent)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any], base_dir: Path = Path(".")) -> "Study":
+        try:
+            spec = StudySpec.model_validate(data)
+        except ValidationError as exc:
+            err = sorted(exc.errors(), key=lambda e: e["type"] != "extra_forbidden")[0]
+            where = ".".join(str(p) for p in err["loc"]) or "study"
+            msg = {"missing": "this required field is missing.", "extra_forbidden": "unknown field."}.get(
+                err["type"], err["msg"].removeprefix("Value error, ") + ".")
+            raise InputError(where, msg) from None
+        return cls(spec, base_dir)
+
+    def _base_model(self) -> KneeModel:
+        from ..presets import load_model, load_preset
+
+        ref = self.spec.study.model
+        if ref.preset is not None:
+            return load_preset(ref.preset)
+        p = Path(ref.file)
+        return load_model(p if p.is_absolute() else self.base_dir / p)
+
+    def _bounds(self, path: str, ps: ParamSpec) -> tuple[float, float]:
+        if ps.values is not None:
+            raise InputError(f"parameters.{path}", f"a {self.spec.design.method} design needs bounds, relative or delta, not values.")
+        if ps.bounds is not None:
+            lo, hi = ps.bounds
+        else:
+            base = self._base(path)
+            half = abs(base) * ps.relative if ps.relative is not None else ps.delta
+            lo, hi = base - half, base + half
+        if not (np.isfinite(lo) and np.isfinite(hi) and lo < hi):
+            raise InputError(f"parameters.{path}", f"the bounds must satisfy lower < upper, got [{lo}, {hi}] "
+                             "(a relative range of a zero base value is empty: give bounds or delta).")
+        return float(lo), float(hi)
+
+    def _base(self, path: str) -> float:
+        if self.model is None:
+            raise InputError(f"parameters.{path}", "the ishigami evaluator needs bounds.")
+        try:
+            return base_value(self.model, self.load, path)
+        except InputError as exc:
+            raise InputError(f"parameters.{path}", str(exc).split(": ", 1)[-1]) from None
+
+    def _check_outputs(self) -> None:
+        if self.spec.study.evaluator == "ishigami":
+            return
+        for p in self.names:
+            self._base(p)
+        known = set(SUMMARY_SCALARS) | {f"peak_F_{l.name}" for l in self.model.ligaments} | {f"t_peak_F_{l.name}" for l in self.model.ligaments}
+        for out in self.spec.outputs.summaries:
+            if out not in known:
+                raise InputError("outputs.summaries", f"unknown output {out!r}; choose from {', '.join(sorted(known))}.")
+
+    def _design(self) -> np.ndarray:
+        d = self.spec.design
+        if d.method == "grid":
+            axes = []
+            for p, ps in self.spec.parameters.items():
+                if ps.values is None:
+                    raise InputError(f"parameters.{p}", "a grid design needs a list of values.")
+                axes.append(ps.values)
+            return np.array(list(itertools.product(*axes)), dtype=float)
+        problem = self.problem()
+        if d.method == "sobol":
+            from SALib.sample import sobol
+
+            return sobol.sample(problem, d.n, calc_second_order=d.calc_second_order, seed=d.seed)
+        from SALib.sample import morris
+
+        return morris.sample(problem, d.n, num_levels=d.levels, seed=d.seed)
+
+    # -- use -------------------------------------------------------------------------
+    def problem(self) -> dict[str, Any]:
+        """The SALib problem dictionary."""
+        return {"num_vars": len(self.names), "names": self.names, "bounds": [list(self.bounds[n]) for n in self.names]}
+
+    @property
+    def n_runs(self) -> int:
+        return int(self.design.shape[0])
+
+    def design_frame(self) -> pd.DataFrame:
+        df = pd.DataFrame(self.design, columns=self.names)
+        df.insert(0, "run_id", np.arange(self.n_runs, dtype=np.int64))
+        return df
+
+    def to_json(self) -> str:
+        return json.dumps(self.spec.model_dump(mode="json"), sort_keys=True)
+
+    def fingerprint(self) -> str:
+        """Hash of the spec, the base model and the design: a resumed sweep must match it."""
+        h = hashlib.sha256(self.to_json().encode())
+        if self.model is not None:
+            h.update(json.dumps(self.model.to_dict(), sort_keys=True, default=str).encode())
+        h.update(np.ascontiguousarray(self.design).tobytes())
+        return h.hexdigest()[:16]
+
+    def case(self, values: np.ndarray) -> tuple[KneeModel, dict[str, Any]]:
+        """Model and load spec for one design row."""
+        model, load = self.model, dict(self.load)
+        for path, v in zip(self.names, values):
+            model, load = with_value(model, load, path, v)
+        return model, load

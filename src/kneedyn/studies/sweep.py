@@ -1,0 +1,227 @@
+"""Parameter sweeps on Dask: local worker processes or an existing scheduler.
+
+A sweep writes into one directory:
+
+- ``study.json``: the study spec, its fingerprint, the base model's parameters, the solver
+  settings and the package version;
+- ``design.parquet``: ``run_id`` and the parameter values of every run (SI);
+- ``runs/part-NNNNNN.parquet``: one file per chunk of runs, one row per run: ``run_id``, the
+  parameters, the summaries, ``status``, ``ok`` and ``error``. A chunk's file is written by the
+  client, atomically, once its task is done: a stopped sweep resumes (``resume=True``) with the
+  chunks that have no file, and a task that Dask reruns after losing a worker rewrites the same
+  file with the same rows, so no row is lost or duplicated;
+- ``series/run-NNNNNN.parquet``: the full table of each run, only with ``save_series``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+import pandas as pd
+
+from .._version import __version__
+from ..errors import InputError, KneedynError
+from ..model.knee import KneeModel
+from ..model.loads import ExpSinePulse, RectangularPulse
+from .study import Study
+
+BOOL_OUTPUTS = ("reached_hyperextension", "contact_tension")
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """Everything a worker needs to evaluate runs (shipped once to every worker)."""
+
+    model: KneeModel | None
+    load: dict[str, Any]
+    names: tuple[str, ...]
+    solver: dict[str, Any]
+    evaluator: str
+    outputs: tuple[str, ...]
+    series_dir: str | None
+
+
+def _pulse(load: dict[str, Any]):
+    if load["shape"] == "rect":
+        return RectangularPulse(load["amplitude"], load["duration"])
+    return ExpSinePulse(load["amplitude"], load["duration"], decay=load["decay"])
+
+
+def evaluate_run(rs: RunSpec, run_id: int, values: np.ndarray) -> dict[str, Any]:
+    """One run's row; failures become a row with ``ok = False`` and the reason."""
+    from ..simulate import integrate, simulate
+    from ..solve.result import summarize
+    from .parameters import with_value
+
+    row: dict[str, Any] = {"run_id": int(run_id), **{n: float(v) for n, v in zip(rs.names, values)}}
+    if rs.evaluator == "ishigami":
+        from SALib.test_functions import Ishigami
+
+        row.update(y=float(Ishigami.evaluate(np.asarray(values, dtype=float)[None, :])[0]), status="END_TIME", ok=True, error="")
+        return row
+    try:
+        model, load = rs.model, dict(rs.load)
+        for path, v in zip(rs.names, values):
+            model, load = with_value(model, load, path, v)
+        pulse = _pulse(load)
+        if rs.series_dir is not None:
+            res = simulate(model, force=pulse, throw=False, **rs.solver)
+            res.save(Path(rs.series_dir) / f"run-{run_id:06d}.parquet")
+            summ, status, message = res.summary(), res.metadata["status"], res.message
+        else:
+            raw = integrate(model, force=pulse, **rs.solver)
+            names = [l.name for l in model.ligaments]
+            summ = summarize(raw.time, raw.flexion_deg, raw.Z[:, 3], {n: raw.LF[:, k] for k, n in enumerate(names)},
+                             raw.status.name, raw.turning())
+            status, message = raw.status.name, raw.message
+        ok = status in ("END_TIME", "FLEXION_LIMIT", "TURNING_POINT")
+        row.update({k: summ.get(k) for k in rs.outputs})
+        row.update(status=status, ok=ok, error="" if ok else message)
+    except KneedynError as exc:
+        row.update({k: None for k in rs.outputs})
+        row.update(status="INPUT_ERROR", ok=False, error=str(exc))
+    return row
+
+
+def run_chunk(rs: RunSpec, run_ids: np.ndarray, values: np.ndarray) -> pd.DataFrame:
+    """Evaluate a chunk of runs (a Dask task)."""
+    rows = [evaluate_run(rs, int(i), v) for i, v in zip(run_ids, values)]
+    return rows_frame(rows, rs)
+
+
+def rows_frame(rows: list[dict[str, Any]], rs: RunSpec) -> pd.DataFrame:
+    """Rows with one fixed schema, whatever the chunk held (so parts concatenate)."""
+    df = pd.DataFrame(rows)
+    outputs = ("y",) if rs.evaluator == "ishigami" else rs.outputs
+    for col in outputs:
+        if col not in df:
+            df[col] = None
+        df[col] = df[col].astype("boolean") if col in BOOL_OUTPUTS else pd.to_numeric(df[col], errors="coerce").astype("float64")
+    df["run_id"] = df["run_id"].astype("int64")
+    df["ok"] = df["ok"].astype(bool)
+    df["status"] = df["status"].astype(str)
+    df["error"] = df["error"].astype(str)
+    return df[["run_id", *rs.names, *outputs, "status", "ok", "error"]]
+
+
+@dataclass
+class SweepStats:
+    total_runs: int
+    computed_runs: int
+    skipped_runs: int
+    failed_runs: int
+    elapsed_s: float
+
+    @property
+    def rate(self) -> float:
+        return self.computed_runs / self.elapsed_s if self.elapsed_s > 0 else float("nan")
+
+
+def read_runs(out_dir: str | Path) -> pd.DataFrame:
+    """All rows written so far, ordered by ``run_id``."""
+    parts = sorted((Path(out_dir) / "runs").glob("part-*.parquet"))
+    if not parts:
+        return pd.DataFrame()
+    return pd.concat([pd.read_parquet(p) for p in parts], ignore_index=True).sort_values("run_id", ignore_index=True)
+
+
+def _prepare_dir(study: Study, out: Path, resume: bool) -> None:
+    meta_path = out / "study.json"
+    fp = study.fingerprint()
+    if meta_path.exists():
+        old = json.loads(meta_path.read_text())
+        if not resume:
+            raise InputError("--out", f"{out} already holds a sweep; use --resume to continue it or choose another directory.")
+        if old.get("fingerprint") != fp:
+            raise InputError("--resume", f"{out} holds a different study (fingerprint {old.get('fingerprint')} vs {fp}); "
+                             "a resumed sweep must use the same study file.")
+        return
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "runs").mkdir(exist_ok=True)
+    meta = {"package": "kneedyn", "version": __version__, "fingerprint": fp, "study": json.loads(study.to_json()),
+            "n_runs": study.n_runs, "parameters": study.names,
+            "problem": study.problem() if study.bounds else None,
+            "base_model": study.model.to_dict() if study.model is not None else None,
+            "units": {"time": "s", "force": "N", "angle": "deg", "length": "m"}}
+    study.design_frame().to_parquet(out / "design.parquet", index=False)
+    tmp = meta_path.with_suffix(".tmp")
+    tmp.write_text(json.dumps(meta, indent=2, sort_keys=True, default=str))
+    os.replace(tmp, meta_path)
+
+
+def run_sweep(
+    study: Study,
+    out_dir: str | Path,
+    *,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    resume: bool = False,
+    progress: Callable[[int, int, int], None] | None = None,
+) -> SweepStats:
+    """Run every missing chunk of ``study`` on Dask and stream the rows into ``out_dir``.
+
+    ``scheduler``: address of an existing Dask scheduler (``tcp://host:port``); otherwise a
+    :class:`dask.distributed.LocalCluster` of ``workers`` processes (default: all cores) is
+    started and closed. ``progress(done, failed, total)`` is called after every chunk.
+    """
+    from dask.distributed import Client, LocalCluster, as_completed
+
+    out = Path(out_dir)
+    _prepare_dir(study, out, resume)
+    cs = study.spec.study.chunk_size
+    n = study.n_runs
+    chunks = [(k, np.arange(k * cs, min((k + 1) * cs, n))) for k in range((n + cs - 1) // cs)]
+    done = {int(p.stem.split("-")[1]) for p in (out / "runs").glob("part-*.parquet")}
+    todo = [(k, ids) for k, ids in chunks if k not in done]
+    prior = read_runs(out) if done else pd.DataFrame()
+    skipped = len(prior)
+    failed = int((~prior["ok"]).sum()) if skipped else 0
+    series_dir = None
+    if study.spec.study.save_series:
+        series_dir = str((out / "series").resolve())
+        Path(series_dir).mkdir(exist_ok=True)
+    rs = RunSpec(study.model, study.load, tuple(study.names), study.spec.solver.model_dump(), study.spec.study.evaluator,
+                 tuple(study.spec.outputs.summaries), series_dir)
+    if study.model is not None:  # compile (or load) the kernel here once, before workers start
+        evaluate_run(rs, -1, study.design[0])
+    t0 = time.perf_counter()
+    computed = 0
+    if progress is not None:
+        progress(skipped, failed, n)
+    if not todo:
+        return SweepStats(n, 0, skipped, failed, 0.0)
+    cluster = None
+    if scheduler is None:
+        cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1, processes=True,
+                               dashboard_address=None, host="127.0.0.1")
+        client = Client(cluster)
+    else:
+        client = Client(scheduler)
+    try:
+        rs_future = client.scatter(rs, broadcast=True, hash=False)
+        fp = study.fingerprint()
+        futures = [client.submit(run_chunk, rs_future, ids, study.design[ids], key=f"kneedyn-{fp}-chunk-{k}",
+                                 retries=3, pure=False) for k, ids in todo]
+        index = {f.key: k for f, (k, _) in zip(futures, todo)}
+        for fut, frame in as_completed(futures, with_results=True):
+            k = index[fut.key]
+            path = out / "runs" / f"part-{k:06d}.parquet"
+            tmp = path.with_suffix(".tmp")
+            frame.to_parquet(tmp, index=False)
+            os.replace(tmp, path)
+            computed += len(frame)
+            failed += int((~frame["ok"]).sum())
+            fut.release()
+            if progress is not None:
+                progress(skipped + computed, failed, n)
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+    return SweepStats(n, computed, skipped, failed, time.perf_counter() - t0)

@@ -1,0 +1,156 @@
+"""Sweeps on a real Dask LocalCluster on loopback: completion, worker loss, resume, SALib."""
+
+import os
+import signal
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import pytest
+from dask.distributed import Client, LocalCluster
+
+import kneedyn
+from kneedyn.errors import InputError
+from kneedyn.studies.sensitivity import analyze
+from kneedyn.studies.study import Study
+from kneedyn.studies.sweep import read_runs, run_sweep
+
+EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
+
+
+def grid_study(**over):
+    d = {
+        "study": {"name": "grid", "chunk_size": 4},
+        "load": {"shape": "rect", "amplitude": 60.0, "duration": 0.05},
+        "solver": {"t_end": 0.3, "stop_at_turning_point": True},
+        "design": {"method": "grid"},
+        "parameters": {"load.amplitude": {"values": [20.0, 60.0, 100.0, 140.0]},
+                       "ligaments.AC.stiffness": {"values": [24e6, 30e6, 36e6]}},
+        "outputs": {"summaries": ["peak_F_AC", "peak_N", "turning_time", "reached_hyperextension"]},
+    }
+    for k, v in over.items():
+        d[k] = {**d.get(k, {}), **v}
+    return Study.from_dict(d)
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None, host="127.0.0.1") as c:
+        yield c
+
+
+def test_small_grid_sweep_completes_and_matches_simulate(tmp_path, cluster):
+    study = grid_study()
+    stats = run_sweep(study, tmp_path, scheduler=cluster.scheduler_address)
+    runs = read_runs(tmp_path)
+    assert stats.computed_runs == 12 and len(runs) == 12 and runs["ok"].all()
+    assert list(runs["run_id"]) == list(range(12))
+    row = runs[(runs["load.amplitude"] == 60.0) & (runs["ligaments.AC.stiffness"] == 30e6)].iloc[0]
+    direct = kneedyn.simulate(kneedyn.load_preset("moeinzadeh1983"), force=kneedyn.RectangularPulse(60.0, 0.05),
+                              t_end=0.3, stop_at_turning_point=True).summary()
+    assert row["peak_F_AC"] == direct["peak_F_AC"]  # bit for bit
+    assert row["turning_time"] == direct["turning_time"]
+    # a larger ACL stiffness carries more force at the same load
+    a = runs[runs["load.amplitude"] == 60.0].sort_values("ligaments.AC.stiffness")["peak_F_AC"].to_numpy()
+    assert a[0] < a[1] < a[2]
+
+
+def test_killing_a_worker_loses_and_duplicates_no_row(tmp_path, cluster):
+    study = grid_study(study={"chunk_size": 1})
+    killed = []
+
+    def kill_one(done, failed, total):
+        if done >= 2 and not killed:
+            with Client(cluster.scheduler_address) as c:
+                pids = c.run(os.getpid)
+            pid = sorted(pids.values())[0]
+            os.kill(pid, signal.SIGKILL)
+            killed.append(pid)
+
+    run_sweep(study, tmp_path, scheduler=cluster.scheduler_address, progress=kill_one)
+    assert killed
+    runs = read_runs(tmp_path)
+    assert sorted(runs["run_id"]) == list(range(study.n_runs))
+    assert runs["run_id"].is_unique and runs["ok"].all()
+
+
+def test_resume_computes_only_the_missing_runs(tmp_path, cluster):
+    study = grid_study(study={"chunk_size": 2})
+
+    def stop_after_two(done, failed, total):
+        if done >= 4:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        run_sweep(study, tmp_path, scheduler=cluster.scheduler_address, progress=stop_after_two)
+    parts = {p: p.stat().st_mtime_ns for p in (tmp_path / "runs").glob("part-*.parquet")}
+    done = len(read_runs(tmp_path))
+    assert 4 <= done < study.n_runs
+    with pytest.raises(InputError, match="already holds a sweep"):
+        run_sweep(study, tmp_path, scheduler=cluster.scheduler_address)
+    stats = run_sweep(study, tmp_path, scheduler=cluster.scheduler_address, resume=True)
+    assert stats.skipped_runs == done and stats.computed_runs == study.n_runs - done
+    for p, mtime in parts.items():
+        assert p.stat().st_mtime_ns == mtime  # nothing recomputed
+    assert sorted(read_runs(tmp_path)["run_id"]) == list(range(study.n_runs))
+    again = run_sweep(study, tmp_path, scheduler=cluster.scheduler_address, resume=True)
+    assert again.computed_runs == 0
+
+
+def test_failed_runs_are_recorded_and_the_sweep_goes_on(tmp_path, cluster):
+    study = grid_study(parameters={"tibia.mass": {"values": [2.2, -1.0]}, "load.amplitude": {"values": [60.0]},
+                                   "ligaments.AC.stiffness": {"values": [30e6]}})
+    stats = run_sweep(study, tmp_path, scheduler=cluster.scheduler_address)
+    runs = read_runs(tmp_path)
+    assert stats.failed_runs == 1 and len(runs) == 2
+    bad = runs[~runs["ok"]].iloc[0]
+    assert bad["status"] == "INPUT_ERROR" and "tibia.mass" in bad["error"]
+    assert np.isnan(bad["peak_F_AC"])
+
+
+def test_salib_plumbing_on_the_ishigami_function(tmp_path, cluster):
+    """Known Sobol indices (Ishigami a = 7, b = 0.1) through design -> Dask -> Parquet -> SALib."""
+    pi = float(np.pi)
+    study = Study.from_dict({
+        "study": {"name": "ishigami", "evaluator": "ishigami", "chunk_size": 512},
+        "design": {"method": "sobol", "n": 1024, "seed": 7},
+        "parameters": {f"x{i}": {"bounds": [-pi, pi]} for i in (1, 2, 3)},
+    })
+    run_sweep(study, tmp_path, scheduler=cluster.scheduler_address)
+    table, notes = analyze(tmp_path)
+    t = table.set_index("parameter")
+    s1 = {"x1": 0.3139, "x2": 0.4424, "x3": 0.0}
+    st = {"x1": 0.5576, "x2": 0.4424, "x3": 0.2437}
+    for p in s1:
+        assert t.loc[p, "S1"] == pytest.approx(s1[p], abs=0.05)
+        assert t.loc[p, "ST"] == pytest.approx(st[p], abs=0.05)
+
+
+def test_example_sobol_study_runs_end_to_end(tmp_path, cluster):
+    """The shipped example, with n = 4 base samples to keep CI short (40 runs)."""
+    from typer.testing import CliRunner
+
+    from kneedyn.cli import app
+
+    text = (EXAMPLES / "sobol_attachments.toml").read_text().replace("n = 256 ", "n = 4 ")
+    assert tomllib.loads(text)["design"]["n"] == 4
+    f = tmp_path / "study.toml"
+    f.write_text(text)
+    out = tmp_path / "out"
+    runner = CliRunner()
+    res = runner.invoke(app, ["sweep", str(f), "--scheduler", cluster.scheduler_address, "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    assert len(read_runs(out)) == 40
+    res = runner.invoke(app, ["sensitivity", str(out)])
+    assert res.exit_code == 0, res.output
+    assert (out / "sensitivity.csv").is_file() and (out / "sensitivity.png").stat().st_size > 5000
+
+
+def test_bad_study_files_name_the_field(tmp_path):
+    with pytest.raises(InputError, match=r"parameters\.ligaments\.XX\.stiffness: the model has no ligament .XX."):
+        grid_study(parameters={"ligaments.XX.stiffness": {"values": [1.0]}})
+    with pytest.raises(InputError, match="outputs.summaries: unknown output 'peak_F_ZZ'"):
+        grid_study(outputs={"summaries": ["peak_F_ZZ"]})
+    with pytest.raises(InputError, match="zero base value"):
+        Study.from_dict({"study": {"name": "x"}, "design": {"method": "sobol", "n": 4},
+                         "parameters": {"ligaments.LC.tibia_x": {"relative": 0.2}}})
