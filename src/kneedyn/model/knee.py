@@ -152,6 +152,17 @@ def add_ligament_loads(law, par, tib, fem, l0, x0, y0, a, q, dq, force, length):
 
 
 @jit
+def ligament_state(law, par, tib, fem, l0, x0, y0, a, force, length):
+    """Each ligament's tension [N] and length [m] at a pose, without the derivatives."""
+    ca = math.cos(a)
+    sa = math.sin(a)
+    for m in range(law.shape[0]):
+        L = attachment_geometry(tib[m], fem[m], x0, y0, ca, sa)[4]
+        force[m] = law_force(law[m], par[m], L, l0[m])[0]
+        length[m] = L
+
+
+@jit
 def add_external_load(fext, mext, a, q, dq):
     """Force fext [N] along -x' through the centre of mass, moment mext [N m]; + extends."""
     ca = math.cos(a)

@@ -69,8 +69,13 @@ class PolynomialProfile:
         return np.asarray(self.coefficients, dtype=np.float64)
 
     def evaluate(self, x: float) -> tuple[float, float, float]:
-        """Value [m], slope [-] and second derivative [1/m] at ``x`` [m]."""
-        f, d1, d2, _ = poly_derivs(self.array, float(x))
+        """Value [m], slope [-] and second derivative [1/m] at ``x`` [m].
+
+        One-off evaluations run :func:`poly_derivs`'s own Python source (``py_func``): the
+        same algebra, without starting the compiler in processes that never step a model
+        (a sweep's client, a model-file check).
+        """
+        f, d1, d2, _ = poly_derivs.py_func(self.array, float(x))
         return f, d1, d2
 
     def curvature(self, x: float) -> float:

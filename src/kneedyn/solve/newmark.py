@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 from .._jit import jit
 
-from ..model.knee import contact_constraints, tibia_loads
+from ..model.knee import contact_constraints, ligament_state, tibia_loads
 from ..model.loads import load_value
 from .status import Status
 
@@ -249,7 +249,7 @@ def newmark_run(m, dom_f, dom_t, fload, mload, z0, dt, nsteps, alpha_stop, stop_
         if unilateral and z[3] < 0.0:
             return _TENSION, n, n + 1, z[3], turn_row
         # ligament state at the converged point
-        tibia_loads(m[0], m[3], m[4], m[5], m[6], m[7], z[0], z[1], z[2], z[3], z[4], fe, me, q, dq, force, length)
+        ligament_state(m[3], m[4], m[5], m[6], m[7], z[0], z[1], z[2], force, length)
         for i in range(6):
             Z[n + 1, i] = z[i]
         for i in range(3):

@@ -123,12 +123,14 @@ class SweepStats:
         return self.computed_runs / self.elapsed_s if self.elapsed_s > 0 else float("nan")
 
 
-def read_runs(out_dir: str | Path) -> pd.DataFrame:
-    """All rows written so far, ordered by ``run_id``."""
+def read_runs(out_dir: str | Path, columns: list[str] | None = None) -> pd.DataFrame:
+    """All rows written so far, ordered by ``run_id`` (only ``columns`` if given)."""
     parts = sorted((Path(out_dir) / "runs").glob("part-*.parquet"))
     if not parts:
         return pd.DataFrame()
-    return pd.concat([pd.read_parquet(p) for p in parts], ignore_index=True).sort_values("run_id", ignore_index=True)
+    cols = None if columns is None else ["run_id", *[c for c in columns if c != "run_id"]]
+    frames = [pd.read_parquet(p, columns=cols) for p in parts]
+    return pd.concat(frames, ignore_index=True).sort_values("run_id", ignore_index=True)
 
 
 def _prepare_dir(study: Study, out: Path, resume: bool) -> None:
@@ -179,7 +181,7 @@ def run_sweep(
     chunks = [(k, np.arange(k * cs, min((k + 1) * cs, n))) for k in range((n + cs - 1) // cs)]
     done = {int(p.stem.split("-")[1]) for p in (out / "runs").glob("part-*.parquet")}
     todo = [(k, ids) for k, ids in chunks if k not in done]
-    prior = read_runs(out) if done else pd.DataFrame()
+    prior = read_runs(out, columns=["ok"]) if done else pd.DataFrame()
     skipped = len(prior)
     failed = int((~prior["ok"]).sum()) if skipped else 0
     series_dir = None
@@ -188,8 +190,6 @@ def run_sweep(
         Path(series_dir).mkdir(exist_ok=True)
     rs = RunSpec(study.model, study.load, tuple(study.names), study.spec.solver.model_dump(), study.spec.study.evaluator,
                  tuple(study.spec.outputs.summaries), series_dir)
-    if study.model is not None:  # compile (or load) the kernel here once, before workers start
-        evaluate_run(rs, -1, study.design[0])
     t0 = time.perf_counter()
     computed = 0
     if progress is not None:
@@ -206,11 +206,24 @@ def run_sweep(
     try:
         rs_future = client.scatter(rs, broadcast=True, hash=False)
         fp = study.fingerprint()
-        futures = [client.submit(run_chunk, rs_future, ids, study.design[ids], key=f"kneedyn-{fp}-chunk-{k}",
-                                 retries=3, pure=False) for k, ids in todo]
-        index = {f.key: k for f, (k, _) in zip(futures, todo)}
-        for fut, frame in as_completed(futures, with_results=True):
-            k = index[fut.key]
+        pending = iter(todo)
+        keys: dict[str, int] = {}
+
+        def submit(k: int, ids: np.ndarray):
+            fut = client.submit(run_chunk, rs_future, ids, study.design[ids], key=f"kneedyn-{fp}-chunk-{k}",
+                                retries=3, pure=False)
+            keys[fut.key] = k
+            return fut
+
+        # The first chunk runs alone: one worker compiles the kernel (or loads Numba's cache)
+        # and the others then load the cache instead of compiling it again. After it, a
+        # bounded window of chunks stays in flight, so the client's memory does not grow with
+        # the size of the sweep.
+        window = 4 * max(1, sum(client.nthreads().values()))
+        first = [submit(*next(pending))]
+        ac = as_completed(first, with_results=True)
+        for fut, frame in ac:
+            k = keys.pop(fut.key)
             path = out / "runs" / f"part-{k:06d}.parquet"
             tmp = path.with_suffix(".tmp")
             frame.to_parquet(tmp, index=False)
@@ -218,6 +231,12 @@ def run_sweep(
             computed += len(frame)
             failed += int((~frame["ok"]).sum())
             fut.release()
+            del frame
+            while ac.count() < window:
+                nxt = next(pending, None)
+                if nxt is None:
+                    break
+                ac.add(submit(*nxt))
             if progress is not None:
                 progress(skipped + computed, failed, n)
     finally:

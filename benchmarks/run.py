@@ -1,0 +1,118 @@
+"""kneedyn benchmark: prints figures, asserts nothing.
+
+    .venv/bin/python benchmarks/run.py            # kernel, reference, 1,000-run sweep
+    .venv/bin/python benchmarks/run.py --runs 10000
+
+1. one 0.5 s paper case (rectangular 60 N, 0.05 s) at dt = 1e-4 s (5,000 steps) with the
+   compiled kernel, after warm-up: the stepper alone and the full ``simulate`` (table included);
+2. the same case with the minimal-coordinate reference solver at its verification tolerance,
+   producing the same table on the same time grid;
+3. a sweep (the shipped Sobol study, ``n`` chosen for the requested number of runs) on a Dask
+   LocalCluster with one worker process per core: runs per second, ms per run, client memory.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import statistics
+import sys
+import tempfile
+import time
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import psutil
+
+import kneedyn
+from kneedyn.simulate import integrate
+from kneedyn.solve.reference import simulate_reference
+from kneedyn.studies.sweep import read_runs
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def timed(fn, repeat):
+    times = []
+    for _ in range(repeat):
+        t = time.perf_counter()
+        out = fn()
+        times.append(time.perf_counter() - t)
+    return statistics.median(times), min(times), out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--runs", type=int, default=1000, help="runs in the sweep (a multiple of 10)")
+    ap.add_argument("--workers", type=int, default=os.cpu_count())
+    ap.add_argument("--json", type=Path, default=None, help="also write the figures here")
+    args = ap.parse_args()
+
+    model = kneedyn.load_preset("moeinzadeh1983")
+    pulse = kneedyn.RectangularPulse(60.0, 0.05)
+    kneedyn.simulate(model, force=pulse, t_end=0.5)  # warm-up: compile or load the cache
+    simulate_reference(model, force=pulse, t_end=0.01)
+
+    k_med, k_min, raw = timed(lambda: integrate(model, force=pulse, t_end=0.5), 30)
+    s_med, s_min, res = timed(lambda: kneedyn.simulate(model, force=pulse, t_end=0.5), 30)
+    r_med, r_min, ref = timed(lambda: simulate_reference(model, force=pulse, t_eval=res.table["time"].to_numpy()), 3)
+    dflex = float(np.abs(res.table["flexion"] - ref.table["flexion"]).max())
+    figures = {
+        "steps": raw.rows - 1,
+        "newton_iterations": int(raw.IT.sum()),
+        "kernel_ms_median": k_med * 1e3, "kernel_ms_min": k_min * 1e3,
+        "simulate_ms_median": s_med * 1e3,
+        "reference_ms_median": r_med * 1e3,
+        "speed_ratio_kernel_vs_reference": r_med / k_med,
+        "speed_ratio_simulate_vs_reference": r_med / s_med,
+        "max_abs_dflexion_deg": dflex,
+    }
+    print(f"one 0.5 s case, {raw.rows - 1} steps, {int(raw.IT.sum())} Newton iterations")
+    print(f"  kernel (integrate)          {k_med * 1e3:8.2f} ms median  ({k_min * 1e3:.2f} min)")
+    print(f"  simulate (with table)       {s_med * 1e3:8.2f} ms median")
+    print(f"  reference (DOP853, rtol 1e-11, same table)  {r_med * 1e3:8.2f} ms median")
+    print(f"  speed ratio reference/kernel   {r_med / k_med:6.1f}x   (reference/simulate {r_med / s_med:.1f}x); "
+          f"max |d flexion| = {dflex:.2e} deg")
+
+    text = (ROOT / "examples" / "sobol_attachments.toml").read_text()
+    n_base = max(1, args.runs // 10)
+    text = text.replace("n = 256 ", f"n = {n_base} ")
+    assert tomllib.loads(text)["design"]["n"] == n_base
+    with tempfile.TemporaryDirectory() as tmp:
+        f = Path(tmp) / "study.toml"
+        f.write_text(text)
+        out = Path(tmp) / "out"
+        # the sweep runs as the user runs it, `kneedyn sweep`, in its own process: its resident
+        # memory (the client's, without the worker processes) is sampled every 0.2 s
+        cmd = [sys.executable, "-W", "ignore", "-m", "kneedyn.cli", "sweep", str(f), "--out", str(out), "--workers", str(args.workers)]
+        t = time.perf_counter()
+        proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        ps = psutil.Process(proc.pid)
+        peak = 0.0
+        while proc.poll() is None:
+            try:
+                peak = max(peak, ps.memory_info().rss / 2**20)
+            except psutil.NoSuchProcess:
+                break
+            time.sleep(0.2)
+        wall = time.perf_counter() - t
+        runs = read_runs(out)
+    n_runs = len(runs)
+    figures.update({
+        "sweep_runs": n_runs, "sweep_failed": int((~runs["ok"]).sum()) if n_runs else None, "sweep_workers": args.workers,
+        "sweep_wall_s": wall, "sweep_runs_per_s": n_runs / wall, "sweep_ms_per_run_wall": wall / max(n_runs, 1) * 1e3,
+        "client_peak_rss_mb": peak, "sweep_exit_code": proc.returncode,
+    })
+    print(f"sweep (kneedyn sweep, {args.workers} worker processes): {n_runs} runs, {figures['sweep_failed']} failed, "
+          f"{wall:.1f} s wall including start-up: {n_runs / wall:.1f} runs/s, {wall / max(n_runs, 1) * 1e3:.1f} ms per run")
+    print(f"  client peak resident memory {peak:.0f} MB (summaries kept; no series written)")
+    print(f"kneedyn {kneedyn.__version__}, Python {sys.version.split()[0]}, {os.cpu_count()} cores")
+    if args.json:
+        args.json.write_text(json.dumps(figures, indent=2))
+
+
+if __name__ == "__main__":
+    main()
