@@ -22,8 +22,8 @@ install: $(STAMP)
 
 ## demo: create .venv, install, and run the paper's rectangular 60 N, 0.05 s case
 demo: $(STAMP)
-	$(BIN)/kneedyn run --preset moeinzadeh1983 --pulse rect --amplitude 60 --duration 0.05 --t-end 0.6 --out demo-run.csv
-	$(BIN)/kneedyn run --preset moeinzadeh1983 --pulse expsine --amplitude 60 --duration 0.05 --t-end 0.6 --out demo-run-expsine.parquet
+	$(BIN)/kneedyn run --preset moeinzadeh1983 --pulse rect --amplitude 60 --duration 0.05 --t-end 0.6 --stop-at-turning --out demo-run.csv
+	$(BIN)/kneedyn run --preset moeinzadeh1983 --pulse expsine --amplitude 60 --duration 0.05 --t-end 0.6 --stop-at-turning --out demo-run-expsine.parquet
 
 ## test: install with the test extras and run the whole suite
 test: $(TSTAMP)

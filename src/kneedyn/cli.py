@@ -291,7 +291,8 @@ def sensitivity(
     plot: Annotated[Optional[Path], typer.Option(help="Bar chart file (default DIR/sensitivity.png).")] = None,
 ) -> None:
     """Sobol or Morris indices (SALib) of a finished sweep: a table and a bar chart."""
-    from .studies.sensitivity import analyze, plot_indices
+    from .solve.result import write_csv
+    from .studies.sensitivity import analyze, plot_indices, study_metadata
 
     try:
         table, notes = analyze(sweep_dir)
@@ -302,7 +303,7 @@ def sensitivity(
         for n in notes:
             out.print(f"[yellow]note:[/] {escape(n)}")
         fail("no output could be analysed.", code=1)
-    table.to_csv(sweep_dir / "sensitivity.csv", index=False, float_format="%.6g")
+    write_csv(table, sweep_dir / "sensitivity.csv", {"sweep": study_metadata(sweep_dir), "analysis": "SALib"})
     chart = plot_indices(table, plot or sweep_dir / "sensitivity.png")
     tab = Table(title=f"Sensitivity indices: {sweep_dir}")
     for col in table.columns:

@@ -49,6 +49,11 @@ def test_reports_are_written_and_self_contained(paper_out):
     for status in ("transcribed", "reconstructed", "assumed", "reading"):
         assert status in md and status in html
     assert "Moeinzadeh MH, Engin AE, Akkas N (1983)" in md
+    from kneedyn.solve.result import read_metadata
+
+    meta = read_metadata(out / "cases.csv")
+    assert meta["version"] == kneedyn.__version__ and meta["solver"]["dt_s"] == 1e-4
+    assert meta["model"]["tibia"]["mass_kg"] == 2.2
 
 
 def test_starting_configuration_and_ligament_statements_hold(paper_out):

@@ -50,6 +50,11 @@ def test_small_grid_sweep_completes_and_matches_simulate(tmp_path, cluster):
                               t_end=0.3, stop_at_turning_point=True).summary()
     assert row["peak_F_AC"] == direct["peak_F_AC"]  # bit for bit
     assert row["turning_time"] == direct["turning_time"]
+    from kneedyn.solve.result import read_metadata
+
+    meta = read_metadata(next((tmp_path / "runs").glob("part-*.parquet")))
+    assert meta["version"] == kneedyn.__version__ and meta["base_model"]["ligaments"]["AC"]["stiffness_N_per_m2"] == 30e6
+    assert meta["study"]["solver"]["dt"] == 1e-4 and meta["fingerprint"] == study.fingerprint()
     # a larger ACL stiffness carries more force at the same load
     a = runs[runs["load.amplitude"] == 60.0].sort_values("ligaments.AC.stiffness")["peak_F_AC"].to_numpy()
     assert a[0] < a[1] < a[2]

@@ -70,24 +70,56 @@ class Result:
     def save(self, path: str | Path) -> Path:
         """Write the table and metadata to ``.csv`` (metadata as a JSON comment line) or ``.parquet``."""
         path = Path(path)
-        meta = json.dumps(self.metadata, sort_keys=True, default=_json_default)
         suffix = path.suffix.lower()
-        if path.parent and not path.parent.exists():
-            path.parent.mkdir(parents=True, exist_ok=True)
-        if suffix == ".csv":
-            with path.open("w", newline="") as fh:
-                fh.write(f"# {METADATA_KEY}: {meta}\n")
-                self.table.to_csv(fh, index=False, float_format="%.12g")
-        elif suffix in (".parquet", ".pq"):
-            import pyarrow as pa
-            import pyarrow.parquet as pq
-
-            tab = pa.Table.from_pandas(self.table, preserve_index=False)
-            tab = tab.replace_schema_metadata({METADATA_KEY: meta})
-            pq.write_table(tab, path)
-        else:
+        if suffix not in (".csv", ".parquet", ".pq"):
             raise InputError("--out", f"the output file must end in .csv or .parquet, got {path.name!r}.")
+        path.parent.mkdir(parents=True, exist_ok=True)
+        if suffix == ".csv":
+            write_csv(self.table, path, self.metadata, float_format="%.12g")
+        else:
+            write_parquet(self.table, path, self.metadata)
         return path
+
+
+def _meta_json(metadata: dict[str, Any]) -> str:
+    return json.dumps(metadata, sort_keys=True, default=_json_default)
+
+
+def write_csv(df: pd.DataFrame, path: Path, metadata: dict[str, Any], float_format: str = "%.6g") -> Path:
+    """CSV whose first line is ``# kneedyn: <metadata JSON>`` (``pandas.read_csv(comment="#")`` skips it)."""
+    with Path(path).open("w", newline="") as fh:
+        fh.write(f"# {METADATA_KEY}: {_meta_json(metadata)}\n")
+        df.to_csv(fh, index=False, float_format=float_format)
+    return Path(path)
+
+
+def write_parquet(df: pd.DataFrame, path: Path, metadata: dict[str, Any]) -> Path:
+    """Parquet with the metadata JSON under the schema key ``kneedyn`` (pandas' own key kept)."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    tab = pa.Table.from_pandas(df, preserve_index=False)
+    tab = tab.replace_schema_metadata({**(tab.schema.metadata or {}), METADATA_KEY.encode(): _meta_json(metadata).encode()})
+    pq.write_table(tab, path)
+    return Path(path)
+
+
+def read_metadata(path: str | Path) -> dict[str, Any]:
+    """The metadata of a CSV or Parquet file written by kneedyn."""
+    path = Path(path)
+    if path.suffix.lower() == ".csv":
+        with path.open() as fh:
+            first = fh.readline()
+        prefix = f"# {METADATA_KEY}: "
+        if not first.startswith(prefix):
+            raise InputError(str(path), "not a kneedyn file (no metadata line).")
+        return json.loads(first[len(prefix):])
+    import pyarrow.parquet as pq
+
+    raw = (pq.read_schema(path).metadata or {}).get(METADATA_KEY.encode())
+    if raw is None:
+        raise InputError(str(path), "not a kneedyn file (no metadata).")
+    return json.loads(raw)
 
 
 def summarize(time: np.ndarray, flexion: np.ndarray, nforce: np.ndarray, ligament_forces: dict[str, np.ndarray],
@@ -130,23 +162,8 @@ def _json_default(obj: Any) -> Any:
 def read_result(path: str | Path) -> Result:
     """Read a file written by :meth:`Result.save`."""
     path = Path(path)
-    if path.suffix.lower() == ".csv":
-        with path.open() as fh:
-            first = fh.readline()
-        prefix = f"# {METADATA_KEY}: "
-        if not first.startswith(prefix):
-            raise InputError(str(path), "not a kneedyn result file (no metadata line).")
-        meta = json.loads(first[len(prefix):])
-        table = pd.read_csv(path, comment="#")
-    else:
-        import pyarrow.parquet as pq
-
-        tab = pq.read_table(path)
-        raw = (tab.schema.metadata or {}).get(METADATA_KEY.encode())
-        if raw is None:
-            raise InputError(str(path), "not a kneedyn result file (no metadata).")
-        meta = json.loads(raw)
-        table = tab.to_pandas()
+    meta = read_metadata(path)
+    table = pd.read_csv(path, comment="#") if path.suffix.lower() == ".csv" else pd.read_parquet(path)
     return Result(table=table, metadata=meta)
 
 

@@ -13,6 +13,7 @@ import pandas as pd
 
 from .._version import __version__
 from ..model.knee import KneeModel
+from ..solve.result import write_csv
 from .paper import paper_cases, run_cases, statements
 
 PAPER = ("Moeinzadeh MH, Engin AE, Akkas N (1983). Two-dimensional dynamic modelling of human knee joint. "
@@ -81,7 +82,6 @@ def write_paper(model: KneeModel, out_dir: str | Path, progress: Callable[[str],
             progress(name)
     rows = statements(model, results)
     summary = case_summary(results)
-    summary.to_csv(out / "cases.csv", index=False, float_format="%.6g")
     params = parameter_rows(model)
     md = _markdown(model, rows, params, summary, figs)
     (out / "report.md").write_text(md)
@@ -90,6 +90,7 @@ def write_paper(model: KneeModel, out_dir: str | Path, progress: Callable[[str],
             "solver": {"dt_s": 1e-4, "stop_flexion_deg": -6.0, "stop_at_turning_point": True, "t_end_s": 0.6},
             "statements": [{"claim": r.claim, "measured": r.measured, "verdict": r.verdict_text} for r in rows]}
     (out / "report.json").write_text(json.dumps(meta, indent=2, sort_keys=True))
+    write_csv(summary, out / "cases.csv", meta)
     return {"results": results, "statements": rows, "figures": figs, "out": out}
 
 

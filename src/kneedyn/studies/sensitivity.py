@@ -63,9 +63,13 @@ def analyze(out_dir: str | Path) -> tuple[pd.DataFrame, list[str]]:
     return pd.DataFrame(rows), notes
 
 
+def study_metadata(out_dir: str | Path) -> dict:
+    """The sweep's ``study.json`` (model, solver, design, version)."""
+    return json.loads((Path(out_dir) / "study.json").read_text())
+
+
 def plot_indices(table: pd.DataFrame, path: str | Path) -> Path:
     """One bar panel per output: S1 and ST (Sobol) or mu* and sigma (Morris), with confidence."""
-    from .._version import __version__  # noqa: F401  (the figure style is shared)
     from ..plots.style import SERIES, save, style
 
     outputs = list(dict.fromkeys(table["output"]))

@@ -29,6 +29,7 @@ from .._version import __version__
 from ..errors import InputError, KneedynError
 from ..model.knee import KneeModel
 from ..model.loads import ExpSinePulse, RectangularPulse
+from ..solve.result import write_parquet
 from .study import Study
 
 BOOL_OUTPUTS = ("reached_hyperextension", "contact_tension")
@@ -205,6 +206,7 @@ def run_sweep(
         client = Client(scheduler)
     try:
         rs_future = client.scatter(rs, broadcast=True, hash=False)
+        part_meta = json.loads((out / "study.json").read_text())  # model, solver, version in every part
         fp = study.fingerprint()
         pending = iter(todo)
         keys: dict[str, int] = {}
@@ -226,7 +228,7 @@ def run_sweep(
             k = keys.pop(fut.key)
             path = out / "runs" / f"part-{k:06d}.parquet"
             tmp = path.with_suffix(".tmp")
-            frame.to_parquet(tmp, index=False)
+            write_parquet(frame, tmp, {**part_meta, "chunk": k})
             os.replace(tmp, path)
             computed += len(frame)
             failed += int((~frame["ok"]).sum())
