@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import sys
 from enum import Enum
 from pathlib import Path
@@ -33,8 +34,21 @@ class PulseShape(str, Enum):
 
 
 def fail(message: str, code: int = 2) -> None:
-    err.print(f"[bold red]error:[/] {message}", highlight=False)
+    err.print(f"[bold red]error:[/] {escape(message)}", highlight=False)
     raise typer.Exit(code)
+
+
+def input_errors(command):
+    """Bad input anywhere in a command: one sentence naming the field, exit code 2."""
+
+    @functools.wraps(command)
+    def wrapper(*args, **kwargs):
+        try:
+            return command(*args, **kwargs)
+        except KneedynError as exc:
+            fail(str(exc))
+
+    return wrapper
 
 
 def resolve_model(preset: Optional[str], model_file: Optional[Path]):
@@ -84,6 +98,7 @@ def summary_table(result) -> Table:
 
 
 @app.command()
+@input_errors
 def run(
     preset: Annotated[Optional[str], typer.Option(help="Preset name (default moeinzadeh1983).")] = None,
     model: Annotated[Optional[Path], typer.Option("--model", help="A model TOML file in the preset format.")] = None,
@@ -102,20 +117,16 @@ def run(
     from .simulate import simulate
     from .solve.result import SimulationFailed
 
+    knee = resolve_model(preset, model)
+    force = make_load(pulse, amplitude, duration, pulse_file)
+    if out_file is not None and out_file.suffix.lower() not in (".csv", ".parquet", ".pq"):
+        raise KneedynError(f"--out: the output file must end in .csv or .parquet, got {out_file.name!r}.")
     try:
-        knee = resolve_model(preset, model)
-        force = make_load(pulse, amplitude, duration, pulse_file)
-        if out_file is not None and out_file.suffix.lower() not in (".csv", ".parquet", ".pq"):
-            raise KneedynError(f"--out: the output file must end in .csv or .parquet, got {out_file.name!r}.")
-        try:
-            result = simulate(knee, force=force, t_end=t_end, dt=dt, stop_flexion_deg=stop_flexion,
-                              stop_at_turning_point=stop_at_turning, unilateral=unilateral)
-            failed = None
-        except SimulationFailed as exc:
-            result, failed = exc.result, exc
-    except KneedynError as exc:
-        fail(str(exc))
-        return
+        result = simulate(knee, force=force, t_end=t_end, dt=dt, stop_flexion_deg=stop_flexion,
+                          stop_at_turning_point=stop_at_turning, unilateral=unilateral)
+        failed = None
+    except SimulationFailed as exc:
+        result, failed = exc.result, exc
     out.print(summary_table(result))
     if out_file is not None:
         result.save(out_file)
@@ -131,6 +142,7 @@ def run(
 
 
 @app.command()
+@input_errors
 def verify(
     preset: Annotated[Optional[str], typer.Option(help="Preset name (default moeinzadeh1983).")] = None,
     model: Annotated[Optional[Path], typer.Option("--model", help="A model TOML file in the preset format.")] = None,
@@ -142,11 +154,7 @@ def verify(
 
     from .studies.verify import Tolerances, run_verify
 
-    try:
-        knee = resolve_model(preset, model)
-    except KneedynError as exc:
-        fail(str(exc))
-        return
+    knee = resolve_model(preset, model)
     tol = Tolerances()
     if as_json:
         report = run_verify(knee, quick=quick, tol=tol)
@@ -164,6 +172,7 @@ def verify(
 
 
 @app.command()
+@input_errors
 def paper(
     out_dir: Annotated[Path, typer.Option("--out", help="Directory for figures and reports.")] = Path("paper-out"),
     preset: Annotated[Optional[str], typer.Option(help="Preset name (default moeinzadeh1983).")] = None,
@@ -175,11 +184,7 @@ def paper(
     from .studies.paper import paper_cases
     from .studies.report import write_paper
 
-    try:
-        knee = resolve_model(preset, model)
-    except KneedynError as exc:
-        fail(str(exc))
-        return
+    knee = resolve_model(preset, model)
     total = len(paper_cases()) + 5
     with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), console=out) as bar:
         task = bar.add_task("paper cases", total=total)
@@ -197,6 +202,7 @@ def paper(
 
 
 @app.command("fit-profile")
+@input_errors
 def fit_profile_cmd(
     points: Annotated[Path, typer.Argument(help="CSV of digitized (x, y) points.")],
     confidence: Annotated[float, typer.Option(help="Confidence level of the F tests.")] = 0.95,
@@ -210,14 +216,10 @@ def fit_profile_cmd(
 
     from .fit import fit_profile, plot_fit, read_points
 
-    try:
-        x, y = read_points(points, unit)
-        fit = fit_profile(x, y, confidence=confidence, max_degree=max_degree, where=str(points))
-        if plot is not None:
-            plot_fit(fit, x, y, plot)
-    except KneedynError as exc:
-        fail(str(exc))
-        return
+    x, y = read_points(points, unit)
+    fit = fit_profile(x, y, confidence=confidence, max_degree=max_degree, where=str(points))
+    if plot is not None:
+        plot_fit(fit, x, y, plot)
     if as_json:
         print(json.dumps(fit.to_dict(), indent=2))
         return
@@ -243,6 +245,7 @@ def fit_profile_cmd(
 
 
 @app.command()
+@input_errors
 def sweep(
     study_file: Annotated[Path, typer.Argument(help="Study TOML (parameters, design, outputs).")],
     workers: Annotated[Optional[int], typer.Option(help="Local worker processes (default: all cores).")] = None,
@@ -256,8 +259,8 @@ def sweep(
     from .studies.study import Study
     from .studies.sweep import run_sweep
 
+    study = Study.from_file(study_file)
     try:
-        study = Study.from_file(study_file)
         target = out_dir or Path(f"sweep-{study.spec.study.name}")
         with Progress(TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
                       TextColumn("failed {task.fields[failed]}"), TextColumn("{task.fields[rate]}"),
@@ -275,9 +278,6 @@ def sweep(
                 bar.update(task, completed=done, failed=failed, rate=rate)
 
             stats = run_sweep(study, target, workers=workers, scheduler=scheduler, resume=resume, progress=update)
-    except KneedynError as exc:
-        fail(str(exc))
-        return
     except OSError as exc:
         fail(f"--scheduler: cannot reach the Dask scheduler ({exc}).")
         return
@@ -286,6 +286,7 @@ def sweep(
 
 
 @app.command()
+@input_errors
 def sensitivity(
     sweep_dir: Annotated[Path, typer.Argument(help="A finished sweep directory.")],
     plot: Annotated[Optional[Path], typer.Option(help="Bar chart file (default DIR/sensitivity.png).")] = None,
@@ -294,11 +295,7 @@ def sensitivity(
     from .solve.result import write_csv
     from .studies.sensitivity import analyze, plot_indices, study_metadata
 
-    try:
-        table, notes = analyze(sweep_dir)
-    except KneedynError as exc:
-        fail(str(exc))
-        return
+    table, notes = analyze(sweep_dir)
     if table.empty:
         for n in notes:
             out.print(f"[yellow]note:[/] {escape(n)}")

@@ -1,12 +1,25 @@
-"""Reading two-column numeric CSV files (load tables, digitized profile points)."""
+"""Reading input files: TOML (models, studies) and two-column numeric CSV (load tables, points)."""
 
 from __future__ import annotations
 
+import tomllib
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from .errors import InputError
+
+
+def read_toml(path: str | Path, what: str) -> dict[str, Any]:
+    """A TOML file as a dict; ``what`` ("model", "study") names it in errors."""
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(str(path), f"the {what} file does not exist.")
+    try:
+        return tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise InputError(str(path), f"not valid TOML ({exc}).") from None
 
 
 def read_two_columns(path: str | Path, what: str) -> np.ndarray:

@@ -11,7 +11,6 @@ are errors.
 from __future__ import annotations
 
 import difflib
-import tomllib
 from importlib import resources
 from pathlib import Path
 from typing import Any, Literal
@@ -19,6 +18,7 @@ from typing import Any, Literal
 from pydantic import BaseModel, ConfigDict, ValidationError, conlist, model_validator
 
 from ..errors import InputError
+from ..tables import read_toml
 from ..model.knee import KneeModel, StartContact, Tibia
 from ..model.ligaments import Ligament, LigamentLaw
 from ..model.profiles import PolynomialProfile
@@ -139,14 +139,7 @@ def load_preset(name: str) -> KneeModel:
 
 def load_model(path: str | Path) -> KneeModel:
     """Read and validate a model file in the preset format."""
-    path = Path(path)
-    if not path.is_file():
-        raise InputError(str(path), "the model file does not exist.")
-    try:
-        data = tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError(str(path), f"not valid TOML ({exc}).") from None
-    return model_from_dict(data, source=str(path))
+    return model_from_dict(read_toml(path, "model"), source=str(path))
 
 
 def _first_error(exc: ValidationError) -> InputError:

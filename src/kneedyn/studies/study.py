@@ -36,7 +36,6 @@ from __future__ import annotations
 import hashlib
 import itertools
 import json
-import tomllib
 from pathlib import Path
 from typing import Any, Literal
 
@@ -45,6 +44,7 @@ import pandas as pd
 from pydantic import BaseModel, ConfigDict, ValidationError, model_validator
 
 from ..errors import InputError
+from ..tables import read_toml
 from ..model.knee import KneeModel
 from .parameters import base_value, with_value
 
@@ -147,14 +147,7 @@ class Study:
     # -- construction --------------------------------------------------------------
     @classmethod
     def from_file(cls, path: str | Path) -> "Study":
-        path = Path(path)
-        if not path.is_file():
-            raise InputError(str(path), "the study file does not exist.")
-        try:
-            data = tomllib.loads(path.read_text())
-        except tomllib.TOMLDecodeError as exc:
-            raise InputError(str(path), f"not valid TOML ({exc}).") from None
-        return cls.from_dict(data, path.parent)
+        return cls.from_dict(read_toml(path, "study"), Path(path).parent)
 
     @classmethod
     def from_dict(cls, data: dict[str, Any], base_dir: Path = Path(".")) -> "Study":
