@@ -28,7 +28,7 @@ import numpy as np
 import psutil
 
 import kneedyn
-from kneedyn.simulate import integrate
+from kneedyn.simulate import SolverSettings, integrate
 from kneedyn.solve.reference import simulate_reference
 from kneedyn.studies.sweep import read_runs
 
@@ -56,7 +56,7 @@ def main() -> None:
     kneedyn.simulate(model, force=pulse, t_end=0.5)  # warm-up: compile or load the cache
     simulate_reference(model, force=pulse, t_end=0.01)
 
-    k_med, k_min, raw = timed(lambda: integrate(model, force=pulse, t_end=0.5), 30)
+    k_med, k_min, raw = timed(lambda: integrate(model, pulse, settings=SolverSettings(t_end=0.5)), 30)
     s_med, s_min, res = timed(lambda: kneedyn.simulate(model, force=pulse, t_end=0.5), 30)
     r_med, r_min, ref = timed(lambda: simulate_reference(model, force=pulse, t_eval=res.table["time"].to_numpy()), 3)
     dflex = float(np.abs(res.table["flexion"] - ref.table["flexion"]).max())

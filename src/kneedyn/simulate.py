@@ -19,19 +19,45 @@ from .solve.result import Result, SimulationFailed, column_units
 from .solve.status import DESCRIPTION, Status
 
 
-def _check_settings(t_end: float, dt: float, stop_flexion_deg: float | None, newton: NewtonSettings) -> int:
-    if not (math.isfinite(dt) and dt > 0.0):
-        raise InputError("dt", f"the time step must be > 0 s, got {dt}.")
-    if not (math.isfinite(t_end) and t_end > 0.0):
-        raise InputError("t_end", f"the end time must be > 0 s, got {t_end}.")
-    if stop_flexion_deg is not None and not math.isfinite(stop_flexion_deg):
-        raise InputError("stop_flexion", f"the flexion limit must be a finite angle in degrees, got {stop_flexion_deg}.")
-    if not (0.0 < newton.rtol < 1.0) or newton.max_iter < 1:
-        raise InputError("newton", "Newton settings need 0 < rtol < 1 and max_iter >= 1.")
-    nsteps = int(round(t_end / dt))
-    if nsteps < 1:
-        raise InputError("t_end", f"the end time {t_end} s is shorter than one time step {dt} s.")
-    return nsteps
+@dataclass(frozen=True)
+class SolverSettings:
+    """How a run is stepped and when it stops (the keywords of :func:`simulate`)."""
+
+    t_end: float = 0.6
+    dt: float = 1e-4
+    stop_flexion_deg: float | None = -6.0
+    stop_at_turning_point: bool = False
+    turning_tolerance_deg: float = 2.0
+    unilateral: bool = False
+    newton: NewtonSettings = NewtonSettings()
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.dt) and self.dt > 0.0):
+            raise InputError("dt", f"the time step must be > 0 s, got {self.dt}.")
+        if not (math.isfinite(self.t_end) and self.t_end > 0.0):
+            raise InputError("t_end", f"the end time must be > 0 s, got {self.t_end}.")
+        if self.stop_flexion_deg is not None and not math.isfinite(self.stop_flexion_deg):
+            raise InputError("stop_flexion", f"the flexion limit must be a finite angle in degrees, got {self.stop_flexion_deg}.")
+        if not (math.isfinite(self.turning_tolerance_deg) and self.turning_tolerance_deg > 0.0):
+            raise InputError("turning_tolerance_deg", f"must be a positive angle in degrees, got {self.turning_tolerance_deg}.")
+        if not (0.0 < self.newton.rtol < 1.0) or self.newton.max_iter < 1:
+            raise InputError("newton", "Newton settings need 0 < rtol < 1 and max_iter >= 1.")
+        if self.steps < 1:
+            raise InputError("t_end", f"the end time {self.t_end} s is shorter than one time step {self.dt} s.")
+
+    @property
+    def steps(self) -> int:
+        return int(round(self.t_end / self.dt))
+
+    def describe(self) -> dict[str, Any]:
+        """What result files record."""
+        return {
+            "method": "newmark-average-acceleration+newton-raphson",
+            "dt_s": float(self.dt), "t_end_s": float(self.t_end), "steps_requested": self.steps,
+            "stop_flexion_deg": self.stop_flexion_deg, "stop_at_turning_point": bool(self.stop_at_turning_point),
+            "turning_tolerance_deg": float(self.turning_tolerance_deg),
+            "unilateral": bool(self.unilateral), "newton": asdict(self.newton),
+        }
 
 
 def _tension_record(time_s: np.ndarray, nforce: np.ndarray) -> dict[str, Any]:
@@ -95,9 +121,10 @@ def simulate(
     >>> r.table["flexion"].iloc[-1] < r.table["flexion"].iloc[0]
     True
     """
-    raw = integrate(model, force, moment, t_end=t_end, dt=dt, stop_flexion_deg=stop_flexion_deg,
-                    stop_at_turning_point=stop_at_turning_point, turning_tolerance_deg=turning_tolerance_deg,
-                    unilateral=unilateral, newton=newton)
+    settings = SolverSettings(t_end=t_end, dt=dt, stop_flexion_deg=stop_flexion_deg,
+                              stop_at_turning_point=stop_at_turning_point, turning_tolerance_deg=turning_tolerance_deg,
+                              unilateral=unilateral, newton=newton)
+    raw = integrate(model, force, moment, settings)
     table = build_table(model, raw.arr, dt, raw.Z, raw.V, raw.LF, raw.LL, raw.IT, raw.FE, raw.ME)
     meta: dict[str, Any] = {
         "package": "kneedyn", "version": __version__,
@@ -158,28 +185,15 @@ class RawRun:
         return {"time": float(self.turn_row * self.settings["dt_s"]), "flexion": float(self.flexion_deg[self.turn_row])}
 
 
-def integrate(
-    model: KneeModel,
-    force: Load | None = None,
-    moment: Load | None = None,
-    *,
-    t_end: float = 0.6,
-    dt: float = 1e-4,
-    stop_flexion_deg: float | None = -6.0,
-    stop_at_turning_point: bool = False,
-    turning_tolerance_deg: float = 2.0,
-    unilateral: bool = False,
-    newton: NewtonSettings = NewtonSettings(),
-) -> RawRun:
+def integrate(model: KneeModel, force: Load | None = None, moment: Load | None = None,
+              settings: SolverSettings = SolverSettings()) -> RawRun:
     """Run the compiled stepper; :func:`simulate` turns this into a :class:`Result`."""
     force = force if force is not None else ZeroLoad()
     moment = moment if moment is not None else ZeroLoad()
     for name, ld in (("force", force), ("moment", moment)):
         if not isinstance(ld, Load):
             raise InputError(name, f"expected a kneedyn load (RectangularPulse, ExpSinePulse, TabulatedLoad), got {type(ld).__name__}.")
-    nsteps = _check_settings(t_end, dt, stop_flexion_deg, newton)
-    if not (math.isfinite(turning_tolerance_deg) and turning_tolerance_deg > 0.0):
-        raise InputError("turning_tolerance_deg", f"must be a positive angle in degrees, got {turning_tolerance_deg}.")
+    nsteps, dt, newton = settings.steps, settings.dt, settings.newton
     arr = model.arrays()
     nlig = arr.l0.shape[0]
     x0, y0, alpha0 = model.start_pose()
@@ -192,27 +206,21 @@ def integrate(
     IT = np.zeros(nsteps + 1, dtype=np.int64)
     FE = np.zeros(nsteps + 1)
     ME = np.zeros(nsteps + 1)
+    stop_flexion_deg = settings.stop_flexion_deg
     alpha_stop = math.pi + math.radians(stop_flexion_deg) if stop_flexion_deg is not None else -np.inf
     m = (arr.cf, arr.ct, arr.inertia, arr.law, arr.par, arr.tib, arr.fem, arr.l0)
     t_wall = time.perf_counter()
     code, last, fail_step, info, turn_row = newmark_run(
         m, arr.dom_f, arr.dom_t, force.kernel_args(), moment.kernel_args(), z0, float(dt), nsteps,
-        alpha_stop, bool(stop_at_turning_point), math.radians(turning_tolerance_deg), bool(unilateral),
+        alpha_stop, bool(settings.stop_at_turning_point), math.radians(settings.turning_tolerance_deg), bool(settings.unilateral),
         float(newton.rtol), newton.atol(), int(newton.max_iter), Z, V, A, LF, LL, IT, FE, ME,
     )
     wall = time.perf_counter() - t_wall
     status = Status(code)
     rows = last + 1
-    settings = {
-        "method": "newmark-average-acceleration+newton-raphson",
-        "dt_s": float(dt), "t_end_s": float(t_end), "steps_requested": nsteps,
-        "stop_flexion_deg": stop_flexion_deg, "stop_at_turning_point": bool(stop_at_turning_point),
-        "turning_tolerance_deg": float(turning_tolerance_deg),
-        "unilateral": bool(unilateral), "newton": asdict(newton),
-    }
     flex_last = math.degrees(Z[last, 2]) - 180.0
     message = _message(status, last * dt, flex_last, rows, fail_step, dt, info, stop_flexion_deg)
-    return RawRun(arr, force, moment, settings, (x0, y0, alpha0), status, rows, int(turn_row), message, wall,
+    return RawRun(arr, force, moment, settings.describe(), (x0, y0, alpha0), status, rows, int(turn_row), message, wall,
                   Z[:rows], V[:rows], LF[:rows], LL[:rows], IT[:rows], FE[:rows], ME[:rows])
 
 

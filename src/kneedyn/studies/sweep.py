@@ -56,7 +56,7 @@ def _pulse(load: dict[str, Any]):
 
 def evaluate_run(rs: RunSpec, run_id: int, values: np.ndarray) -> dict[str, Any]:
     """One run's row; failures become a row with ``ok = False`` and the reason."""
-    from ..simulate import integrate, simulate
+    from ..simulate import SolverSettings, integrate, simulate
     from ..solve.result import summarize
     from .parameters import with_value
 
@@ -76,7 +76,7 @@ def evaluate_run(rs: RunSpec, run_id: int, values: np.ndarray) -> dict[str, Any]
             res.save(Path(rs.series_dir) / f"run-{run_id:06d}.parquet")
             summ, status, message = res.summary(), res.metadata["status"], res.message
         else:
-            raw = integrate(model, force=pulse, **rs.solver)
+            raw = integrate(model, pulse, settings=SolverSettings(**rs.solver))
             names = [l.name for l in model.ligaments]
             summ = summarize(raw.time, raw.flexion_deg, raw.Z[:, 3], {n: raw.LF[:, k] for k, n in enumerate(names)},
                              raw.status.name, raw.turning())
