@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import functools
 import sys
+import time
 from enum import Enum
 from pathlib import Path
 from typing import Annotated, Optional
@@ -260,27 +261,27 @@ def sweep(
     from .studies.sweep import run_sweep
 
     study = Study.from_file(study_file)
-    try:
-        target = out_dir or Path(f"sweep-{study.spec.study.name}")
-        with Progress(TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
-                      TextColumn("failed {task.fields[failed]}"), TextColumn("{task.fields[rate]}"),
-                      TimeElapsedColumn(), console=out) as bar:
-            task = bar.add_task(study.spec.study.name, total=study.n_runs, failed=0, rate="")
-            t0 = [None, 0]
+    target = out_dir or Path(f"sweep-{study.spec.study.name}")
+    started = time.perf_counter()
 
-            def update(done: int, failed: int, total: int) -> None:
-                import time as _t
+    with Progress(TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
+                  TextColumn("failed {task.fields[failed]}"), TextColumn("{task.fields[rate]}"),
+                  TimeElapsedColumn(), console=out) as bar:
+        task = bar.add_task(study.spec.study.name, total=study.n_runs, failed=0, rate="")
+        first_done: list[int] = []
 
-                if t0[0] is None:
-                    t0[0], t0[1] = _t.perf_counter(), done
-                dt = _t.perf_counter() - t0[0]
-                rate = f"{(done - t0[1]) / dt:.0f} runs/s" if dt > 0 and done > t0[1] else ""
-                bar.update(task, completed=done, failed=failed, rate=rate)
+        def update(done: int, failed: int, total: int) -> None:
+            if not first_done:
+                first_done.append(done)
+            elapsed = time.perf_counter() - started
+            rate = f"{(done - first_done[0]) / elapsed:.0f} runs/s" if done > first_done[0] else ""
+            bar.update(task, completed=done, failed=failed, rate=rate)
 
+        try:
             stats = run_sweep(study, target, workers=workers, scheduler=scheduler, resume=resume, progress=update)
-    except OSError as exc:
-        fail(f"--scheduler: cannot reach the Dask scheduler ({exc}).")
-        return
+        except KeyboardInterrupt:
+            bar.stop()
+            fail(f"interrupted; the chunks finished so far are kept in {target}/runs: continue with --resume.", code=130)
     out.print(f"{stats.computed_runs} runs computed, {stats.skipped_runs} already done, {stats.failed_runs} failed; "
               f"{stats.rate:.1f} runs/s; results in {target}/runs")
 

@@ -159,3 +159,19 @@ def test_bad_study_files_name_the_field(tmp_path):
     with pytest.raises(InputError, match="zero base value"):
         Study.from_dict({"study": {"name": "x"}, "design": {"method": "sobol", "n": 4},
                          "parameters": {"ligaments.LC.tibia_x": {"relative": 0.2}}})
+
+
+def test_unreachable_scheduler_is_a_plain_error(tmp_path):
+    with pytest.raises(InputError, match="--scheduler: cannot reach the Dask scheduler at tcp://127.0.0.1:9"):
+        run_sweep(grid_study(), tmp_path, scheduler="tcp://127.0.0.1:9", connect_timeout=1.0)
+
+
+def test_series_are_streamed_to_disk_when_asked(tmp_path, cluster):
+    study = grid_study(study={"save_series": True}, parameters={"load.amplitude": {"values": [60.0, 100.0]},
+                                                              "ligaments.AC.stiffness": {"values": [30e6]}})
+    run_sweep(study, tmp_path, scheduler=cluster.scheduler_address)
+    files = sorted((tmp_path / "series").glob("run-*.parquet"))
+    assert [f.name for f in files] == ["run-000000.parquet", "run-000001.parquet"]
+    r = kneedyn.read_result(files[1])
+    assert r.metadata["loads"]["force"]["amplitude"] == 100.0
+    assert r.summary()["peak_F_AC"] == read_runs(tmp_path)["peak_F_AC"].iloc[1]

@@ -108,20 +108,12 @@ def _markdown(model, rows, params, summary, figs) -> str:
     for name, f in figs.items():
         lines.append(f"![{name}]({name}.png)")
         lines.append("")
-    lines += ["## Cases", "", summary.to_markdown(index=False, floatfmt=".4g") if _has_tabulate() else "```\n" + summary.to_string(index=False) + "\n```", "",
+    lines += ["## Cases", "", summary.to_markdown(index=False, floatfmt=".4g"), "",
               "## Parameters and their provenance", "", "| parameter | value | unit | status | source |", "|---|---|---|---|---|"]
     for p in params:
         lines.append(f"| {p['parameter']} | {_fmt(p['value'])} | {p['unit']} | {p['status']} | {p['source']} |")
     lines += ["", "## References", "", f"- {PAPER}", "- Model data sheet (`shared/model-data.md`): transcriptions, readings and reconstructions.", ""]
     return "\n".join(lines)
-
-
-def _has_tabulate() -> bool:
-    try:
-        import tabulate  # noqa: F401
-    except ImportError:
-        return False
-    return True
 
 
 def _html(model, rows, params, summary, figs, out: Path) -> str:

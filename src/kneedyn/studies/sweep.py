@@ -166,6 +166,7 @@ def run_sweep(
     scheduler: str | None = None,
     resume: bool = False,
     progress: Callable[[int, int, int], None] | None = None,
+    connect_timeout: float = 10.0,
 ) -> SweepStats:
     """Run every missing chunk of ``study`` on Dask and stream the rows into ``out_dir``.
 
@@ -203,7 +204,10 @@ def run_sweep(
                                dashboard_address=None, host="127.0.0.1")
         client = Client(cluster)
     else:
-        client = Client(scheduler)
+        try:
+            client = Client(scheduler, timeout=f"{connect_timeout}s")
+        except OSError as exc:
+            raise InputError("--scheduler", f"cannot reach the Dask scheduler at {scheduler} ({exc}).") from None
     try:
         rs_future = client.scatter(rs, broadcast=True, hash=False)
         part_meta = json.loads((out / "study.json").read_text())  # model, solver, version in every part
