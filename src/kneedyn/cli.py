@@ -186,7 +186,9 @@ def paper(
     from .studies.report import write_paper
 
     knee = resolve_model(preset, model)
-    total = len(paper_cases()) + 5
+    from .plots.paper_figures import FIGURES
+
+    total = len(paper_cases()) + len(FIGURES)
     with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), console=out) as bar:
         task = bar.add_task("paper cases", total=total)
         res = write_paper(knee, out_dir, progress=lambda what: bar.update(task, advance=1, description=f"done {what}"))
@@ -312,6 +314,40 @@ def sensitivity(
     for n in notes:
         out.print(f"[yellow]note:[/] {escape(n)}")
     out.print(f"wrote {sweep_dir / 'sensitivity.csv'} and {chart}")
+
+
+@app.command()
+@input_errors
+def animate(
+    result_file: Annotated[Path, typer.Argument(help="A result file written by kneedyn run (.csv or .parquet).")],
+    out_file: Annotated[Path, typer.Option("--out", help="The animation (.gif).")] = Path("knee.gif"),
+    fps: Annotated[int, typer.Option(help="Frames per second.")] = 20,
+    slow_motion: Annotated[float, typer.Option(help="Seconds of film per second of motion.")] = 10.0,
+    snapshot: Annotated[Optional[Path], typer.Option(help="Also draw the start, middle and end poses (.png/.svg).")] = None,
+) -> None:
+    """Animate a run: the knee, its ligaments (width ~ force) and the contact force."""
+    from .model.knee import KneeModel
+    from .plots.knee import animate as make_gif
+    from .plots.knee import snapshots
+    from .plots.style import save
+    from .solve.result import read_result
+
+    if not result_file.is_file():
+        raise KneedynError(f"{result_file}: the result file does not exist.")
+    if out_file.suffix.lower() != ".gif":
+        raise KneedynError(f"--out: the animation is written as .gif, got {out_file.name!r}.")
+    if fps < 1 or not slow_motion > 0:
+        raise KneedynError("--fps must be >= 1 and --slow-motion > 0.")
+    res = read_result(result_file)
+    model = KneeModel.from_dict(res.metadata["model"])
+    t = res.table
+    make_gif(model, t, out_file, fps=fps, slow_motion=slow_motion)
+    out.print(f"wrote {out_file} ({t['time'].iloc[-1]:.3f} s of motion)")
+    if snapshot is not None:
+        rows = [0, len(t) // 2, len(t) - 1]
+        fig = snapshots(model, t, rows, [f"t = {t['time'].iloc[k]:.3f} s" for k in rows])
+        save(fig, snapshot.with_suffix(""), formats=(snapshot.suffix.lstrip(".") or "png",))
+        out.print(f"wrote {snapshot}")
 
 
 def verify_table(report: dict) -> Table:

@@ -85,3 +85,22 @@ def test_installed_entry_point_no_traceback():
                           capture_output=True, text=True)
     assert proc.returncode == 2
     assert "amplitude" in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_animate_writes_a_gif_and_snapshots(tmp_path):
+    from PIL import Image
+
+    run = tmp_path / "r.parquet"
+    assert invoke("run", "--t-end", "0.02", "--out", str(run)).exit_code == 0
+    gif, png = tmp_path / "knee.gif", tmp_path / "poses.png"
+    res = invoke("animate", str(run), "--out", str(gif), "--slow-motion", "50", "--snapshot", str(png))
+    assert res.exit_code == 0, res.output
+    with Image.open(gif) as im:
+        assert im.n_frames >= 15
+    assert png.stat().st_size > 20_000
+    assert invoke("animate", str(run), "--out", str(tmp_path / "k.mp4")).exit_code == 2
+
+
+def test_model_round_trips_through_result_metadata(paper_model):
+    r = kneedyn.simulate(paper_model, t_end=0.001)
+    assert kneedyn.KneeModel.from_dict(r.metadata["model"]) == paper_model

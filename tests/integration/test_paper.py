@@ -9,7 +9,7 @@ import kneedyn
 from kneedyn.studies.paper import paper_cases, run_cases, statements
 from kneedyn.studies.report import write_paper
 
-EXPECTED_PANELS = {"fig3": 2, "fig4": 2, "fig5": 4, "fig6": 2, "fig7": 2}
+EXPECTED_PANELS = {"knee": 3, "fig3": 2, "fig4": 2, "fig5": 4, "fig6": 2, "fig7": 2}
 
 
 @pytest.fixture(scope="module")
@@ -33,7 +33,7 @@ def test_figures_are_valid_images_with_their_panels(paper_out, name):
     assert img.std() > 0.05  # not blank
     root = ET.parse(out / f"{name}.svg").getroot()
     assert root.tag.endswith("svg")
-    panels = paper_out["figures"][name]["panels"]
+    panels = [p for p in paper_out["figures"][name]["panels"] if not p.startswith("joint close-up")]
     assert len(panels) == EXPECTED_PANELS[name]
     assert [p[:3] for p in panels] == ["(a)", "(b)", "(c)", "(d)"][: len(panels)]
 
@@ -44,7 +44,7 @@ def test_reports_are_written_and_self_contained(paper_out):
     html = (out / "report.html").read_text()
     for claim in (r.claim for r in paper_out["statements"]):
         assert claim in md
-    assert html.count("data:image/png;base64,") == 5
+    assert html.count("data:image/png;base64,") == len(EXPECTED_PANELS)
     assert "src='http" not in html and 'src="http' not in html
     for status in ("transcribed", "reconstructed", "assumed", "reading"):
         assert status in md and status in html

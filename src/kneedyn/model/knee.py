@@ -326,6 +326,29 @@ class KneeModel:
             l0=self.slack_lengths() if n else np.zeros(0),
         )
 
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> "KneeModel":
+        """The model recorded in a result file's metadata (the inverse of :meth:`to_dict`)."""
+        from .ligaments import LigamentLaw
+
+        try:
+            ligs = tuple(
+                Ligament(name=n, stiffness=v["stiffness_N_per_m2"], tibia=tuple(v["tibia_m"]), femur=tuple(v["femur_m"]),
+                         prestrain=v["prestrain"], law=LigamentLaw[v["law"].upper()])
+                for n, v in d["ligaments"].items()
+            )
+            return cls(
+                name=d["name"],
+                tibia=Tibia(d["tibia"]["mass_kg"], d["tibia"]["inertia_kg_m2"]),
+                femur_profile=PolynomialProfile(tuple(d["femur_profile"]["coefficients"]), tuple(d["femur_profile"]["domain_m"])),
+                tibia_profile=PolynomialProfile(tuple(d["tibia_profile"]["coefficients"]), tuple(d["tibia_profile"]["domain_m"])),
+                ligaments=ligs,
+                start=StartContact(d["start"]["femur_x_m"], d["start"]["tibia_x_m"]),
+                provenance=d.get("provenance", {}),
+            )
+        except (KeyError, TypeError) as exc:
+            raise InputError("model", f"the recorded model is incomplete (missing {exc}).") from None
+
     def to_dict(self) -> dict[str, Any]:
         """Every model parameter in SI units (what result files record)."""
         return {

@@ -124,4 +124,20 @@ def fig7(results: dict[str, Result]):
     return fig
 
 
-FIGURES = {"fig3": fig3, "fig4": fig4, "fig5": fig5, "fig6": fig6, "fig7": fig7}
+def knee(results: dict[str, Result]):
+    """The model as kneedyn draws it (cf. the paper's Figs. 1-2): rect 60 N, 0.05 s at the start,
+    mid-way and at the turning point."""
+    from ..model.knee import KneeModel
+    from .knee import snapshots
+
+    r = results[case_id("rect", 60.0, 0.05)]
+    t = r.table
+    fig = snapshots(KneeModel.from_dict(r.metadata["model"]), t, [0, len(t) // 2, len(t) - 1],
+                    ["(a) start", "(b) mid-extension", "(c) turning point"])
+    fig.suptitle("The knee model: profiles, ligaments (width ~ force, dashed when slack), contact point and normal "
+                 "(rectangular 60 N, 0.05 s)", x=0.01, ha="left", fontsize=10.5)
+    fig.tight_layout()
+    return fig
+
+
+FIGURES = {"knee": knee, "fig3": fig3, "fig4": fig4, "fig5": fig5, "fig6": fig6, "fig7": fig7}
