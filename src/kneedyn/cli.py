@@ -112,7 +112,7 @@ def run(
     stop_flexion: Annotated[float, typer.Option(help="Stop when flexion reaches this [deg] (-6: 6 deg hyperextension).")] = -6.0,
     stop_at_turning: Annotated[bool, typer.Option(help="Stop at the turning point of the extension.")] = False,
     unilateral: Annotated[bool, typer.Option(help="Stop with an error if the contact would have to pull.")] = False,
-    out_file: Annotated[Optional[Path], typer.Option("--out", help="Write the full series (.csv or .parquet).")] = None,
+    out_file: Annotated[Optional[Path], typer.Option("--out", help="Write the full series (.csv, .parquet, or .mot for OpenSim).")] = None,
 ) -> None:
     """Simulate one load case and print a summary."""
     from .simulate import simulate
@@ -120,8 +120,8 @@ def run(
 
     knee = resolve_model(preset, model)
     force = make_load(pulse, amplitude, duration, pulse_file)
-    if out_file is not None and out_file.suffix.lower() not in (".csv", ".parquet", ".pq"):
-        raise KneedynError(f"--out: the output file must end in .csv or .parquet, got {out_file.name!r}.")
+    if out_file is not None and out_file.suffix.lower() not in (".csv", ".parquet", ".pq", ".mot"):
+        raise KneedynError(f"--out: the output file must end in .csv, .parquet or .mot (OpenSim), got {out_file.name!r}.")
     try:
         result = simulate(knee, force=force, t_end=t_end, dt=dt, stop_flexion_deg=stop_flexion,
                           stop_at_turning_point=stop_at_turning, unilateral=unilateral)

@@ -52,7 +52,7 @@ def test_user_model_file(tmp_path):
     (["--duration", "0"], "--duration: the pulse duration must be > 0 s"),
     (["--pulse", "table"], "--pulse-file"),
     (["--dt", "-1"], "dt: the time step must be > 0 s"),
-    (["--out", "r.txt"], "must end in .csv or .parquet"),
+    (["--out", "r.txt"], "must end in .csv, .parquet or .mot"),
 ])
 def test_bad_input_is_one_sentence_and_exit_2(args, needle):
     res = invoke("run", *args)
@@ -104,3 +104,20 @@ def test_animate_writes_a_gif_and_snapshots(tmp_path):
 def test_model_round_trips_through_result_metadata(paper_model):
     r = kneedyn.simulate(paper_model, t_end=0.001)
     assert kneedyn.KneeModel.from_dict(r.metadata["model"]) == paper_model
+
+
+def test_opensim_mot_export(tmp_path):
+    f = tmp_path / "run.mot"
+    assert invoke("run", "--t-end", "0.05", "--out", str(f)).exit_code == 0
+    lines = f.read_text().splitlines()
+    end = lines.index("endheader")
+    header = dict(l.split("=", 1) for l in lines[1:end] if "=" in l and " " not in l)
+    assert header["inDegrees"] == "yes" and header["version"] == "1"
+    cols = lines[end + 1].split("\t")
+    assert cols[0] == "time" and "knee_angle" in cols and "AC_force" in cols
+    assert int(header["nColumns"]) == len(cols)
+    rows = lines[end + 2:]
+    assert int(header["nRows"]) == len(rows) == 501
+    first = dict(zip(cols, map(float, rows[0].split("\t"))))
+    assert first["knee_angle"] == pytest.approx(-54.787805, abs=1e-5)  # flexion 54.79 deg, sign flipped
+    assert any("knee_angle = -flexion" in l for l in lines[:end])

@@ -71,14 +71,43 @@ class Result:
         """Write the table and metadata to ``.csv`` (metadata as a JSON comment line) or ``.parquet``."""
         path = Path(path)
         suffix = path.suffix.lower()
-        if suffix not in (".csv", ".parquet", ".pq"):
-            raise InputError("--out", f"the output file must end in .csv or .parquet, got {path.name!r}.")
+        if suffix not in (".csv", ".parquet", ".pq", ".mot"):
+            raise InputError("--out", f"the output file must end in .csv, .parquet or .mot, got {path.name!r}.")
         path.parent.mkdir(parents=True, exist_ok=True)
-        if suffix == ".csv":
+        if suffix == ".mot":
+            write_mot(self, path)
+        elif suffix == ".csv":
             write_csv(self.table, path, self.metadata, float_format="%.12g")
         else:
             write_parquet(self.table, path, self.metadata)
         return path
+
+
+def write_mot(result: "Result", path: Path) -> Path:
+    """OpenSim motion file (``.mot``): tab-separated, ``time`` first, angles in degrees.
+
+    OpenSim's knee flexion about +Z is negative, so ``knee_angle`` = -flexion; the header says
+    so. Also: tibial centre of mass ``tibia_tx``, ``tibia_ty`` [m] in the femur frame, contact
+    points [m], the contact force and each ligament force [N].
+    """
+    t = result.table
+    cols = {"time": t["time"], "knee_angle": -t["flexion"], "tibia_tx": t["x0"], "tibia_ty": t["y0"],
+            "contact_xc": t["xc"], "contact_xpc": t["xpc"], "contact_force": t["N"]}
+    for name in result.ligament_names:
+        cols[f"{name}_force"] = t[f"F_{name}"]
+    df = pd.DataFrame(cols)
+    meta = result.metadata
+    with Path(path).open("w", newline="\n") as fh:
+        fh.write(f"kneedyn_{meta['model']['name']}\n")
+        fh.write("version=1\n")
+        fh.write(f"nRows={len(df)}\n")
+        fh.write(f"nColumns={df.shape[1]}\n")
+        fh.write("inDegrees=yes\n")
+        fh.write(f"kneedyn {meta.get('version', '')}: knee_angle = -flexion (OpenSim's knee flexion about +Z is negative); "
+                 "lengths in m, forces in N, femur frame of Moeinzadeh et al. (1983)\n")
+        fh.write("endheader\n")
+        df.to_csv(fh, sep="\t", index=False, float_format="%.10g", lineterminator="\n")
+    return Path(path)
 
 
 def _meta_json(metadata: dict[str, Any]) -> str:
