@@ -139,7 +139,10 @@ def run(
                   "use --unilateral to make this an error.", highlight=False)
     if failed is not None:
         fail(result.message, code=1)
-    out.print(result.message)
+    if result.status.at_model_limit:
+        out.print(f"[yellow]note:[/] {escape(result.message)}", highlight=False)
+    else:
+        out.print(result.message)
 
 
 @app.command()

@@ -19,6 +19,9 @@ from .solve.result import Result, SimulationFailed, column_units
 from .solve.status import DESCRIPTION, Status
 
 
+MAX_STEPS = 10_000_000  #: about 2 GB of result arrays with four ligaments
+
+
 @dataclass(frozen=True)
 class SolverSettings:
     """How a run is stepped and when it stops (the keywords of :func:`simulate`)."""
@@ -44,6 +47,9 @@ class SolverSettings:
             raise InputError("newton", "Newton settings need 0 < rtol < 1 and max_iter >= 1.")
         if self.steps < 1:
             raise InputError("t_end", f"the end time {self.t_end} s is shorter than one time step {self.dt} s.")
+        if self.steps > MAX_STEPS:
+            raise InputError("dt", f"t_end / dt = {self.steps:,} steps is more than {MAX_STEPS:,} (the result arrays alone "
+                             f"would need about {self.steps * 200 / 2**30:.0f} GB); use a larger dt or a shorter t_end.")
 
     @property
     def steps(self) -> int:
@@ -111,7 +117,9 @@ def simulate(
     unilateral : treat contact tension (N < 0) as a stopping error instead of recording it.
     newton : Newton-Raphson settings (the paper's 0.01 % increment rule by default).
     throw : raise :class:`SimulationFailed` (with ``.result`` holding the rows computed) when the
-        run stops for a failure; with ``False`` the status is only recorded.
+        run stops for a failure (Newton, non-finite values, contact tension with
+        ``unilateral``); with ``False`` the status is only recorded. A contact point leaving its
+        profile's domain ends the run without raising: ``result.status`` says so.
 
     Examples
     --------
@@ -144,7 +152,7 @@ def simulate(
         meta["turning_point"] = {"time": float(table["time"].iloc[raw.turn_row]), "flexion": float(table["flexion"].iloc[raw.turn_row])}
     meta["message"] = raw.message
     result = Result(table=table, metadata=meta, wall_time=raw.wall)
-    if throw and not raw.status.ok:
+    if throw and raw.status.is_error:
         raise SimulationFailed(result)
     return result
 

@@ -71,13 +71,22 @@ def test_bad_model_file_field(tmp_path):
     assert "ligaments.AC.stifness: unknown field" in res.output
 
 
-def test_failed_run_keeps_rows_and_exits_1(tmp_path):
+def test_domain_exit_keeps_rows_and_says_so(tmp_path):
     out = tmp_path / "r.csv"
     res = invoke("run", "--t-end", "0.6", "--out", str(out))  # the tibial contact leaves its domain at 0.51 s
-    assert res.exit_code == 1
+    assert res.exit_code == 0
     assert "left the tibial profile's domain" in res.output
     r = kneedyn.read_result(out)
     assert r.metadata["status"] == "TIBIA_DOMAIN" and len(r.table) > 5000
+
+
+def test_failed_run_keeps_rows_and_exits_1(tmp_path):
+    out = tmp_path / "r.csv"
+    res = invoke("run", "--unilateral", "--out", str(out))  # the contact pulls at t = 0.0358 s
+    assert res.exit_code == 1
+    assert "would have to pull" in res.output and "Traceback" not in res.output
+    r = kneedyn.read_result(out)
+    assert r.metadata["status"] == "CONTACT_TENSION" and len(r.table) == 358
 
 
 def test_installed_entry_point_no_traceback():

@@ -131,10 +131,10 @@ def test_contact_tension_is_recorded_by_default_and_stops_when_unilateral(paper_
 
 
 def test_leaving_the_profile_domain_stops_and_keeps_rows(paper_model):
-    with pytest.raises(kneedyn.SimulationFailed) as info:
-        kneedyn.simulate(paper_model, force=kneedyn.RectangularPulse(60.0, 0.05), t_end=0.6)
-    res = info.value.result
-    assert res.status is Status.TIBIA_DOMAIN
+    """The issue's own example call: the tibial contact leaves its domain at 0.51 s."""
+    res = kneedyn.simulate(paper_model, force=kneedyn.RectangularPulse(60.0, 0.05), moment=None, t_end=0.6, dt=1e-4,
+                           stop_flexion_deg=-6.0)
+    assert res.status is Status.TIBIA_DOMAIN and res.ok and res.status.at_model_limit
     assert len(res.table) > 4000
     lo, hi = paper_model.tibia_profile.domain
     assert res.table["xpc"].between(lo, hi).all()
@@ -182,3 +182,8 @@ def test_bad_solver_settings(paper_model):
         kneedyn.simulate(paper_model, dt=-1e-4)
     with pytest.raises(kneedyn.InputError, match="t_end"):
         kneedyn.simulate(paper_model, t_end=0.0)
+
+
+def test_too_many_steps_is_refused_before_allocating(paper_model):
+    with pytest.raises(kneedyn.InputError, match="dt: t_end / dt = 600,000,000 steps"):
+        kneedyn.simulate(paper_model, t_end=0.6, dt=1e-9)

@@ -175,3 +175,8 @@ def test_series_are_streamed_to_disk_when_asked(tmp_path, cluster):
     r = kneedyn.read_result(files[1])
     assert r.metadata["loads"]["force"]["amplitude"] == 100.0
     assert r.summary()["peak_F_AC"] == read_runs(tmp_path)["peak_F_AC"].iloc[1]
+
+
+def test_zero_workers_is_refused(tmp_path):
+    with pytest.raises(InputError, match="--workers"):
+        run_sweep(grid_study(), tmp_path, workers=0)

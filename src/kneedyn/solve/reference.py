@@ -25,6 +25,7 @@ import numpy as np
 from .._jit import jit
 from scipy.integrate import solve_ivp
 
+from ..errors import KneedynError
 from ..model.knee import KneeModel, femoral_normal, tibia_loads
 from ..model.loads import Load, ZeroLoad, load_value
 from ..model.profiles import poly_derivs
@@ -144,7 +145,7 @@ def simulate_reference(
     for lo, hi in zip(cuts[:-1], cuts[1:]):
         sol = solve_ivp(_rhs, (lo, hi), y, method=method, rtol=rtol, atol=atol, dense_output=True, args=args)
         if sol.status < 0:
-            raise RuntimeError(f"reference integration failed at t = {sol.t[-1]:.6f} s: {sol.message}")
+            raise KneedynError(f"the reference integration failed at t = {sol.t[-1]:.6f} s: {sol.message}")
         nfev += sol.nfev
         sel = (t_eval >= lo) & (t_eval <= hi)
         states[sel] = sol.sol(t_eval[sel]).T

@@ -50,7 +50,8 @@ class Result:
 
     @property
     def ok(self) -> bool:
-        return self.status.ok
+        """No numerical failure (the run completed, or stopped at a profile's domain)."""
+        return not self.status.is_error
 
     @property
     def message(self) -> str:

@@ -17,8 +17,20 @@ class Status(IntEnum):
     SINGULAR = 8
 
     @property
-    def ok(self) -> bool:
+    def completed(self) -> bool:
+        """Stopped as asked: the end time, the flexion limit or the turning point."""
         return self in (Status.END_TIME, Status.FLEXION_LIMIT, Status.TURNING_POINT)
+
+    @property
+    def at_model_limit(self) -> bool:
+        """Stopped because a contact point left its profile's declared domain (the model's data
+        end there); the rows up to it are valid."""
+        return self in (Status.FEMUR_DOMAIN, Status.TIBIA_DOMAIN)
+
+    @property
+    def is_error(self) -> bool:
+        """A numerical failure, or contact tension when unilateral contact was asked for."""
+        return not (self.completed or self.at_model_limit)
 
 
 DESCRIPTION = {

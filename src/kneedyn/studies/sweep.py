@@ -30,6 +30,7 @@ from ..errors import InputError, KneedynError
 from ..model.knee import KneeModel
 from ..model.loads import ExpSinePulse, RectangularPulse
 from ..solve.result import write_parquet
+from ..solve.status import Status
 from .study import Study
 
 BOOL_OUTPUTS = ("reached_hyperextension", "contact_tension")
@@ -81,7 +82,7 @@ def evaluate_run(rs: RunSpec, run_id: int, values: np.ndarray) -> dict[str, Any]
             summ = summarize(raw.time, raw.flexion_deg, raw.Z[:, 3], {n: raw.LF[:, k] for k, n in enumerate(names)},
                              raw.status.name, raw.turning())
             status, message = raw.status.name, raw.message
-        ok = status in ("END_TIME", "FLEXION_LIMIT", "TURNING_POINT")
+        ok = not Status[status].is_error
         row.update({k: summ.get(k) for k in rs.outputs})
         row.update(status=status, ok=ok, error="" if ok else message)
     except KneedynError as exc:
@@ -176,6 +177,8 @@ def run_sweep(
     """
     from dask.distributed import Client, LocalCluster, as_completed
 
+    if workers is not None and workers < 1:
+        raise InputError("--workers", f"the number of worker processes must be >= 1, got {workers}.")
     out = Path(out_dir)
     _prepare_dir(study, out, resume)
     cs = study.spec.study.chunk_size

@@ -14,6 +14,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from ..errors import KneedynError
 from ..model.knee import KneeModel
 from ..model.loads import ExpSinePulse, Load, RectangularPulse
 from ..simulate import simulate
@@ -110,7 +111,13 @@ def run_verify(model: KneeModel, quick: bool = False, tol: Tolerances = Toleranc
     """Every case, its figures and its pass/fail checks."""
     rows = []
     for name, load in verify_cases(quick):
-        row = verify_case(model, name, load)
+        try:
+            row = verify_case(model, name, load)
+        except KneedynError as exc:  # a case that cannot be compared fails, the others still run
+            row = {"case": name, "status": "ERROR", "error": str(exc), "t_end_s": 0.0, "d_flexion_deg": math.inf,
+                   "d_xc_mm": math.inf, "d_xpc_mm": math.inf, "d_N_N": math.inf, "d_N_rel": math.inf, "d_Flig_N": math.inf,
+                   "d_Flig_rel": math.inf, "worst_ligament": "", "order": math.nan, "energy_rel": math.inf,
+                   "wall_newmark_s": 0.0, "wall_reference_s": 0.0}
         row["checks"] = check(row, tol)
         row["passed"] = all(row["checks"].values())
         rows.append(row)
