@@ -55,6 +55,9 @@ def test_small_grid_sweep_completes_and_matches_simulate(tmp_path, cluster):
     meta = read_metadata(next((tmp_path / "runs").glob("part-*.parquet")))
     assert meta["version"] == kneedyn.__version__ and meta["base_model"]["ligaments"]["AC"]["stiffness_N_per_m2"] == 30e6
     assert meta["study"]["solver"]["dt"] == 1e-4 and meta["fingerprint"] == study.fingerprint()
+    assert meta["units"]["ligaments.AC.stiffness"] == "N/m^2" and meta["units"]["load.amplitude"] == "N"
+    assert meta["units"]["peak_F_AC"] == "N" and meta["units"]["turning_time"] == "s"
+    assert set(runs.columns) <= set(meta["units"])
     # a larger ACL stiffness carries more force at the same load
     a = runs[runs["load.amplitude"] == 60.0].sort_values("ligaments.AC.stiffness")["peak_F_AC"].to_numpy()
     assert a[0] < a[1] < a[2]

@@ -70,3 +70,30 @@ def with_value(model: KneeModel, load: dict[str, Any], path: str, value: float) 
                 lig = dataclasses.replace(lig, **{which: (value, y) if fld.endswith("_x") else (x, value)})
         ligs.append(lig)
     return model.replace(ligaments=tuple(ligs)), load
+
+
+_FIELD_UNITS = {"stiffness": "N/m^2", "prestrain": "1", "tibia_x": "m", "tibia_y": "m", "femur_x": "m", "femur_y": "m",
+                "mass": "kg", "inertia": "kg m^2", "amplitude": "N", "duration": "s", "decay": "1"}
+
+
+def parameter_unit(path: str) -> str:
+    """SI unit of the value at ``path`` (``m^(1-k)`` for a profile coefficient c<k>)."""
+    last = path.rsplit(".", 1)[-1]
+    if path.startswith(("femur_profile.", "tibia_profile.")):
+        return f"m^(1-{last[1:]})"
+    if path.startswith("start."):
+        return "m"
+    return _FIELD_UNITS.get(last, "1")
+
+
+def output_unit(name: str) -> str:
+    """Unit of a summary output of :func:`kneedyn.solve.result.summarize`."""
+    if name.startswith("t_peak_") or name in ("end_time", "turning_time"):
+        return "s"
+    if name.startswith("peak_F_") or name in ("peak_N", "min_N"):
+        return "N"
+    if name.endswith("flexion"):
+        return "deg"
+    if name in ("reached_hyperextension", "contact_tension"):
+        return "bool"
+    return "1"

@@ -31,6 +31,7 @@ from ..model.knee import KneeModel
 from ..model.loads import ExpSinePulse, RectangularPulse
 from ..solve.result import write_parquet
 from ..solve.status import Status
+from .parameters import output_unit, parameter_unit
 from .study import Study
 
 BOOL_OUTPUTS = ("reached_hyperextension", "contact_tension")
@@ -152,7 +153,9 @@ def _prepare_dir(study: Study, out: Path, resume: bool) -> None:
             "n_runs": study.n_runs, "parameters": study.names,
             "problem": study.problem() if study.bounds else None,
             "base_model": study.model.to_dict() if study.model is not None else None,
-            "units": {"time": "s", "force": "N", "angle": "deg", "length": "m"}}
+            "units": {**{p: parameter_unit(p) for p in study.names},
+                      **({o: output_unit(o) for o in study.spec.outputs.summaries} if study.model is not None else {"y": "1"}),
+                      "run_id": "1", "status": "text", "ok": "bool", "error": "text"}}
     study.design_frame().to_parquet(out / "design.parquet", index=False)
     tmp = meta_path.with_suffix(".tmp")
     tmp.write_text(json.dumps(meta, indent=2, sort_keys=True, default=str))
