@@ -198,6 +198,14 @@ def strain_energy(law, par, length, l0):
 # ---------------------------------------------------------------- plain data
 
 
+def tibia_to_femur(x0: float, y0: float, alpha: float, points: np.ndarray) -> np.ndarray:
+    """Tibia-frame points (n, 2) [m] in the femur frame: r = r0 + T(alpha) r' (eq. 4)."""
+    ca, sa = math.cos(alpha), math.sin(alpha)
+    p = np.asarray(points, dtype=float)
+    return np.c_[x0 + ca * p[:, 0] - sa * p[:, 1], y0 + sa * p[:, 0] + ca * p[:, 1]]
+
+
+
 class ModelArrays(NamedTuple):
     """The model packed as arrays for the compiled solvers (SI units)."""
 

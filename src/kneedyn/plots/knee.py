@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..model.knee import KneeModel
+from ..model.knee import KneeModel, tibia_to_femur
 from ..model.profiles import poly_derivs
 from .style import ligament_color, save, style
 
@@ -25,11 +25,8 @@ def _profile_xy(profile, n=120):
 
 
 def _tibia_to_femur(row, pts):
-    a = row["alpha_rad"]
-    ca, sa = math.cos(a), math.sin(a)
-    x = row["x0"] + ca * pts[:, 0] - sa * pts[:, 1]
-    y = row["y0"] + sa * pts[:, 0] + ca * pts[:, 1]
-    return x, y
+    r = tibia_to_femur(row["x0"], row["y0"], row["alpha_rad"], pts)
+    return r[:, 0], r[:, 1]
 
 
 def _row(table, k, names):

@@ -22,11 +22,11 @@ import math
 import time
 
 import numpy as np
-from .._jit import jit
 from scipy.integrate import solve_ivp
 
+from .._jit import jit
 from ..errors import KneedynError
-from ..model.knee import KneeModel, femoral_normal, tibia_loads
+from ..model.knee import KneeModel, contact_pose, femoral_normal, tibia_loads
 from ..model.loads import Load, ZeroLoad, load_value
 from ..model.profiles import poly_derivs
 
@@ -43,15 +43,13 @@ def _rhs_core(cf, ct, inertia, law, par, tib, fem, l0, fload, mload, t, y, out_a
     th2 = k2 / w2
     th1p = j1 / w1 - 2.0 * s1 * k1 * k1 / (w1 * w1)
     th2p = j2 / w2 - 2.0 * s2 * k2 * k2 / (w2 * w2)
-    a = math.pi + math.atan(s1) - math.atan(s2)
+    x0, y0, a = contact_pose(cf, ct, xc, xpc)  # the model's pose for these contact points
     ca = math.cos(a)
     sa = math.sin(a)
-    rhx = ca * xpc - sa * f2
-    rhy = sa * xpc + ca * f2
-    tax = ca - sa * s2
+    rhx = xc - x0  # rho = T r'c, the tibial contact point relative to the centre of mass
+    rhy = f1 - y0
+    tax = ca - sa * s2  # tau = T (1, f2'), the tibial tangent in the femur frame
     tay = sa + ca * s2
-    x0 = xc - rhx
-    y0 = f1 - rhy
     j00 = 1.0 + rhy * th1
     j10 = s1 - rhx * th1
     j20 = th1
