@@ -90,8 +90,9 @@ def test_external_work_equals_kinetic_plus_strain_energy(paper_model, load):
     """Frictionless contact does no work: W_ext = KE + U_lig.
 
     Newmark's trapezoidal rule makes the inertial part exact; what remains is the O(dt^2)
-    quadrature error of the ligament and contact work, measured 4e-6 to 7e-6 of the work at
-    dt = 1e-4; 1e-4 leaves room and is ten times tighter than the issue's 1e-3.
+    quadrature error of the ligament and contact work, measured 5e-6 (rect), 1.6e-5 (exp-sine)
+    and 6e-6 (table) of the work at dt = 1e-4; 1e-4 leaves room and is ten times tighter than
+    the issue's 1e-3.
     """
     t = kneedyn.simulate(paper_model, force=load, t_end=0.3).table
     err = np.abs(t["W_ext"] - t["KE"] - t["U_lig"]).max()
