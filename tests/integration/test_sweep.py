@@ -183,3 +183,28 @@ def test_series_are_streamed_to_disk_when_asked(tmp_path, cluster):
 def test_zero_workers_is_refused(tmp_path):
     with pytest.raises(InputError, match="--workers"):
         run_sweep(grid_study(), tmp_path, workers=0)
+
+
+def test_morris_screening_ranks_the_ishigami_inputs(tmp_path, cluster):
+    """Morris mu* of Ishigami: x1 and x3 (through its interaction with x1) matter, and with
+    b = 0.1 the x2 term 7 sin^2 x2 is the largest elementary effect on average."""
+    pi = float(np.pi)
+    study = Study.from_dict({
+        "study": {"name": "morris", "evaluator": "ishigami", "chunk_size": 200},
+        "design": {"method": "morris", "n": 100, "levels": 4, "seed": 3},
+        "parameters": {f"x{i}": {"bounds": [-pi, pi]} for i in (1, 2, 3)},
+    })
+    run_sweep(study, tmp_path, scheduler=cluster.scheduler_address)
+    table, _ = analyze(tmp_path)
+    mu = table.set_index("parameter")["mu_star"]
+    assert set(table.columns) >= {"mu", "mu_star", "mu_star_conf", "sigma"}
+    assert (mu > 0.5).all()
+    # the x3 effect exists only through x1 (b x3^4 sin x1): its mean signed effect mu ~ 0
+    t = table.set_index("parameter")
+    assert abs(t.loc["x3", "mu"]) < 0.5 * t.loc["x3", "mu_star"]
+
+
+def test_sensitivity_needs_a_sampling_design(tmp_path, cluster):
+    run_sweep(grid_study(), tmp_path, scheduler=cluster.scheduler_address)
+    with pytest.raises(InputError, match="need a sobol or morris design"):
+        analyze(tmp_path)
