@@ -12,7 +12,7 @@ shape = "rect"                               # rect | expsine
 amplitude = 60.0                             # N
 duration = 0.05                              # s
 
-[solver]                                     # any keyword of kneedyn.simulate
+[solver]                                     # any keyword of kneedyn.simulate (same defaults)
 t_end = 0.6
 stop_at_turning_point = true
 
@@ -46,6 +46,7 @@ from pydantic import BaseModel, ConfigDict, ValidationError, model_validator
 from ..errors import InputError
 from ..tables import read_toml
 from ..model.knee import KneeModel
+from ..simulate import SolverSettings
 from .parameters import base_value, with_value
 
 SUMMARY_SCALARS = ("peak_N", "min_N", "end_time", "end_flexion", "min_flexion", "turning_time", "turning_flexion",
@@ -82,15 +83,6 @@ class LoadSection(_Strict):
     decay: float = 4.73
 
 
-class SolverSection(_Strict):
-    t_end: float = 0.6
-    dt: float = 1e-4
-    stop_flexion_deg: float | None = -6.0
-    stop_at_turning_point: bool = True
-    turning_tolerance_deg: float = 2.0
-    unilateral: bool = False
-
-
 class DesignSection(_Strict):
     method: Literal["grid", "sobol", "morris"] = "grid"
     n: int = 64
@@ -121,7 +113,7 @@ class OutputSection(_Strict):
 class StudySpec(_Strict):
     study: StudySection
     load: LoadSection = LoadSection()
-    solver: SolverSection = SolverSection()
+    solver: SolverSettings = SolverSettings()
     design: DesignSection = DesignSection()
     parameters: dict[str, ParamSpec]
     outputs: OutputSection = OutputSection()
@@ -156,8 +148,9 @@ class Study:
         except ValidationError as exc:
             err = sorted(exc.errors(), key=lambda e: e["type"] != "extra_forbidden")[0]
             where = ".".join(str(p) for p in err["loc"]) or "study"
-            msg = {"missing": "this required field is missing.", "extra_forbidden": "unknown field."}.get(
-                err["type"], err["msg"].removeprefix("Value error, ") + ".")
+            msg = {"missing": "this required field is missing.", "extra_forbidden": "unknown field.",
+                   "unexpected_keyword_argument": "unknown field."}.get(
+                err["type"], err["msg"].removeprefix("Value error, ").rstrip(".") + ".")
             raise InputError(where, msg) from None
         return cls(spec, base_dir)
 

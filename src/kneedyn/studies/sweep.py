@@ -15,6 +15,7 @@ A sweep writes into one directory:
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import time
@@ -26,6 +27,7 @@ import numpy as np
 import pandas as pd
 
 from .._version import __version__
+from ..simulate import SolverSettings
 from ..errors import InputError, KneedynError
 from ..model.knee import KneeModel
 from ..model.loads import ExpSinePulse, RectangularPulse
@@ -44,7 +46,7 @@ class RunSpec:
     model: KneeModel | None
     load: dict[str, Any]
     names: tuple[str, ...]
-    solver: dict[str, Any]
+    solver: "SolverSettings"
     evaluator: str
     outputs: tuple[str, ...]
     series_dir: str | None
@@ -58,7 +60,7 @@ def _pulse(load: dict[str, Any]):
 
 def evaluate_run(rs: RunSpec, run_id: int, values: np.ndarray) -> dict[str, Any]:
     """One run's row; failures become a row with ``ok = False`` and the reason."""
-    from ..simulate import SolverSettings, integrate, simulate
+    from ..simulate import integrate, simulate
     from ..solve.result import summarize
     from .parameters import with_value
 
@@ -74,11 +76,12 @@ def evaluate_run(rs: RunSpec, run_id: int, values: np.ndarray) -> dict[str, Any]
             model, load = with_value(model, load, path, v)
         pulse = _pulse(load)
         if rs.series_dir is not None:
-            res = simulate(model, force=pulse, throw=False, **rs.solver)
+            keywords = {f.name: getattr(rs.solver, f.name) for f in dataclasses.fields(rs.solver)}
+            res = simulate(model, force=pulse, throw=False, **keywords)
             res.save(Path(rs.series_dir) / f"run-{run_id:06d}.parquet")
             summ, status, message = res.summary(), res.metadata["status"], res.message
         else:
-            raw = integrate(model, pulse, settings=SolverSettings(**rs.solver))
+            raw = integrate(model, pulse, settings=rs.solver)
             names = [l.name for l in model.ligaments]
             summ = summarize(raw.time, raw.flexion_deg, raw.Z[:, 3], {n: raw.LF[:, k] for k, n in enumerate(names)},
                              raw.status.name, raw.turning())
@@ -196,7 +199,7 @@ def run_sweep(
     if study.spec.study.save_series:
         series_dir = str((out / "series").resolve())
         Path(series_dir).mkdir(exist_ok=True)
-    rs = RunSpec(study.model, study.load, tuple(study.names), study.spec.solver.model_dump(), study.spec.study.evaluator,
+    rs = RunSpec(study.model, study.load, tuple(study.names), study.spec.solver, study.spec.study.evaluator,
                  tuple(study.spec.outputs.summaries), series_dir)
     t0 = time.perf_counter()
     computed = 0
