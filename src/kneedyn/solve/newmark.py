@@ -140,7 +140,9 @@ def initial_state(m, z, fext, mext, acc, force, length):
         mat[3 + i, 2] = cj[i, 2]
         mat[3 + i, 4] = cj[i, 3]
         mat[3 + i, 5] = cj[i, 4]
-    sol = np.linalg.solve(mat, rhs)
+    sol = np.zeros(6)
+    if not solve_dense(mat, rhs, sol):  # the first Newton step then reports the failure
+        sol[:] = np.nan
     for i in range(3):
         acc[i] = sol[i]
     return sol[3]
