@@ -208,3 +208,13 @@ def test_sensitivity_needs_a_sampling_design(tmp_path, cluster):
     run_sweep(grid_study(), tmp_path, scheduler=cluster.scheduler_address)
     with pytest.raises(InputError, match="need a sobol or morris design"):
         analyze(tmp_path)
+
+
+def test_contact_tension_failures_are_recorded_with_their_reason(tmp_path, cluster):
+    study = grid_study(solver={"unilateral": True}, parameters={"load.amplitude": {"values": [60.0, 180.0]},
+                                                              "ligaments.AC.stiffness": {"values": [30e6]}})
+    stats = run_sweep(study, tmp_path, scheduler=cluster.scheduler_address)
+    runs = read_runs(tmp_path)
+    assert stats.failed_runs == 2 and (runs["status"] == "CONTACT_TENSION").all()
+    assert runs["error"].str.contains("would have to pull").all()
+    assert runs["peak_F_AC"].notna().all()  # the summaries up to the failure are kept
