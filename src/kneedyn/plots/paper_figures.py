@@ -7,9 +7,11 @@ from ..studies.paper import AMPLITUDES, DURATIONS, case_id
 from .style import SERIES, ligament_color, style
 
 
-def _end_label(ax, t, x, y, text, color):
+def _end_label(ax, t, x, y, text, color, k=0):
+    """Mark a curve's end and write ``text`` there; ``k`` staggers labels of curves ending close together."""
     ax.plot([t[x].iloc[-1]], [t[y].iloc[-1]], "o", ms=3.5, color=color)
-    ax.annotate(text, (t[x].iloc[-1], t[y].iloc[-1]), textcoords="offset points", xytext=(4, 3), fontsize=7.5, color=color)
+    ax.annotate(text, (t[x].iloc[-1], t[y].iloc[-1]), textcoords="offset points", xytext=(4, 3 - 10 * (k % 2)),
+                fontsize=7.5, color=color)
 
 
 def fig3(results: dict[str, Result]):
@@ -64,12 +66,12 @@ def fig5(results: dict[str, Result]):
             for k, (label, cid) in enumerate(series):
                 t = results[cid].table
                 ax.plot(t["time"], t["N"], color=SERIES[k], label=label)
-                _end_label(ax, t, "time", "N", f"({t['flexion'].iloc[-1]:.1f}°)", SERIES[k])
+                _end_label(ax, t, "time", "N", f"({t['flexion'].iloc[-1]:.1f}°)", SERIES[k], k)
             ax.set_xlim(0, max(t_axis, max(results[c].table["time"].iloc[-1] for _, c in series) * 1.05))
             ax.set_xlabel("time [s]")
             ax.set_ylabel("contact force N [N]")
             ax.set_title(title)
-            ax.legend(loc="upper left")
+            ax.legend(loc="best")
         fig.suptitle("Fig. 5  Contact force vs time (flexion at the end in parentheses)", x=0.01, ha="left", fontsize=11)
         fig.tight_layout()
     return fig
