@@ -148,8 +148,9 @@ def simulate(
         "contact_tension": _tension_record(table["time"].to_numpy(), table["N"].to_numpy()),
         "newton_iterations": {"total": int(raw.IT.sum()), "max": int(raw.IT.max())},
     }
-    if raw.turn_row >= 0:
-        meta["turning_point"] = {"time": float(table["time"].iloc[raw.turn_row]), "flexion": float(table["flexion"].iloc[raw.turn_row])}
+    turning = raw.turning()
+    if turning:
+        meta["turning_point"] = turning
     meta["message"] = raw.message
     result = Result(table=table, metadata=meta, wall_time=raw.wall)
     if throw and raw.status.is_error:

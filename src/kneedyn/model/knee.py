@@ -205,7 +205,6 @@ def tibia_to_femur(x0: float, y0: float, alpha: float, points: np.ndarray) -> np
     return np.c_[x0 + ca * p[:, 0] - sa * p[:, 1], y0 + sa * p[:, 0] + ca * p[:, 1]]
 
 
-
 class ModelArrays(NamedTuple):
     """The model packed as arrays for the compiled solvers (SI units)."""
 

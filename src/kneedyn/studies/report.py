@@ -70,13 +70,13 @@ def write_paper(model: KneeModel, out_dir: str | Path, progress: Callable[[str],
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
+    import matplotlib.pyplot as plt
+
     results = run_cases(model, progress=progress)
     figs = {}
     for name, draw in FIGURES.items():
         fig = draw(results)
         figs[name] = {"files": [str(p) for p in save(fig, out / name)], "panels": [ax.get_title() for ax in fig.axes if ax.get_title()]}
-        import matplotlib.pyplot as plt
-
         plt.close(fig)
         if progress is not None:
             progress(name)
@@ -87,7 +87,7 @@ def write_paper(model: KneeModel, out_dir: str | Path, progress: Callable[[str],
     (out / "report.md").write_text(md)
     (out / "report.html").write_text(_html(model, rows, params, summary, figs, out))
     meta = {"version": __version__, "model": model.to_dict(), "cases": {k: v.describe() for k, v in paper_cases().items()},
-            "solver": {"dt_s": 1e-4, "stop_flexion_deg": -6.0, "stop_at_turning_point": True, "t_end_s": 0.6},
+            "solver": next(iter(results.values())).metadata["solver"],  # the same for every case
             "statements": [{"claim": r.claim, "measured": r.measured, "verdict": r.verdict_text} for r in rows]}
     (out / "report.json").write_text(json.dumps(meta, indent=2, sort_keys=True))
     write_csv(summary, out / "cases.csv", meta)
