@@ -37,3 +37,10 @@ def test_energy_is_the_integral_of_force():
 def test_stiffness_must_be_positive(k):
     with pytest.raises(InputError, match=r"ligaments\.AC\.stiffness"):
         make(k)
+
+
+def test_reserved_and_bad_names():
+    with pytest.raises(InputError, match="reserved"):
+        Ligament("ext", 1e6, (0.0, 0.2), (0.0, 0.02))
+    with pytest.raises(InputError, match="letters, digits"):
+        Ligament("A-C", 1e6, (0.0, 0.2), (0.0, 0.02))

@@ -95,6 +95,8 @@ class Ligament:
         field = f"ligaments.{self.name}"
         if not self.name or not self.name.replace("_", "").isalnum():
             raise InputError("ligaments", f"ligament name {self.name!r} must be letters, digits or '_'.")
+        if self.name == "ext":  # F_ext is the external force column
+            raise InputError("ligaments.ext", "the name 'ext' is reserved for the external load columns; rename the ligament.")
         if not (math.isfinite(self.stiffness) and self.stiffness > 0.0):
             raise InputError(f"{field}.stiffness", f"stiffness must be a positive number of N/m^2, got {self.stiffness}.")
         if not all(math.isfinite(v) for v in (*self.tibia, *self.femur)):

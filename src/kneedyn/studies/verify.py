@@ -72,7 +72,7 @@ def verify_case(model: KneeModel, name: str, load: Load, dt: float = 1e-4, t_end
     t = nm.table
     ref = simulate_reference(model, force=load, t_eval=t["time"].to_numpy()).table
     w2 = time.perf_counter()
-    ligs = [c for c in t.columns if c.startswith("F_") and c not in ("F_ext",)]
+    ligs = [f"F_{n}" for n in nm.ligament_names]
     dflex = float(np.abs(t["flexion"] - ref["flexion"]).max())
     dN = float(np.abs(t["N"] - ref["N"]).max())
     dlig = {c: float(np.abs(t[c] - ref[c]).max()) for c in ligs}
