@@ -113,6 +113,7 @@ def run(
     stop_at_turning: Annotated[bool, typer.Option(help="Stop at the turning point of the extension.")] = False,
     unilateral: Annotated[bool, typer.Option(help="Stop with an error if the contact would have to pull.")] = False,
     out_file: Annotated[Optional[Path], typer.Option("--out", help="Write the full series (.csv, .parquet, or .mot for OpenSim).")] = None,
+    plot: Annotated[Optional[Path], typer.Option(help="Draw flexion, forces and contact points (.png, .svg or .pdf).")] = None,
 ) -> None:
     """Simulate one load case and print a summary."""
     from .simulate import simulate
@@ -120,6 +121,8 @@ def run(
 
     knee = resolve_model(preset, model)
     force = make_load(pulse, amplitude, duration, pulse_file)
+    if plot is not None and plot.suffix.lower() not in (".png", ".svg", ".pdf"):
+        raise KneedynError(f"--plot: the figure must end in .png, .svg or .pdf, got {plot.name!r}.")
     if out_file is not None and out_file.suffix.lower() not in (".csv", ".parquet", ".pq", ".mot"):
         raise KneedynError(f"--out: the output file must end in .csv, .parquet or .mot (OpenSim), got {out_file.name!r}.")
     try:
@@ -132,6 +135,12 @@ def run(
     if out_file is not None:
         result.save(out_file)
         out.print(f"wrote {len(result.table)} rows to {out_file}")
+    if plot is not None:
+        from .plots.run import run_figure
+        from .plots.style import save
+
+        save(run_figure(result), plot.with_suffix(""), formats=(plot.suffix.lstrip(".").lower(),))
+        out.print(f"wrote {plot}")
     if result.metadata["contact_tension"]["occurred"]:
         ct = result.metadata["contact_tension"]
         out.print(f"[yellow]note:[/] the bilateral contact carried tension (N < 0) for {ct['steps']} steps "

@@ -130,3 +130,17 @@ def test_opensim_mot_export(tmp_path):
     first = dict(zip(cols, map(float, rows[0].split("\t"))))
     assert first["knee_angle"] == pytest.approx(-54.787805, abs=1e-5)  # flexion 54.79 deg, sign flipped
     assert any("knee_angle = -flexion" in l for l in lines[:end])
+
+
+def test_run_plot_has_four_panels(tmp_path):
+    import matplotlib.image as mpimg
+
+    from kneedyn.plots.run import run_figure
+
+    png = tmp_path / "run.png"
+    res = invoke("run", "--t-end", "0.3", "--plot", str(png))
+    assert res.exit_code == 0, res.output
+    assert mpimg.imread(png).shape[0] > 500
+    fig = run_figure(kneedyn.simulate(kneedyn.load_preset("moeinzadeh1983"), force=kneedyn.RectangularPulse(60.0, 0.05), t_end=0.3))
+    assert [a.get_title()[:3] for a in fig.axes] == ["(a)", "(b)", "(c)", "(d)"]
+    assert invoke("run", "--plot", str(tmp_path / "x.gif")).exit_code == 2

@@ -1,0 +1,49 @@
+"""One run at a glance: flexion, ligament forces, contact force, contact points."""
+
+from __future__ import annotations
+
+from ..solve.result import Result
+from .style import SERIES, ligament_color, style
+
+
+def run_figure(result: Result):
+    """Four panels: (a) flexion vs time, (b) ligament forces vs time, (c) contact force vs time
+    (tension shaded), (d) femoral and tibial contact points vs flexion (flexion decreasing)."""
+    t = result.table
+    meta = result.metadata
+    load = meta["loads"]["force"]
+    with style() as plt:
+        fig, axes = plt.subplots(2, 2, figsize=(10, 7))
+        ax = axes[0, 0]
+        ax.plot(t["time"], t["flexion"], color=SERIES[4])
+        tp = meta.get("turning_point")
+        if tp:
+            ax.plot([tp["time"]], [tp["flexion"]], "o", color=SERIES[4], ms=4)
+            ax.text(0.5, 0.97, f"turning point: {tp['flexion']:.1f}° at {tp['time']:.3f} s", transform=ax.transAxes,
+                    ha="center", va="top", fontsize=8)
+        ax.set(xlabel="time [s]", ylabel="flexion angle [deg]", title="(a) flexion")
+        ax = axes[0, 1]
+        for k, name in enumerate(result.ligament_names):
+            ax.plot(t["time"], t[f"F_{name}"], color=ligament_color(name, k), label=name)
+        ax.set(xlabel="time [s]", ylabel="ligament force [N]", title="(b) ligament forces")
+        ax.legend(loc="best")
+        ax = axes[1, 0]
+        ax.plot(t["time"], t["N"], color=SERIES[0])
+        neg = t["N"] < 0
+        if neg.any():
+            ax.fill_between(t["time"], t["N"], 0, where=neg, color=SERIES[1], alpha=0.4, label="tension (N < 0)")
+            ax.legend(loc="best")
+        ax.set(xlabel="time [s]", ylabel="contact force N [N]", title="(c) contact force")
+        ax = axes[1, 1]
+        ax.plot(t["flexion"], t["xc"] * 1e3, color=SERIES[1], label="femoral xc")
+        ax.plot(t["flexion"], t["xpc"] * 1e3, color=SERIES[3], label="tibial x'c")
+        ax.invert_xaxis()
+        ax.set(xlabel="flexion angle [deg]", ylabel="contact point [mm]", title="(d) contact points")
+        ax.legend(loc="best")
+        what = load.get("shape", "")
+        if "amplitude" in load:
+            what += f" {load['amplitude']:g} N, {load['duration']:g} s"
+        fig.suptitle(f"kneedyn {meta.get('version', '')}: {meta['model']['name']}, {what}; {meta['message']}",
+                     x=0.01, ha="left", fontsize=9.5)
+        fig.tight_layout()
+    return fig
