@@ -362,6 +362,41 @@ def animate(
         out.print(f"wrote {snapshot}")
 
 
+@app.command()
+@input_errors
+def calibrate(
+    calibration_file: Annotated[Path, typer.Argument(help="Calibration TOML (parameters with bounds, targets).")],
+    as_json: Annotated[bool, typer.Option("--json", help="Print the result as JSON.")] = False,
+) -> None:
+    """Fit model parameters to target outputs (multi-start bounded least squares)."""
+    import json
+
+    from .studies.calibrate import calibrate as run_calibration
+    from .studies.calibrate import load_calibration
+
+    spec, base = load_calibration(calibration_file)
+    with out.status("calibrating ..."):
+        res = run_calibration(spec, base)
+    if as_json:
+        print(json.dumps({k: v for k, v in res.items() if k != "history"}, indent=2))
+        return
+    tab = Table(title=f"Calibration {res['name']}: {res['evaluations']} evaluations, cost {res['cost']:.4g}")
+    for col in ("parameter", "start", "fitted", "bounds"):
+        tab.add_column(col, justify="left" if col == "parameter" else "right")
+    for name, p in res["parameters"].items():
+        tab.add_row(name, f"{p['start']:.6g}", f"{p['fitted']:.6g}", escape(f"[{p['bounds'][0]:.6g}, {p['bounds'][1]:.6g}]"))
+    out.print(tab)
+    tt = Table(title="Targets")
+    for col in ("load", "output", "target", "fitted", "residual / scale"):
+        tt.add_column(col, justify="left" if col in ("load", "output") else "right")
+    for t in res["targets"]:
+        ld = t["load"]
+        tt.add_row(f"{ld['shape']} {ld['amplitude']:g} N {ld['duration']:g} s", t["output"], f"{t['target']:.6g}",
+                   f"{t['fitted']:.6g}", f"{t['residual_scaled']:+.3g}")
+    out.print(tt)
+    out.print(escape(res["message"]))
+
+
 def verify_table(report: dict) -> Table:
     tab = Table(title=f"kneedyn verify: {report['model']} (Newmark dt = 1e-4 s vs minimal-coordinate reference)")
     cols = [("case", None, "{}"), ("stop", None, "{}"), ("Δflex [deg]", "d_flexion_deg", "{:.1e}"),

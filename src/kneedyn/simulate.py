@@ -132,7 +132,7 @@ def simulate(
     settings = SolverSettings(t_end=t_end, dt=dt, stop_flexion_deg=stop_flexion_deg,
                               stop_at_turning_point=stop_at_turning_point, turning_tolerance_deg=turning_tolerance_deg,
                               unilateral=unilateral, newton=newton)
-    raw = integrate(model, force, moment, settings)
+    raw = integrate(model, force, moment, settings=settings)
     table = build_table(model, raw.arr, dt, raw.Z, raw.V, raw.LF, raw.LL, raw.IT, raw.FE, raw.ME)
     meta: dict[str, Any] = {
         "package": "kneedyn", "version": __version__,
@@ -194,7 +194,7 @@ class RawRun:
         return {"time": float(self.turn_row * self.settings["dt_s"]), "flexion": float(self.flexion_deg[self.turn_row])}
 
 
-def integrate(model: KneeModel, force: Load | None = None, moment: Load | None = None,
+def integrate(model: KneeModel, force: Load | None = None, moment: Load | None = None, *,
               settings: SolverSettings = SolverSettings()) -> RawRun:
     """Run the compiled stepper; :func:`simulate` turns this into a :class:`Result`."""
     force = force if force is not None else ZeroLoad()

@@ -155,13 +155,17 @@ class Study:
         return cls(spec, base_dir)
 
     def _base_model(self) -> KneeModel:
+        return self._base_model_from(self.spec.study.model, self.base_dir)
+
+    @staticmethod
+    def _base_model_from(ref: ModelRef, base_dir: Path) -> KneeModel:
+        """The preset or model file a study or calibration names (files relative to ``base_dir``)."""
         from ..presets import load_model, load_preset
 
-        ref = self.spec.study.model
         if ref.preset is not None:
             return load_preset(ref.preset)
         p = Path(ref.file)
-        return load_model(p if p.is_absolute() else self.base_dir / p)
+        return load_model(p if p.is_absolute() else base_dir / p)
 
     def _bounds(self, path: str, ps: ParamSpec) -> tuple[float, float]:
         if ps.values is not None:

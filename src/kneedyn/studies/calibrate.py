@@ -1,0 +1,176 @@
+"""Calibration: fit model parameters to target outputs by bounded least squares.
+
+A calibration file names the base model, the parameters to fit (dotted paths, bounds, optional
+start), and targets: an output of :func:`kneedyn.solve.result.summarize` for a load case, with
+the value it should take. SciPy's ``least_squares`` (trust-region reflective, bounded) minimises
+the scaled residuals (output - value) / scale. Finite-difference steps are a fraction of each
+parameter's bound width (``diff_step``) so that time-quantized outputs (a turning time moves in
+steps of dt) still give a usable slope. Outputs such as the turning time are rough functions of
+the parameters (the tibia's rocking shifts the least-flexion point from one oscillation to the
+next), so the fit is multi-start: a scrambled Sobol sample of ``n_starts`` points over the
+bounds (plus the base values) is evaluated, and least squares runs from the best ``n_local``.
+
+```toml
+[calibration]
+name = "fig6-labels"
+model = { preset = "moeinzadeh1983" }
+
+[solver]
+t_end = 0.6
+stop_at_turning_point = true
+
+[parameters]
+"tibia.mass" = { bounds = [1.5, 4.0] }
+"tibia.inertia" = { bounds = [0.02, 0.06] }
+
+[[targets]]
+load = { shape = "rect", amplitude = 60.0, duration = 0.05 }
+output = "turning_time"
+value = 0.232          # s, the paper's Fig. 6 label
+scale = 0.001          # residual unit: 1 ms
+```
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, ValidationError
+
+from ..errors import InputError
+from ..simulate import SolverSettings, integrate
+from ..solve.result import summarize
+from ..tables import read_toml
+from .parameters import base_value, with_value
+from .study import ModelRef, SUMMARY_SCALARS
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+
+class CalibrationSection(_Strict):
+    name: str
+    model: ModelRef = ModelRef(preset="moeinzadeh1983")
+    diff_step: float = 0.01
+    max_evaluations: int = 200
+    n_starts: int = 16
+    n_local: int = 3
+    seed: int = 1983
+
+
+class LoadSpec(_Strict):
+    shape: Literal["rect", "expsine"] = "rect"
+    amplitude: float = 60.0
+    duration: float = 0.05
+    decay: float = 4.73
+
+
+class FitParam(_Strict):
+    bounds: tuple[float, float]
+    start: float | None = None
+
+
+class Target(_Strict):
+    load: LoadSpec = LoadSpec()
+    output: str
+    value: float
+    scale: float = 1.0
+    weight: float = 1.0
+
+
+class CalibrationSpec(_Strict):
+    calibration: CalibrationSection
+    solver: SolverSettings = SolverSettings()
+    parameters: dict[str, FitParam]
+    targets: list[Target]
+
+
+def load_calibration(path: str | Path) -> tuple[CalibrationSpec, Path]:
+    data = read_toml(path, "calibration")
+    try:
+        spec = CalibrationSpec.model_validate(data)
+    except ValidationError as exc:
+        err = sorted(exc.errors(), key=lambda e: e["type"] not in ("extra_forbidden", "unexpected_keyword_argument"))[0]
+        where = ".".join(str(p) for p in err["loc"]) or "calibration"
+        raise InputError(where, err["msg"].removeprefix("Value error, ").rstrip(".") + ".") from None
+    return spec, Path(path).parent
+
+
+def calibrate(spec: CalibrationSpec, base_dir: Path = Path(".")) -> dict[str, Any]:
+    """Fit the parameters; returns the fitted values, each target's value and the residuals."""
+    from scipy.optimize import least_squares
+
+    from ..model.loads import ExpSinePulse, RectangularPulse
+    from .study import Study
+
+    model = Study._base_model_from(spec.calibration.model, base_dir)
+    names = list(spec.parameters)
+    if not names:
+        raise InputError("parameters", "a calibration needs at least one parameter.")
+    if not spec.targets:
+        raise InputError("targets", "a calibration needs at least one target.")
+    known = set(SUMMARY_SCALARS) | {f"peak_F_{l.name}" for l in model.ligaments}
+    for k, t in enumerate(spec.targets):
+        if t.output not in known:
+            raise InputError(f"targets.{k}.output", f"unknown output {t.output!r}; choose from {', '.join(sorted(known))}.")
+        if not (t.scale > 0 and t.weight > 0):
+            raise InputError(f"targets.{k}", "scale and weight must be > 0.")
+    lo = np.array([spec.parameters[n].bounds[0] for n in names])
+    hi = np.array([spec.parameters[n].bounds[1] for n in names])
+    if np.any(lo >= hi):
+        raise InputError("parameters", "every parameter needs bounds [lower, upper] with lower < upper.")
+    empty: dict[str, Any] = {}
+    x0 = np.array([spec.parameters[n].start if spec.parameters[n].start is not None else
+                   min(max(base_value(model, empty, n), lo[i]), hi[i]) for i, n in enumerate(names)])
+    history: list[dict[str, Any]] = []
+
+    def outputs(x: np.ndarray) -> list[float]:
+        m = model
+        for n, v in zip(names, x):
+            m, _ = with_value(m, empty, n, v)
+        vals = []
+        for t in spec.targets:
+            cls = RectangularPulse if t.load.shape == "rect" else ExpSinePulse
+            pulse = cls(t.load.amplitude, t.load.duration) if t.load.shape == "rect" else cls(t.load.amplitude, t.load.duration, decay=t.load.decay)
+            raw = integrate(m, pulse, settings=spec.solver)
+            s = summarize(raw.time, raw.flexion_deg, raw.Z[:, 3],
+                          {l.name: raw.LF[:, k] for k, l in enumerate(m.ligaments)}, raw.status.name, raw.turning())
+            v = s[t.output]
+            vals.append(float(v) if v is not None else math.nan)
+        return vals
+
+    def residuals(x: np.ndarray) -> np.ndarray:
+        vals = outputs(x)
+        r = np.array([(v - t.value) / t.scale * t.weight if math.isfinite(v) else 1e6 for v, t in zip(vals, spec.targets)])
+        history.append({"x": x.tolist(), "cost": float(0.5 * r @ r)})
+        return r
+
+    from scipy.stats import qmc
+
+    c = spec.calibration
+    sample = qmc.scale(qmc.Sobol(len(names), scramble=True, seed=c.seed).random(max(c.n_starts, 1)), lo, hi)
+    candidates = [x0, *sample]
+    costs = [float(0.5 * np.sum(residuals(x) ** 2)) for x in candidates]
+    order = np.argsort(costs, kind="stable")[: max(c.n_local, 1)]
+    local = []
+    for k in order:
+        start = candidates[int(k)]
+        step = c.diff_step * (hi - lo) / np.maximum(np.abs(start), 1e-12)
+        local.append(least_squares(residuals, start, bounds=(lo, hi), diff_step=step, x_scale=hi - lo,
+                                   max_nfev=c.max_evaluations))
+    sol = min(local, key=lambda r: r.cost)
+    final = outputs(sol.x)
+    return {
+        "name": spec.calibration.name,
+        "parameters": {n: {"start": float(x0[i]), "fitted": float(sol.x[i]), "bounds": [float(lo[i]), float(hi[i])]}
+                       for i, n in enumerate(names)},
+        "targets": [{"load": t.load.model_dump(), "output": t.output, "target": t.value, "fitted": v,
+                     "residual_scaled": (v - t.value) / t.scale} for t, v in zip(spec.targets, final)],
+        "cost": float(sol.cost), "evaluations": len(history), "message": str(sol.message),
+        "local_minima": [{"x": r.x.tolist(), "cost": float(r.cost)} for r in local],
+        "history": history,
+    }
