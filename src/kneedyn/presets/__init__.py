@@ -10,14 +10,13 @@ are errors.
 
 from __future__ import annotations
 
-import difflib
 from importlib import resources
 from pathlib import Path
 from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, ValidationError, conlist, model_validator
 
-from ..errors import InputError
+from ..errors import InputError, input_error_from
 from ..tables import read_toml
 from ..model.knee import KneeModel, StartContact, Tibia
 from ..model.ligaments import Ligament, LigamentLaw
@@ -142,24 +141,6 @@ def load_model(path: str | Path) -> KneeModel:
     return model_from_dict(read_toml(path, "model"), source=str(path))
 
 
-def _first_error(exc: ValidationError) -> InputError:
-    # a misspelt key also shows up as a missing one: report the spelling first
-    errors = sorted(exc.errors(), key=lambda e: e["type"] != "extra_forbidden")
-    err = errors[0]
-    loc = [str(p) for p in err["loc"] if p != "value" and not str(p).isdigit()]
-    where = ".".join(loc) or "model"
-    kind = err["type"]
-    if kind == "value_error":
-        return InputError(where, err["msg"].removeprefix("Value error, ") + ".")
-    if kind == "missing":
-        return InputError(where, "this required field is missing.")
-    if kind == "extra_forbidden":
-        missing = [str(e["loc"][-1]) for e in errors if e["type"] == "missing" and e["loc"][:-1] == err["loc"][:-1]]
-        hint = difflib.get_close_matches(str(err["loc"][-1]), missing, n=1)
-        return InputError(where, "unknown field" + (f" (did you mean {hint[0]!r}?)." if hint else " (check its spelling against the preset format)."))
-    return InputError(where, f"{err['msg'][0].lower()}{err['msg'][1:]} (got {err.get('input')!r}).")
-
-
 def _check_unit(path: str, key: str, q: _Quantity) -> None:
     want = UNITS[key]
     if want is None and q.unit is not None:  # a file of points: its unit is ``point_unit``
@@ -172,7 +153,7 @@ def model_from_dict(data: dict[str, Any], source: str = "") -> KneeModel:
     try:
         spec = ModelSpec.model_validate(data)
     except ValidationError as exc:
-        raise _first_error(exc) from None
+        raise input_error_from(exc, "model", quantity_paths=True) from None
     prov: dict[str, Any] = {}
 
     def take(path: str, key: str, q: _Quantity):

@@ -35,17 +35,17 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, ValidationError
 
-from ..errors import InputError
+from ..errors import InputError, input_error_from
 from ..simulate import SolverSettings, integrate
 from ..solve.result import summarize
 from ..tables import read_toml
 from .parameters import base_value, with_value
-from .study import ModelRef, SUMMARY_SCALARS
+from .study import SUMMARY_SCALARS, LoadSection, ModelRef, pulse_from
 
 
 class _Strict(BaseModel):
@@ -62,20 +62,13 @@ class CalibrationSection(_Strict):
     seed: int = 1983
 
 
-class LoadSpec(_Strict):
-    shape: Literal["rect", "expsine"] = "rect"
-    amplitude: float = 60.0
-    duration: float = 0.05
-    decay: float = 4.73
-
-
 class FitParam(_Strict):
     bounds: tuple[float, float]
     start: float | None = None
 
 
 class Target(_Strict):
-    load: LoadSpec = LoadSpec()
+    load: LoadSection = LoadSection()
     output: str
     value: float
     scale: float = 1.0
@@ -94,9 +87,7 @@ def load_calibration(path: str | Path) -> tuple[CalibrationSpec, Path]:
     try:
         spec = CalibrationSpec.model_validate(data)
     except ValidationError as exc:
-        err = sorted(exc.errors(), key=lambda e: e["type"] not in ("extra_forbidden", "unexpected_keyword_argument"))[0]
-        where = ".".join(str(p) for p in err["loc"]) or "calibration"
-        raise InputError(where, err["msg"].removeprefix("Value error, ").rstrip(".") + ".") from None
+        raise input_error_from(exc, "calibration") from None
     return spec, Path(path).parent
 
 
@@ -104,7 +95,6 @@ def calibrate(spec: CalibrationSpec, base_dir: Path = Path(".")) -> dict[str, An
     """Fit the parameters; returns the fitted values, each target's value and the residuals."""
     from scipy.optimize import least_squares
 
-    from ..model.loads import ExpSinePulse, RectangularPulse
     from .study import Study
 
     model = Study._base_model_from(spec.calibration.model, base_dir)
@@ -134,9 +124,7 @@ def calibrate(spec: CalibrationSpec, base_dir: Path = Path(".")) -> dict[str, An
             m, _ = with_value(m, empty, n, v)
         vals = []
         for t in spec.targets:
-            cls = RectangularPulse if t.load.shape == "rect" else ExpSinePulse
-            pulse = cls(t.load.amplitude, t.load.duration) if t.load.shape == "rect" else cls(t.load.amplitude, t.load.duration, decay=t.load.decay)
-            raw = integrate(m, pulse, settings=spec.solver)
+            raw = integrate(m, pulse_from(t.load.model_dump()), settings=spec.solver)
             s = summarize(raw.time, raw.flexion_deg, raw.Z[:, 3],
                           {l.name: raw.LF[:, k] for k, l in enumerate(m.ligaments)}, raw.status.name, raw.turning())
             v = s[t.output]

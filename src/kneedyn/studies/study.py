@@ -43,7 +43,7 @@ import numpy as np
 import pandas as pd
 from pydantic import BaseModel, ConfigDict, ValidationError, model_validator
 
-from ..errors import InputError
+from ..errors import InputError, input_error_from
 from ..tables import read_toml
 from ..model.knee import KneeModel
 from ..simulate import SolverSettings
@@ -81,6 +81,15 @@ class LoadSection(_Strict):
     amplitude: float = 60.0
     duration: float = 0.05
     decay: float = 4.73
+
+
+def pulse_from(load: dict[str, Any]):
+    """The force pulse a ``[load]`` table (or a load dict changed by a sweep) describes."""
+    from ..model.loads import ExpSinePulse, RectangularPulse
+
+    if load["shape"] == "rect":
+        return RectangularPulse(load["amplitude"], load["duration"])
+    return ExpSinePulse(load["amplitude"], load["duration"], decay=load["decay"])
 
 
 class DesignSection(_Strict):
@@ -146,12 +155,7 @@ class Study:
         try:
             spec = StudySpec.model_validate(data)
         except ValidationError as exc:
-            err = sorted(exc.errors(), key=lambda e: e["type"] != "extra_forbidden")[0]
-            where = ".".join(str(p) for p in err["loc"]) or "study"
-            msg = {"missing": "this required field is missing.", "extra_forbidden": "unknown field.",
-                   "unexpected_keyword_argument": "unknown field."}.get(
-                err["type"], err["msg"].removeprefix("Value error, ").rstrip(".") + ".")
-            raise InputError(where, msg) from None
+            raise input_error_from(exc, "study") from None
         return cls(spec, base_dir)
 
     def _base_model(self) -> KneeModel:

@@ -30,11 +30,10 @@ from .._version import __version__
 from ..simulate import SolverSettings
 from ..errors import InputError, KneedynError
 from ..model.knee import KneeModel
-from ..model.loads import ExpSinePulse, RectangularPulse
 from ..solve.result import write_parquet
 from ..solve.status import Status
 from .parameters import output_unit, parameter_unit
-from .study import Study
+from .study import Study, pulse_from
 
 BOOL_OUTPUTS = ("reached_hyperextension", "contact_tension")
 
@@ -50,12 +49,6 @@ class RunSpec:
     evaluator: str
     outputs: tuple[str, ...]
     series_dir: str | None
-
-
-def _pulse(load: dict[str, Any]):
-    if load["shape"] == "rect":
-        return RectangularPulse(load["amplitude"], load["duration"])
-    return ExpSinePulse(load["amplitude"], load["duration"], decay=load["decay"])
 
 
 def evaluate_run(rs: RunSpec, run_id: int, values: np.ndarray) -> dict[str, Any]:
@@ -74,7 +67,7 @@ def evaluate_run(rs: RunSpec, run_id: int, values: np.ndarray) -> dict[str, Any]
         model, load = rs.model, dict(rs.load)
         for path, v in zip(rs.names, values):
             model, load = with_value(model, load, path, v)
-        pulse = _pulse(load)
+        pulse = pulse_from(load)
         if rs.series_dir is not None:
             keywords = {f.name: getattr(rs.solver, f.name) for f in dataclasses.fields(rs.solver)}
             res = simulate(model, force=pulse, throw=False, **keywords)
