@@ -27,6 +27,7 @@ demo: $(STAMP)
 
 ## test: install with the test extras and run the whole suite
 test: $(TSTAMP)
+	$(BIN)/ruff check src tests benchmarks
 	$(BIN)/python -m pytest -q
 
 bench: $(STAMP)

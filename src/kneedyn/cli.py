@@ -410,7 +410,7 @@ def verify_table(report: dict) -> Table:
                  r["d_N_rel"], r["d_Flig_N"], r["d_Flig_rel"], r["order"], r["energy_rel"],
                  f"{r['wall_newmark_s']:.3f}/{r['wall_reference_s']:.3f}"]
         text = []
-        for (label, key, fmt), v in zip(cols, cells):
+        for (_label, key, fmt), v in zip(cols, cells):
             cell = fmt.format(v)
             if key is not None:
                 cell = f"[green]{cell}[/]" if r["checks"][key] else f"[bold red]{cell}[/]"

@@ -14,7 +14,7 @@ import numpy as np
 
 from ..model.knee import KneeModel, tibia_to_femur
 from ..model.profiles import poly_derivs
-from .style import ligament_color, save, style
+from .style import ligament_color, style
 
 SHAFT_HALF_WIDTH = 0.022  # m, drawn only
 

@@ -195,8 +195,8 @@ def statements(model: KneeModel, results: dict[str, Result]) -> list[Statement]:
                           "negative slopes (rolling) predominate", "p. 260, Fig. 6", "; ".join(tib), ok))
 
     for shape in SHAPES:
-        for what, values, key in (("shorter pulses (60 N, t0 = 0.05, 0.10, 0.15 s)", DURATIONS, lambda v: case_id(shape, 60.0, v)),
-                                  ("smaller amplitudes (0.05 s, A = 20 ... 180 N)", AMPLITUDES, lambda v: case_id(shape, v, 0.05))):
+        for what, values, key in (("shorter pulses (60 N, t0 = 0.05, 0.10, 0.15 s)", DURATIONS, lambda v, s=shape: case_id(s, 60.0, v)),
+                                  ("smaller amplitudes (0.05 s, A = 20 ... 180 N)", AMPLITUDES, lambda v, s=shape: case_id(s, v, 0.05))):
             rs = [results[key(v)] for v in values]
             times = [_turn_or_stop(r)[1] for r in rs]
             measured = ", ".join(_fmt_turn(r) for r in rs)

@@ -5,7 +5,6 @@ from __future__ import annotations
 import base64
 import html
 import json
-import math
 from pathlib import Path
 from typing import Callable
 
@@ -105,7 +104,7 @@ def _markdown(model, rows, params, summary, figs) -> str:
         lines.append(f"| {r.claim} | {r.where} | {r.measured}{note} | **{r.verdict_text}** |")
     n_ok = sum(1 for r in rows if r.verdict)
     lines += ["", f"{n_ok} of {len(rows)} statements reproduced.", "", "## Figures", ""]
-    for name, f in figs.items():
+    for name in figs:
         lines.append(f"![{name}]({name}.png)")
         lines.append("")
     lines += ["## Cases", "", summary.to_markdown(index=False, floatfmt=".4g"), "",
