@@ -144,3 +144,8 @@ def test_run_plot_has_four_panels(tmp_path):
     fig = run_figure(kneedyn.simulate(kneedyn.load_preset("moeinzadeh1983"), force=kneedyn.RectangularPulse(60.0, 0.05), t_end=0.3))
     assert [a.get_title()[:3] for a in fig.axes] == ["(a)", "(b)", "(c)", "(d)"]
     assert invoke("run", "--plot", str(tmp_path / "x.gif")).exit_code == 2
+
+
+def test_version():
+    res = invoke("--version")
+    assert res.exit_code == 0 and res.output.strip() == f"kneedyn {kneedyn.__version__}"
