@@ -47,3 +47,6 @@ def _guard_cache() -> None:
 _guard_cache()
 
 jit = njit(cache=True, error_model="numpy")
+
+#: for small helpers of the hot loop: inlined into their caller at Numba's IR level
+jit_inline = njit(cache=True, error_model="numpy", inline="always")

@@ -12,7 +12,7 @@ import pandas as pd
 
 from ._version import __version__
 from .errors import InputError
-from .model.knee import KneeModel, ModelArrays, external_work, strain_energy_history
+from .model.knee import KneeModel, ModelArrays, strain_energy_history
 from .model.loads import Load, ZeroLoad
 from .solve.newmark import NewtonSettings, newmark_run
 from .solve.result import Result, SimulationFailed, column_units
@@ -133,7 +133,7 @@ def simulate(
                               stop_at_turning_point=stop_at_turning_point, turning_tolerance_deg=turning_tolerance_deg,
                               unilateral=unilateral, newton=newton)
     raw = integrate(model, force, moment, settings=settings)
-    table = build_table(model, raw.arr, dt, raw.Z, raw.V, raw.LF, raw.LL, raw.IT, raw.FE, raw.ME)
+    table = build_table(model, raw.arr, dt, raw.Z, raw.V, raw.LF, raw.LL, raw.IT, raw.FE, raw.ME, raw.WE)
     meta: dict[str, Any] = {
         "package": "kneedyn", "version": __version__,
         "model": model.to_dict(),
@@ -179,6 +179,7 @@ class RawRun:
     IT: np.ndarray
     FE: np.ndarray
     ME: np.ndarray
+    WE: np.ndarray
 
     @property
     def time(self) -> np.ndarray:
@@ -215,6 +216,7 @@ def integrate(model: KneeModel, force: Load | None = None, moment: Load | None =
     IT = np.zeros(nsteps + 1, dtype=np.int64)
     FE = np.zeros(nsteps + 1)
     ME = np.zeros(nsteps + 1)
+    WE = np.zeros(nsteps + 1)
     stop_flexion_deg = settings.stop_flexion_deg
     alpha_stop = math.pi + math.radians(stop_flexion_deg) if stop_flexion_deg is not None else -np.inf
     m = (arr.cf, arr.ct, arr.inertia, arr.law, arr.par, arr.tib, arr.fem, arr.l0)
@@ -222,7 +224,7 @@ def integrate(model: KneeModel, force: Load | None = None, moment: Load | None =
     code, last, fail_step, info, turn_row = newmark_run(
         m, arr.dom_f, arr.dom_t, force.kernel_args(), moment.kernel_args(), z0, float(dt), nsteps,
         alpha_stop, bool(settings.stop_at_turning_point), math.radians(settings.turning_tolerance_deg), bool(settings.unilateral),
-        float(newton.rtol), newton.atol(), int(newton.max_iter), Z, V, A, LF, LL, IT, FE, ME,
+        float(newton.rtol), newton.atol(), int(newton.max_iter), Z, V, A, LF, LL, IT, FE, ME, WE,
     )
     wall = time.perf_counter() - t_wall
     status = Status(code)
@@ -230,7 +232,7 @@ def integrate(model: KneeModel, force: Load | None = None, moment: Load | None =
     flex_last = math.degrees(Z[last, 2]) - 180.0
     message = _message(status, last * dt, flex_last, rows, fail_step, dt, info, stop_flexion_deg)
     return RawRun(arr, force, moment, settings.describe(), (x0, y0, alpha0), status, rows, int(turn_row), message, wall,
-                  Z[:rows], V[:rows], LF[:rows], LL[:rows], IT[:rows], FE[:rows], ME[:rows])
+                  Z[:rows], V[:rows], LF[:rows], LL[:rows], IT[:rows], FE[:rows], ME[:rows], WE[:rows])
 
 
 def _message(status: Status, t_last: float, flex_last: float, n_rows: int, fail_step: int, dt: float, info: float,
@@ -252,8 +254,8 @@ def _message(status: Status, t_last: float, flex_last: float, n_rows: int, fail_
     return f"The run stopped at step {fail_step} (t = {t_fail:.4f} s): {base}; the {n_rows} rows before it are kept."
 
 
-def build_table(model: KneeModel, arr, dt: float, Z, V, LF, LL, IT, FE, ME) -> pd.DataFrame:
-    """The result table from the stepper's arrays (SI; angles in degrees)."""
+def build_table(model: KneeModel, arr, dt: float, Z, V, LF, LL, IT, FE, ME, WE) -> pd.DataFrame:
+    """The result table from a solver's arrays (SI; angles in degrees); WE is the external work [J]."""
     n = Z.shape[0]
     cols: dict[str, np.ndarray] = {
         "time": np.arange(n) * dt,
@@ -270,6 +272,6 @@ def build_table(model: KneeModel, arr, dt: float, Z, V, LF, LL, IT, FE, ME) -> p
     mass, _, inertia = arr.inertia
     cols["KE"] = 0.5 * mass * (V[:, 0] ** 2 + V[:, 1] ** 2) + 0.5 * inertia * V[:, 2] ** 2
     cols["U_lig"] = strain_energy_history(arr.law, arr.par, np.ascontiguousarray(LL), arr.l0)
-    cols["W_ext"] = external_work(FE, ME, np.ascontiguousarray(Z[:, :3]))
+    cols["W_ext"] = WE
     cols["iterations"] = IT
     return pd.DataFrame(cols)

@@ -85,6 +85,19 @@ def test_newmark_is_second_order(paper_model, pulse):
             assert 1.9 < p < 2.1, (name, e, orders)
 
 
+def test_pulse_ends_off_the_time_grid_keep_second_order(paper_model):
+    """Jumps inside a step are stepped onto (sub-step + acceleration jump): still order 2, and
+    as accurate as a pulse that ends on the grid. Without it the order measured 0.94-0.97."""
+    pulse = kneedyn.RectangularPulse(60.0, 0.05003, start=0.01017)
+    h = _histories(paper_model, pulse, [4e-4, 2e-4, 1e-4, 5e-5], 0.2)
+    e = [np.abs(h[i][:, 0] - h[i + 1][:, 0]).max() for i in range(3)]
+    for p in (math.log2(e[0] / e[1]), math.log2(e[1] / e[2])):
+        assert 1.9 < p < 2.1, e
+    assert e[2] < 1e-3  # deg, between dt = 1e-4 and 5e-5
+    t = kneedyn.simulate(paper_model, force=pulse, t_end=0.3).table
+    assert np.abs(t["W_ext"] - t["KE"] - t["U_lig"]).max() < 1e-4 * t["W_ext"].abs().max()
+
+
 @pytest.mark.parametrize("load", list(all_loads().values()), ids=list(all_loads()))
 def test_external_work_equals_kinetic_plus_strain_energy(paper_model, load):
     """Frictionless contact does no work: W_ext = KE + U_lig.

@@ -71,6 +71,32 @@ def load_value(kind, par, tt, tv, t):
     return 0.0
 
 
+@jit
+def next_jump(kind, par, t0, t1, eps):
+    """The first time in (t0 + eps, t1 - eps) where the load jumps, or -1.0 (rectangular pulses
+    jump at their start, when it is > 0, and at their end; the others are continuous)."""
+    if kind != 1:
+        return -1.0
+    for tj in (par[3], par[3] + par[1]):
+        if tj > t0 + eps and tj < t1 - eps and (tj > 0.0):
+            return tj
+    return -1.0
+
+
+@jit
+def load_limits(kind, par, tt, tv, t):
+    """(left, right) limits of the load at ``t``: they differ only at a rectangular pulse's jump."""
+    if kind == 1:
+        eps = 1e-9 * par[1]
+        s = t - par[3]
+        if abs(s - par[1]) <= eps:
+            return par[0], 0.0
+        if abs(s) <= eps and par[3] > 0.0:
+            return 0.0, par[0]
+    v = load_value(kind, par, tt, tv, t)
+    return v, v
+
+
 _EMPTY = np.zeros(1)
 
 

@@ -13,10 +13,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from .._jit import jit
+from .._jit import jit, jit_inline
 
-from ..model.knee import contact_constraints, ligament_state, tibia_loads
-from ..model.loads import load_value
+from ..model.knee import add_external_load, contact_constraints, ligament_state, tibia_loads
+from ..model.loads import load_limits, load_value, next_jump
 from .status import Status
 
 _END = int(Status.END_TIME)
@@ -148,13 +148,79 @@ def initial_state(m, z, fext, mext, acc, force, length):
     return sol[3]
 
 
+@jit_inline
+def newton_solve(m, z, xn, vn, an, h, fe, me, rtol, atol, max_iter, res, jac, dz, q, dq, cr, cj, force, length):
+    """Newton-Raphson on the step of length ``h`` [s] from (xn, vn, an); z holds the predictor
+    and receives the solution. Returns (code, iterations, info): code 0 when converged, else a
+    failure status (info: the largest residual for Newton, inf for non-finite values)."""
+    c0 = 4.0 / (h * h)
+    c1 = 4.0 / h
+    it = 0
+    while it < max_iter:
+        it += 1
+        newmark_system(m, z, xn, vn, an, c0, c1, fe, me, res, jac, q, dq, cr, cj, force, length)
+        for i in range(6):
+            res[i] = -res[i]
+        if not solve_dense(jac, res, dz):
+            return _SINGULAR, it, 0.0
+        done = True
+        for i in range(6):
+            if not np.isfinite(dz[i]):
+                return _NONFINITE, it, np.inf
+            if abs(dz[i]) > rtol * abs(z[i]) + atol[i]:
+                done = False
+            z[i] += dz[i]
+        if done:
+            return 0, it, 0.0
+    rnorm = 0.0
+    for i in range(6):
+        rnorm = max(rnorm, abs(res[i]))
+    return _NEWTON, it, rnorm
+
+
+@jit_inline
+def _advance(z, xn, vn, an, h):
+    """Newmark update of the kinematic variables after a step of ``h``: (xn, vn, an) <- new."""
+    for i in range(3):
+        a_new = 4.0 / (h * h) * (z[i] - xn[i]) - 4.0 / h * vn[i] - an[i]
+        vn[i] = vn[i] + 0.5 * h * (an[i] + a_new)
+        an[i] = a_new
+        xn[i] = z[i]
+
+
+@jit_inline
+def _next_jump(fkind, fpar, mkind, mpar, t0, eps):
+    """The first load jump after ``t0`` [s] (force or moment), or inf."""
+    tf = next_jump(fkind, fpar, t0, np.inf, eps)
+    tm = next_jump(mkind, mpar, t0, np.inf, eps)
+    if tf < 0.0:
+        tf = np.inf
+    if tm < 0.0:
+        tm = np.inf
+    return min(tf, tm)
+
+
+@jit_inline
+def _step_work(qs, qe, dqj, f_end, m_end, x_start, z):
+    """External work over a (sub-)step, trapezoidal in the load; qs <- the load at its end."""
+    for i in range(3):
+        qe[i] = 0.0
+    add_external_load(f_end, m_end, z[2], qe, dqj)
+    w = 0.0
+    for i in range(3):
+        w += 0.5 * (qs[i] + qe[i]) * (z[i] - x_start[i])
+        qs[i] = qe[i]
+    return w
+
+
 @jit
 def newmark_run(m, dom_f, dom_t, fload, mload, z0, dt, nsteps, alpha_stop, stop_turning,
-                turn_tol, unilateral, rtol, atol, max_iter, Z, V, A, LF, LL, IT, FE, ME):
+                turn_tol, unilateral, rtol, atol, max_iter, Z, V, A, LF, LL, IT, FE, ME, WE):
     """Integrate from the pose z0 at rest for ``nsteps`` steps of ``dt`` [s].
 
     Outputs are written row by row into Z (n+1, 6), V, A (n+1, 3), LF, LL (n+1, n_lig), IT,
-    FE, ME (n+1). Returns ``(status, last_row, step_of_failure, info, turning_row)``.
+    FE, ME and the external work WE (n+1), the last summed over the (sub-)steps actually taken.
+    Returns ``(status, last_row, step_of_failure, info, turning_row)``.
 
     The turning point is the end of the extension phase: the row of least alpha, confirmed once
     alpha has risen ``turn_tol`` [rad] above it (after the knee has extended by ``turn_tol``).
@@ -189,14 +255,21 @@ def newmark_run(m, dom_f, dom_t, fload, mload, z0, dt, nsteps, alpha_stop, stop_
     IT[0] = 0
     FE[0] = fe
     ME[0] = me
-    c0 = 4.0 / (dt * dt)
-    c1 = 4.0 / dt
     xn = np.zeros(3)
     vn = np.zeros(3)
     an = np.zeros(3)
     alpha_min = z[2]
     row_min = 0
     turn_row = -1
+    eps = 1e-9 * dt
+    qs = np.zeros(3)  # generalized external load at the start of the current (sub-)step
+    qe = np.zeros(3)  # ... and at its end
+    qj = np.zeros(3)  # ... its jump at a load discontinuity
+    dqj = np.zeros((3, 5))
+    add_external_load(fe, me, z[2], qs, dqj)
+    WE[0] = 0.0
+    work = 0.0
+    jump = _next_jump(fkind, fpar, mkind, mpar, 0.0, eps)
     for n in range(nsteps):
         t = (n + 1) * dt
         fe = load_value(fkind, fpar, ftt, ftv, t)
@@ -205,45 +278,63 @@ def newmark_run(m, dom_f, dom_t, fload, mload, z0, dt, nsteps, alpha_stop, stop_
             xn[i] = Z[n, i]
             vn[i] = V[n, i]
             an[i] = A[n, i]
-            z[i] = xn[i] + dt * vn[i] + 0.5 * dt * dt * an[i]
+        # A load jump inside the step (a pulse whose ends are not on the time grid) is stepped
+        # onto exactly: a sub-step ends at the jump with the load's left limit, then the
+        # accelerations take the jump of the external load (M da = dQ_ext), so that the
+        # trapezoidal impulse on both sides is exact and the scheme stays second order.
+        # (A jump on a grid point needs none of this: the load takes the mean of its limits.)
+        t_cur = n * dt
+        its = 0
+        substep = False
+        while jump < t - eps:
+            h = jump - t_cur
+            for i in range(3):
+                z[i] = xn[i] + h * vn[i] + 0.5 * h * h * an[i]
+            if not substep:
+                for i in range(3, 6):
+                    z[i] = Z[n, i]
+            f_left, f_right = load_limits(fkind, fpar, ftt, ftv, jump)
+            m_left, m_right = load_limits(mkind, mpar, mtt, mtv, jump)
+            code, it, info = newton_solve(m, z, xn, vn, an, h, f_left, m_left, rtol, atol, max_iter,
+                                          res, jac, dz, q, dq, cr, cj, force, length)
+            its += it
+            if code != 0:
+                return code, n, n + 1, info, turn_row
+            work += _step_work(qs, qe, dqj, f_left, m_left, xn, z)
+            _advance(z, xn, vn, an, h)
+            for i in range(3):
+                qj[i] = 0.0
+            add_external_load(f_right - f_left, m_right - m_left, z[2], qj, dqj)
+            for i in range(3):
+                an[i] += qj[i] / m[2][i]
+                qs[i] += qj[i]
+            t_cur = jump
+            substep = True
+            jump = _next_jump(fkind, fpar, mkind, mpar, jump, eps)
+        if jump <= t + eps:  # on this grid point: handled by the mean of the limits
+            jump = _next_jump(fkind, fpar, mkind, mpar, t, eps)
+        h = t - t_cur
+        for i in range(3):
+            z[i] = xn[i] + h * vn[i] + 0.5 * h * h * an[i]
         # algebraic unknowns: quadratic extrapolation (the contact points rock fast); N from
         # every other station, because the trapezoidal rule leaves a period-2-dt ripple on the
         # multiplier that extrapolating neighbours would amplify. A good predictor saves the
-        # second Newton iteration in most steps.
-        for i in range(4, 6):
-            if n >= 2:
-                z[i] = 3.0 * Z[n, i] - 3.0 * Z[n - 1, i] + Z[n - 2, i]
+        # second Newton iteration in most steps. After a sub-step, its solution is the predictor.
+        if not substep:
+            for i in range(4, 6):
+                if n >= 2:
+                    z[i] = 3.0 * Z[n, i] - 3.0 * Z[n - 1, i] + Z[n - 2, i]
+                else:
+                    z[i] = Z[n, i]
+            if n >= 5:
+                z[3] = 3.0 * Z[n - 1, 3] - 3.0 * Z[n - 3, 3] + Z[n - 5, 3]
             else:
-                z[i] = Z[n, i]
-        if n >= 5:
-            z[3] = 3.0 * Z[n - 1, 3] - 3.0 * Z[n - 3, 3] + Z[n - 5, 3]
-        else:
-            z[3] = Z[n, 3]
-        converged = False
-        it = 0
-        rnorm = 0.0
-        while it < max_iter:
-            it += 1
-            newmark_system(m, z, xn, vn, an, c0, c1, fe, me, res, jac, q, dq, cr, cj, force, length)
-            for i in range(6):
-                res[i] = -res[i]
-            if not solve_dense(jac, res, dz):
-                return _SINGULAR, n, n + 1, 0.0, turn_row
-            done = True
-            for i in range(6):
-                if not np.isfinite(dz[i]):
-                    return _NONFINITE, n, n + 1, np.inf, turn_row
-                if abs(dz[i]) > rtol * abs(z[i]) + atol[i]:
-                    done = False
-                z[i] += dz[i]
-            if done:
-                converged = True
-                break
-        if not converged:
-            rnorm = 0.0
-            for i in range(6):
-                rnorm = max(rnorm, abs(res[i]))
-            return _NEWTON, n, n + 1, rnorm, turn_row
+                z[3] = Z[n, 3]
+        code, it, info = newton_solve(m, z, xn, vn, an, h, fe, me, rtol, atol, max_iter,
+                                      res, jac, dz, q, dq, cr, cj, force, length)
+        its += it
+        if code != 0:
+            return code, n, n + 1, info, turn_row
         if z[4] < dom_f[0] or z[4] > dom_f[1]:
             return _FDOM, n, n + 1, 0.0, turn_row
         if z[5] < dom_t[0] or z[5] > dom_t[1]:
@@ -254,14 +345,16 @@ def newmark_run(m, dom_f, dom_t, fload, mload, z0, dt, nsteps, alpha_stop, stop_
         ligament_state(m[3], m[4], m[5], m[6], m[7], z[0], z[1], z[2], force, length)
         for i in range(6):
             Z[n + 1, i] = z[i]
+        work += _step_work(qs, qe, dqj, fe, me, xn, z)
+        WE[n + 1] = work
+        _advance(z, xn, vn, an, h)
         for i in range(3):
-            a_new = c0 * (z[i] - xn[i]) - c1 * vn[i] - an[i]
-            A[n + 1, i] = a_new
-            V[n + 1, i] = vn[i] + 0.5 * dt * (an[i] + a_new)
+            A[n + 1, i] = an[i]
+            V[n + 1, i] = vn[i]
         for k in range(nlig):
             LF[n + 1, k] = force[k]
             LL[n + 1, k] = length[k]
-        IT[n + 1] = it
+        IT[n + 1] = its
         FE[n + 1] = fe
         ME[n + 1] = me
         if turn_row < 0:

@@ -173,9 +173,8 @@ def simulate_reference(
         FE[k] = fe
         ME[k] = me
     dt = float(t_eval[1] - t_eval[0]) if n > 1 else 1.0
-    table = build_table(model, arr, dt, Z, V, LF, LL, np.zeros(n, dtype=np.int64), FE, ME)
+    table = build_table(model, arr, dt, Z, V, LF, LL, np.zeros(n, dtype=np.int64), FE, ME, work)
     table["time"] = t_eval
-    table["W_ext"] = work
     meta = {
         "solver": {"method": f"minimal-coordinates-lagrange+{method}", "rtol": rtol, "atol": atol, "nfev": int(nfev)},
         "model": model.to_dict(),
