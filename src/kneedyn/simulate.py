@@ -12,7 +12,7 @@ import pandas as pd
 
 from ._version import __version__
 from .errors import InputError
-from .model.knee import KneeModel, ModelArrays, strain_energy_history
+from .model.knee import KneeModel, ModelArrays, external_work, strain_energy_history
 from .model.loads import Load, ZeroLoad
 from .solve.newmark import NewtonSettings, newmark_run
 from .solve.result import Result, SimulationFailed, column_units
@@ -133,7 +133,8 @@ def simulate(
                               stop_at_turning_point=stop_at_turning_point, turning_tolerance_deg=turning_tolerance_deg,
                               unilateral=unilateral, newton=newton)
     raw = integrate(model, force, moment, settings=settings)
-    table = build_table(model, raw.arr, dt, raw.Z, raw.V, raw.LF, raw.LL, raw.IT, raw.FE, raw.ME, raw.WE)
+    work = external_work(raw.FE, raw.ME, np.ascontiguousarray(raw.Z[:, :3]), raw.WE)
+    table = build_table(model, raw.arr, dt, raw.Z, raw.V, raw.LF, raw.LL, raw.IT, raw.FE, raw.ME, work)
     meta: dict[str, Any] = {
         "package": "kneedyn", "version": __version__,
         "model": model.to_dict(),
@@ -254,8 +255,8 @@ def _message(status: Status, t_last: float, flex_last: float, n_rows: int, fail_
     return f"The run stopped at step {fail_step} (t = {t_fail:.4f} s): {base}; the {n_rows} rows before it are kept."
 
 
-def build_table(model: KneeModel, arr, dt: float, Z, V, LF, LL, IT, FE, ME, WE) -> pd.DataFrame:
-    """The result table from a solver's arrays (SI; angles in degrees); WE is the external work [J]."""
+def build_table(model: KneeModel, arr, dt: float, Z, V, LF, LL, IT, FE, ME, W) -> pd.DataFrame:
+    """The result table from a solver's arrays (SI; angles in degrees); W is the external work [J]."""
     n = Z.shape[0]
     cols: dict[str, np.ndarray] = {
         "time": np.arange(n) * dt,
@@ -272,6 +273,6 @@ def build_table(model: KneeModel, arr, dt: float, Z, V, LF, LL, IT, FE, ME, WE) 
     mass, _, inertia = arr.inertia
     cols["KE"] = 0.5 * mass * (V[:, 0] ** 2 + V[:, 1] ** 2) + 0.5 * inertia * V[:, 2] ** 2
     cols["U_lig"] = strain_energy_history(arr.law, arr.par, np.ascontiguousarray(LL), arr.l0)
-    cols["W_ext"] = WE
+    cols["W_ext"] = W
     cols["iterations"] = IT
     return pd.DataFrame(cols)

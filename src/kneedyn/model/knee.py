@@ -374,6 +374,32 @@ class KneeModel:
 
 
 @jit
+def external_work(fe, me, pose, step_work):
+    """Cumulative work [J] of the external load along a pose history (n, 3).
+
+    Trapezoidal in the load, dW = (Q_n + Q_n+1)/2 . (q_n+1 - q_n) with Q the generalized load
+    of :func:`add_external_load`, except where ``step_work`` holds the work of a step the solver
+    split at a load jump (NaN elsewhere).
+    """
+    n = pose.shape[0]
+    w = np.zeros(n)
+    q0 = np.zeros(3)
+    q1 = np.zeros(3)
+    dq = np.zeros((3, 5))
+    add_external_load(fe[0], me[0], pose[0, 2], q0, dq)
+    for k in range(1, n):
+        for i in range(3):
+            q1[i] = 0.0
+        add_external_load(fe[k], me[k], pose[k, 2], q1, dq)
+        dw = 0.0
+        for i in range(3):
+            dw += 0.5 * (q0[i] + q1[i]) * (pose[k, i] - pose[k - 1, i])
+            q0[i] = q1[i]
+        w[k] = w[k - 1] + (dw if np.isnan(step_work[k]) else step_work[k])
+    return w
+
+
+@jit
 def strain_energy_history(law, par, lengths, l0):
     """Ligament strain energy [J] for each row of ``lengths`` (n, n_lig)."""
     out = np.zeros(lengths.shape[0])

@@ -148,7 +148,7 @@ def initial_state(m, z, fext, mext, acc, force, length):
     return sol[3]
 
 
-@jit_inline
+@jit
 def newton_solve(m, z, xn, vn, an, h, fe, me, rtol, atol, max_iter, res, jac, dz, q, dq, cr, cj, force, length):
     """Newton-Raphson on the step of length ``h`` [s] from (xn, vn, an); z holds the predictor
     and receives the solution. Returns (code, iterations, info): code 0 when converged, else a
@@ -219,7 +219,8 @@ def newmark_run(m, dom_f, dom_t, fload, mload, z0, dt, nsteps, alpha_stop, stop_
     """Integrate from the pose z0 at rest for ``nsteps`` steps of ``dt`` [s].
 
     Outputs are written row by row into Z (n+1, 6), V, A (n+1, 3), LF, LL (n+1, n_lig), IT,
-    FE, ME and the external work WE (n+1), the last summed over the (sub-)steps actually taken.
+    FE, ME and WE (n+1): the external work of each step that needed sub-steps (NaN for the
+    others, whose work the trapezoid on the grid gives: :func:`kneedyn.model.knee.external_work`).
     Returns ``(status, last_row, step_of_failure, info, turning_row)``.
 
     The turning point is the end of the extension phase: the row of least alpha, confirmed once
@@ -262,13 +263,11 @@ def newmark_run(m, dom_f, dom_t, fload, mload, z0, dt, nsteps, alpha_stop, stop_
     row_min = 0
     turn_row = -1
     eps = 1e-9 * dt
-    qs = np.zeros(3)  # generalized external load at the start of the current (sub-)step
+    qs = np.zeros(3)  # generalized external load at the start of the current sub-step
     qe = np.zeros(3)  # ... and at its end
     qj = np.zeros(3)  # ... its jump at a load discontinuity
     dqj = np.zeros((3, 5))
-    add_external_load(fe, me, z[2], qs, dqj)
-    WE[0] = 0.0
-    work = 0.0
+    WE[0] = np.nan
     jump = _next_jump(fkind, fpar, mkind, mpar, 0.0, eps)
     for n in range(nsteps):
         t = (n + 1) * dt
@@ -286,6 +285,11 @@ def newmark_run(m, dom_f, dom_t, fload, mload, z0, dt, nsteps, alpha_stop, stop_
         t_cur = n * dt
         its = 0
         substep = False
+        work = 0.0  # the external work of a sub-stepped step (others: trapezoid on the grid)
+        if jump < t - eps:
+            for i in range(3):
+                qs[i] = 0.0
+            add_external_load(FE[n], ME[n], xn[2], qs, dqj)
         while jump < t - eps:
             h = jump - t_cur
             for i in range(3):
@@ -313,7 +317,7 @@ def newmark_run(m, dom_f, dom_t, fload, mload, z0, dt, nsteps, alpha_stop, stop_
             jump = _next_jump(fkind, fpar, mkind, mpar, jump, eps)
         if jump <= t + eps:  # on this grid point: handled by the mean of the limits
             jump = _next_jump(fkind, fpar, mkind, mpar, t, eps)
-        h = t - t_cur
+        h = t - t_cur if substep else dt
         for i in range(3):
             z[i] = xn[i] + h * vn[i] + 0.5 * h * h * an[i]
         # algebraic unknowns: quadratic extrapolation (the contact points rock fast); N from
@@ -345,8 +349,11 @@ def newmark_run(m, dom_f, dom_t, fload, mload, z0, dt, nsteps, alpha_stop, stop_
         ligament_state(m[3], m[4], m[5], m[6], m[7], z[0], z[1], z[2], force, length)
         for i in range(6):
             Z[n + 1, i] = z[i]
-        work += _step_work(qs, qe, dqj, fe, me, xn, z)
-        WE[n + 1] = work
+        if substep:
+            work += _step_work(qs, qe, dqj, fe, me, xn, z)
+            WE[n + 1] = work
+        else:
+            WE[n + 1] = np.nan
         _advance(z, xn, vn, an, h)
         for i in range(3):
             A[n + 1, i] = an[i]
