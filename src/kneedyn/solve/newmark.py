@@ -148,7 +148,7 @@ def initial_state(m, z, fext, mext, acc, force, length):
     return sol[3]
 
 
-@jit
+@jit_inline
 def newton_solve(m, z, xn, vn, an, h, fe, me, rtol, atol, max_iter, res, jac, dz, q, dq, cr, cj, force, length):
     """Newton-Raphson on the step of length ``h`` [s] from (xn, vn, an); z holds the predictor
     and receives the solution. Returns (code, iterations, info): code 0 when converged, else a
@@ -181,8 +181,10 @@ def newton_solve(m, z, xn, vn, an, h, fe, me, rtol, atol, max_iter, res, jac, dz
 @jit_inline
 def _advance(z, xn, vn, an, h):
     """Newmark update of the kinematic variables after a step of ``h``: (xn, vn, an) <- new."""
+    c0 = 4.0 / (h * h)
+    c1 = 4.0 / h
     for i in range(3):
-        a_new = 4.0 / (h * h) * (z[i] - xn[i]) - 4.0 / h * vn[i] - an[i]
+        a_new = c0 * (z[i] - xn[i]) - c1 * vn[i] - an[i]
         vn[i] = vn[i] + 0.5 * h * (an[i] + a_new)
         an[i] = a_new
         xn[i] = z[i]
@@ -214,14 +216,54 @@ def _step_work(qs, qe, dqj, f_end, m_end, x_start, z):
 
 
 @jit
+def _substeps(m, z, xn, vn, an, row, f0, m0, fload, mload, jump, t_cur, t, eps, rtol, atol, max_iter,
+              res, jac, dz, q, dq, cr, cj, force, length, qs, qe, qj, dqj):
+    """The sub-steps of a step (t_cur, t) that holds load jumps, out of the hot loop's way.
+
+    Each ends on a jump with the load's left limit; then the accelerations take the jump of the
+    external load (M da = dQ_ext), so that the trapezoidal impulse on both sides is exact.
+    Returns (code, info, t_cur, iterations, next jump, external work of the sub-steps).
+    """
+    fkind, fpar, ftt, ftv = fload
+    mkind, mpar, mtt, mtv = mload
+    for i in range(3):
+        qs[i] = 0.0
+    add_external_load(f0, m0, xn[2], qs, dqj)
+    for i in range(3, 6):
+        z[i] = row[i]
+    its = 0
+    work = 0.0
+    while jump < t - eps:
+        h = jump - t_cur
+        for i in range(3):
+            z[i] = xn[i] + h * vn[i] + 0.5 * h * h * an[i]
+        f_left, f_right = load_limits(fkind, fpar, ftt, ftv, jump)
+        m_left, m_right = load_limits(mkind, mpar, mtt, mtv, jump)
+        code, it, info = newton_solve(m, z, xn, vn, an, h, f_left, m_left, rtol, atol, max_iter,
+                                      res, jac, dz, q, dq, cr, cj, force, length)
+        its += it
+        if code != 0:
+            return code, info, t_cur, its, jump, work
+        work += _step_work(qs, qe, dqj, f_left, m_left, xn, z)
+        _advance(z, xn, vn, an, h)
+        for i in range(3):
+            qj[i] = 0.0
+        add_external_load(f_right - f_left, m_right - m_left, z[2], qj, dqj)
+        for i in range(3):
+            an[i] += qj[i] / m[2][i]
+            qs[i] += qj[i]
+        t_cur = jump
+        jump = _next_jump(fkind, fpar, mkind, mpar, jump, eps)
+    return 0, 0.0, t_cur, its, jump, work
+
+
+@jit
 def newmark_run(m, dom_f, dom_t, fload, mload, z0, dt, nsteps, alpha_stop, stop_turning,
                 turn_tol, unilateral, rtol, atol, max_iter, Z, V, A, LF, LL, IT, FE, ME, WE):
     """Integrate from the pose z0 at rest for ``nsteps`` steps of ``dt`` [s].
 
     Outputs are written row by row into Z (n+1, 6), V, A (n+1, 3), LF, LL (n+1, n_lig), IT,
-    FE, ME and WE (n+1): the external work of each step that needed sub-steps (NaN for the
-    others, whose work the trapezoid on the grid gives: :func:`kneedyn.model.knee.external_work`).
-    Returns ``(status, last_row, step_of_failure, info, turning_row)``.
+    FE, ME (n+1). Returns ``(status, last_row, step_of_failure, info, turning_row)``.
 
     The turning point is the end of the extension phase: the row of least alpha, confirmed once
     alpha has risen ``turn_tol`` [rad] above it (after the knee has extended by ``turn_tol``).
@@ -256,6 +298,8 @@ def newmark_run(m, dom_f, dom_t, fload, mload, z0, dt, nsteps, alpha_stop, stop_
     IT[0] = 0
     FE[0] = fe
     ME[0] = me
+    c0_dt = 4.0 / (dt * dt)
+    c1_dt = 4.0 / dt
     xn = np.zeros(3)
     vn = np.zeros(3)
     an = np.zeros(3)
@@ -263,9 +307,9 @@ def newmark_run(m, dom_f, dom_t, fload, mload, z0, dt, nsteps, alpha_stop, stop_
     row_min = 0
     turn_row = -1
     eps = 1e-9 * dt
-    qs = np.zeros(3)  # generalized external load at the start of the current sub-step
-    qe = np.zeros(3)  # ... and at its end
-    qj = np.zeros(3)  # ... its jump at a load discontinuity
+    qs = np.zeros(3)
+    qe = np.zeros(3)
+    qj = np.zeros(3)
     dqj = np.zeros((3, 5))
     WE[0] = np.nan
     jump = _next_jump(fkind, fpar, mkind, mpar, 0.0, eps)
@@ -278,52 +322,33 @@ def newmark_run(m, dom_f, dom_t, fload, mload, z0, dt, nsteps, alpha_stop, stop_
             vn[i] = V[n, i]
             an[i] = A[n, i]
         # A load jump inside the step (a pulse whose ends are not on the time grid) is stepped
-        # onto exactly: a sub-step ends at the jump with the load's left limit, then the
-        # accelerations take the jump of the external load (M da = dQ_ext), so that the
-        # trapezoidal impulse on both sides is exact and the scheme stays second order.
-        # (A jump on a grid point needs none of this: the load takes the mean of its limits.)
-        t_cur = n * dt
+        # onto exactly (:func:`_substeps`), which keeps the scheme second order. A jump on a
+        # grid point needs none of this: there the load takes the mean of its limits.
+        h = dt
+        c0 = c0_dt
+        c1 = c1_dt
         its = 0
         substep = False
-        work = 0.0  # the external work of a sub-stepped step (others: trapezoid on the grid)
+        work = 0.0
         if jump < t - eps:
-            for i in range(3):
-                qs[i] = 0.0
-            add_external_load(FE[n], ME[n], xn[2], qs, dqj)
-        while jump < t - eps:
-            h = jump - t_cur
-            for i in range(3):
-                z[i] = xn[i] + h * vn[i] + 0.5 * h * h * an[i]
-            if not substep:
-                for i in range(3, 6):
-                    z[i] = Z[n, i]
-            f_left, f_right = load_limits(fkind, fpar, ftt, ftv, jump)
-            m_left, m_right = load_limits(mkind, mpar, mtt, mtv, jump)
-            code, it, info = newton_solve(m, z, xn, vn, an, h, f_left, m_left, rtol, atol, max_iter,
-                                          res, jac, dz, q, dq, cr, cj, force, length)
-            its += it
+            code, info, t_cur, its, jump, work = _substeps(
+                m, z, xn, vn, an, Z[n], FE[n], ME[n], fload, mload, jump, n * dt, t, eps, rtol, atol, max_iter,
+                res, jac, dz, q, dq, cr, cj, force, length, qs, qe, qj, dqj)
             if code != 0:
                 return code, n, n + 1, info, turn_row
-            work += _step_work(qs, qe, dqj, f_left, m_left, xn, z)
-            _advance(z, xn, vn, an, h)
-            for i in range(3):
-                qj[i] = 0.0
-            add_external_load(f_right - f_left, m_right - m_left, z[2], qj, dqj)
-            for i in range(3):
-                an[i] += qj[i] / m[2][i]
-                qs[i] += qj[i]
-            t_cur = jump
             substep = True
-            jump = _next_jump(fkind, fpar, mkind, mpar, jump, eps)
+            h = t - t_cur
+            c0 = 4.0 / (h * h)
+            c1 = 4.0 / h
         if jump <= t + eps:  # on this grid point: handled by the mean of the limits
             jump = _next_jump(fkind, fpar, mkind, mpar, t, eps)
-        h = t - t_cur if substep else dt
         for i in range(3):
             z[i] = xn[i] + h * vn[i] + 0.5 * h * h * an[i]
         # algebraic unknowns: quadratic extrapolation (the contact points rock fast); N from
         # every other station, because the trapezoidal rule leaves a period-2-dt ripple on the
         # multiplier that extrapolating neighbours would amplify. A good predictor saves the
-        # second Newton iteration in most steps. After a sub-step, its solution is the predictor.
+        # second Newton iteration in most steps.
+        # After sub-steps, their solution is the predictor.
         if not substep:
             for i in range(4, 6):
                 if n >= 2:
@@ -334,11 +359,33 @@ def newmark_run(m, dom_f, dom_t, fload, mload, z0, dt, nsteps, alpha_stop, stop_
                 z[3] = 3.0 * Z[n - 1, 3] - 3.0 * Z[n - 3, 3] + Z[n - 5, 3]
             else:
                 z[3] = Z[n, 3]
-        code, it, info = newton_solve(m, z, xn, vn, an, h, fe, me, rtol, atol, max_iter,
-                                      res, jac, dz, q, dq, cr, cj, force, length)
-        its += it
-        if code != 0:
-            return code, n, n + 1, info, turn_row
+        # The iteration of newton_solve, written out here: called as a function (even inlined by
+        # Numba) it made the 5,000-step paper case take 12-13 ms instead of 10 ms.
+        converged = False
+        it = 0
+        rnorm = 0.0
+        while it < max_iter:
+            it += 1
+            newmark_system(m, z, xn, vn, an, c0, c1, fe, me, res, jac, q, dq, cr, cj, force, length)
+            for i in range(6):
+                res[i] = -res[i]
+            if not solve_dense(jac, res, dz):
+                return _SINGULAR, n, n + 1, 0.0, turn_row
+            done = True
+            for i in range(6):
+                if not np.isfinite(dz[i]):
+                    return _NONFINITE, n, n + 1, np.inf, turn_row
+                if abs(dz[i]) > rtol * abs(z[i]) + atol[i]:
+                    done = False
+                z[i] += dz[i]
+            if done:
+                converged = True
+                break
+        if not converged:
+            rnorm = 0.0
+            for i in range(6):
+                rnorm = max(rnorm, abs(res[i]))
+            return _NEWTON, n, n + 1, rnorm, turn_row
         if z[4] < dom_f[0] or z[4] > dom_f[1]:
             return _FDOM, n, n + 1, 0.0, turn_row
         if z[5] < dom_t[0] or z[5] > dom_t[1]:
@@ -354,14 +401,14 @@ def newmark_run(m, dom_f, dom_t, fload, mload, z0, dt, nsteps, alpha_stop, stop_
             WE[n + 1] = work
         else:
             WE[n + 1] = np.nan
-        _advance(z, xn, vn, an, h)
         for i in range(3):
-            A[n + 1, i] = an[i]
-            V[n + 1, i] = vn[i]
+            a_new = c0 * (z[i] - xn[i]) - c1 * vn[i] - an[i]
+            A[n + 1, i] = a_new
+            V[n + 1, i] = vn[i] + 0.5 * h * (an[i] + a_new)
         for k in range(nlig):
             LF[n + 1, k] = force[k]
             LL[n + 1, k] = length[k]
-        IT[n + 1] = its
+        IT[n + 1] = its + it
         FE[n + 1] = fe
         ME[n + 1] = me
         if turn_row < 0:
