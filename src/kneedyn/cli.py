@@ -93,8 +93,7 @@ def summary_table(result) -> Table:
     tab.add_column(escape("at t [s]"), justify="right")
     for name in result.ligament_names:
         tab.add_row(escape(f"peak F_{name} [N]"), f"{s[f'peak_F_{name}']:.1f}", f"{s[f't_peak_F_{name}']:.4f}")
-    k = int(result.table["N"].to_numpy().argmax())
-    tab.add_row(escape("peak contact force N [N]"), f"{s['peak_N']:.1f}", f"{result.table['time'].iloc[k]:.4f}")
+    tab.add_row(escape("peak contact force N [N]"), f"{s['peak_N']:.1f}", f"{s['t_peak_N']:.4f}")
     tab.add_row(escape("flexion at start [deg]"), f"{result.table['flexion'].iloc[0]:.2f}", "0")
     tab.add_row(escape("flexion at end [deg]"), f"{s['end_flexion']:.2f}", f"{s['end_time']:.4f}")
     tp = result.metadata.get("turning_point")

@@ -156,7 +156,7 @@ def summarize(time: np.ndarray, flexion: np.ndarray, nforce: np.ndarray, ligamen
               status: str, turning: dict[str, float] | None) -> dict[str, Any]:
     """The scalar outputs of one run, as tables and sweeps report them.
 
-    ``peak_F_<NAME>`` [N] and its time ``t_peak_F_<NAME>`` [s]; ``peak_N``, ``min_N`` [N];
+    ``peak_F_<NAME>`` [N] and its time ``t_peak_F_<NAME>`` [s]; ``peak_N``, ``min_N`` [N] and ``t_peak_N`` [s];
     ``end_time`` [s]; ``end_flexion``, ``min_flexion`` [deg]; ``turning_time`` [s] and
     ``turning_flexion`` [deg] (None without a turning point); ``reached_hyperextension`` (the run
     stopped at the flexion limit); ``contact_tension`` (N < 0 occurred); ``status``.
@@ -166,7 +166,9 @@ def summarize(time: np.ndarray, flexion: np.ndarray, nforce: np.ndarray, ligamen
         k = int(col.argmax())
         out[f"peak_F_{name}"] = float(col[k])
         out[f"t_peak_F_{name}"] = float(time[k])
-    out["peak_N"] = float(nforce.max())
+    k = int(nforce.argmax())
+    out["peak_N"] = float(nforce[k])
+    out["t_peak_N"] = float(time[k])
     out["min_N"] = float(nforce.min())
     out["end_time"] = float(time[-1])
     out["end_flexion"] = float(flexion[-1])
