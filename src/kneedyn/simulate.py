@@ -5,17 +5,17 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import asdict, dataclass
-from typing import Any
+from typing import Any, Sequence
 
 import numpy as np
-import pandas as pd
 
 from ._version import __version__
 from .errors import InputError
-from .model.knee import KneeModel, ModelArrays, external_work, strain_energy_history
-from .model.loads import Load, ZeroLoad
+from .model.assembly import Elements, System, build_system, external_work
+from .model.knee import KneeModel
+from .model.loads import BodyLoad, Load, ZeroLoad, paper_force, paper_moment
 from .solve.newmark import NewtonSettings, newmark_run
-from .solve.result import Result, SimulationFailed, column_units
+from .solve.result import Result, SimulationFailed, build_table, column_units, summarize
 from .solve.status import DESCRIPTION, Status
 
 
@@ -89,6 +89,7 @@ def simulate(
     force: Load | None = None,
     moment: Load | None = None,
     *,
+    loads: Sequence[BodyLoad] = (),
     t_end: float = 0.6,
     dt: float = 1e-4,
     stop_flexion_deg: float | None = -6.0,
@@ -106,6 +107,9 @@ def simulate(
     force : external force F_e(t) [N] perpendicular to the tibial axis through the centre of
         mass; positive extends the knee. ``None``: no force.
     moment : external moment M_e(t) [N m]; positive extends the knee. ``None``: no moment.
+    loads : further body loads (:class:`kneedyn.BodyLoad`: a time history applied as a force
+        along a body-fixed direction through a body-fixed point, or as a moment), each with
+        its own result column.
     t_end : end time [s]. dt : time step [s] (the paper: 1e-4).
     stop_flexion_deg : stop when flexion [deg] reaches this value (the paper: -6, i.e. 6 deg of
         hyperextension); ``None`` disables.
@@ -132,21 +136,24 @@ def simulate(
     settings = SolverSettings(t_end=t_end, dt=dt, stop_flexion_deg=stop_flexion_deg,
                               stop_at_turning_point=stop_at_turning_point, turning_tolerance_deg=turning_tolerance_deg,
                               unilateral=unilateral, newton=newton)
-    raw = integrate(model, force, moment, settings=settings)
-    work = external_work(raw.FE, raw.ME, np.ascontiguousarray(raw.Z[:, :3]), raw.WE)
-    table = build_table(model, raw.arr, dt, raw.Z, raw.V, raw.LF, raw.LL, raw.IT, raw.FE, raw.ME, work)
+    raw = integrate(model, force, moment, loads=loads, settings=settings)
+    nq = raw.system.nq
+    work = external_work(raw.system, np.ascontiguousarray(raw.Z[:, :nq]), np.ascontiguousarray(raw.LD), raw.WE)
+    table = build_table(raw.elements, raw.system, raw.time, raw.Z, raw.V, raw.LF, raw.LL, raw.LR, raw.IT, raw.LD, work)
     meta: dict[str, Any] = {
         "package": "kneedyn", "version": __version__,
         "model": model.to_dict(),
-        "loads": {"force": raw.force.describe(), "moment": raw.moment.describe()},
+        "loads": {"force": raw.force.describe(), "moment": raw.moment.describe(),
+                  **{ld.name: ld.describe() for ld in raw.elements.loads[2:]}},
+        "elements": raw.elements.describe(),
         "solver": raw.settings,
         "start": {"x0_m": raw.start[0], "y0_m": raw.start[1], "alpha_deg": math.degrees(raw.start[2]),
-                  "flexion_deg": math.degrees(raw.start[2]) - 180.0, "N_N": float(raw.Z[0, 3])},
-        "units": column_units([l.name for l in model.ligaments]),
+                  "flexion_deg": math.degrees(raw.start[2]) - 180.0, "N_N": float(raw.nforce[0])},
+        "units": column_units(raw.elements),
         "status": raw.status.name,
         "steps": raw.rows - 1,
         "stopped_at_s": float(table["time"].iloc[-1]),
-        "contact_tension": _tension_record(table["time"].to_numpy(), table["N"].to_numpy()),
+        "contact_tension": _tension_record(table["time"].to_numpy(), raw.nforce),
         "newton_iterations": {"total": int(raw.IT.sum()), "max": int(raw.IT.max())},
     }
     turning = raw.turning()
@@ -163,7 +170,8 @@ def simulate(
 class RawRun:
     """What the stepper returns, trimmed to the rows computed (SI, angles in radians)."""
 
-    arr: ModelArrays
+    elements: Elements
+    system: System
     force: Load
     moment: Load
     settings: dict[str, Any]
@@ -173,14 +181,14 @@ class RawRun:
     turn_row: int
     message: str
     wall: float
-    Z: np.ndarray
-    V: np.ndarray
-    LF: np.ndarray
-    LL: np.ndarray
-    IT: np.ndarray
-    FE: np.ndarray
-    ME: np.ndarray
-    WE: np.ndarray
+    Z: np.ndarray  #: (rows, unknowns)
+    V: np.ndarray  #: (rows, coordinates) velocities
+    LF: np.ndarray  #: (rows, force elements) tensions [N]
+    LL: np.ndarray  #: lengths [m]
+    LR: np.ndarray  #: lengthening rates [m/s]
+    IT: np.ndarray  #: Newton iterations per step
+    LD: np.ndarray  #: (rows, body loads) magnitudes
+    WE: np.ndarray  #: work of the steps split at load jumps (NaN elsewhere)
 
     @property
     def time(self) -> np.ndarray:
@@ -190,50 +198,66 @@ class RawRun:
     def flexion_deg(self) -> np.ndarray:
         return np.degrees(self.Z[:, 2]) - 180.0
 
+    @property
+    def nforce(self) -> np.ndarray:
+        """The (first) contact pair's force N [N]."""
+        return self.Z[:, int(self.system.ct_z[0])]
+
     def turning(self) -> dict[str, float] | None:
         if self.turn_row < 0:
             return None
         return {"time": float(self.turn_row * self.settings["dt_s"]), "flexion": float(self.flexion_deg[self.turn_row])}
 
+    def summary(self) -> dict[str, Any]:
+        """The scalar outputs (:func:`kneedyn.solve.result.summarize`) without building the table."""
+        return summarize(self.time, self.flexion_deg, self.nforce,
+                         {f.name: self.LF[:, k] for k, f in enumerate(self.elements.forces)}, self.status.name, self.turning())
+
 
 def integrate(model: KneeModel, force: Load | None = None, moment: Load | None = None, *,
-              settings: SolverSettings = SolverSettings()) -> RawRun:
+              loads: Sequence[BodyLoad] = (), settings: SolverSettings = SolverSettings()) -> RawRun:
     """Run the compiled stepper; :func:`simulate` turns this into a :class:`Result`."""
     force = force if force is not None else ZeroLoad()
     moment = moment if moment is not None else ZeroLoad()
     for name, ld in (("force", force), ("moment", moment)):
         if not isinstance(ld, Load):
             raise InputError(name, f"expected a kneedyn load (RectangularPulse, ExpSinePulse, TabulatedLoad), got {type(ld).__name__}.")
+    loads = tuple(loads)
+    for k, ld in enumerate(loads):
+        if not isinstance(ld, BodyLoad):
+            raise InputError(f"loads.{k}", f"expected a kneedyn.BodyLoad, got {type(ld).__name__}.")
+    el = model.elements((paper_force(force), paper_moment(moment), *loads))
+    names = [ld.name for ld in el.loads]
+    if len(set(names)) != len(names):
+        raise InputError("loads", f"load names must be unique (F_ext and M_ext are the paper's force and moment), got {names}.")
+    S = build_system(el)
     nsteps, dt, newton = settings.steps, settings.dt, settings.newton
-    arr = model.arrays()
-    nlig = arr.l0.shape[0]
-    x0, y0, alpha0 = model.start_pose()
-    z0 = np.array([x0, y0, alpha0, 0.0, model.start.femur_x, model.start.tibia_x])
-    Z = np.zeros((nsteps + 1, 6))
-    V = np.zeros((nsteps + 1, 3))
-    A = np.zeros((nsteps + 1, 3))
-    LF = np.zeros((nsteps + 1, nlig))
-    LL = np.zeros((nsteps + 1, nlig))
+    n, nq, nf, nl = S.kind.shape[0], S.nq, len(el.forces), len(el.loads)
+    z0 = el.start_vector()
+    Z = np.zeros((nsteps + 1, n))
+    V = np.zeros((nsteps + 1, nq))
+    A = np.zeros((nsteps + 1, nq))
+    LF = np.zeros((nsteps + 1, nf))
+    LL = np.zeros((nsteps + 1, nf))
+    LR = np.zeros((nsteps + 1, nf))
     IT = np.zeros(nsteps + 1, dtype=np.int64)
-    FE = np.zeros(nsteps + 1)
-    ME = np.zeros(nsteps + 1)
+    LD = np.zeros((nsteps + 1, nl))
     WE = np.zeros(nsteps + 1)
     stop_flexion_deg = settings.stop_flexion_deg
     alpha_stop = math.pi + math.radians(stop_flexion_deg) if stop_flexion_deg is not None else -np.inf
-    m = (arr.cf, arr.ct, arr.inertia, arr.law, arr.par, arr.tib, arr.fem, arr.l0)
     t_wall = time.perf_counter()
     code, last, fail_step, info, turn_row = newmark_run(
-        m, arr.dom_f, arr.dom_t, force.kernel_args(), moment.kernel_args(), z0, float(dt), nsteps,
-        alpha_stop, bool(settings.stop_at_turning_point), math.radians(settings.turning_tolerance_deg), bool(settings.unilateral),
-        float(newton.rtol), newton.atol(), int(newton.max_iter), Z, V, A, LF, LL, IT, FE, ME, WE,
+        S, z0, float(dt), nsteps, 2, alpha_stop, bool(settings.stop_at_turning_point),
+        math.radians(settings.turning_tolerance_deg), bool(settings.unilateral),
+        float(newton.rtol), newton.atol(S.kind), int(newton.max_iter), Z, V, A, LF, LL, LR, IT, LD, WE,
     )
     wall = time.perf_counter() - t_wall
     status = Status(code)
     rows = last + 1
     flex_last = math.degrees(Z[last, 2]) - 180.0
     message = _message(status, last * dt, flex_last, rows, fail_step, dt, info, stop_flexion_deg)
-    return RawRun(arr, force, moment, settings.describe(), (x0, y0, alpha0), status, rows, int(turn_row), message, wall,
-                  Z[:rows], V[:rows], LF[:rows], LL[:rows], IT[:rows], FE[:rows], ME[:rows], WE[:rows])
+    return RawRun(el, S, force, moment, settings.describe(), tuple(el.bodies[0].pose), status, rows, int(turn_row), message,
+                  wall, Z[:rows], V[:rows], LF[:rows], LL[:rows], LR[:rows], IT[:rows], LD[:rows], WE[:rows])
 
 
 def _message(status: Status, t_last: float, flex_last: float, n_rows: int, fail_step: int, dt: float, info: float,
@@ -253,26 +277,3 @@ def _message(status: Status, t_last: float, flex_last: float, n_rows: int, fail_
         return (f"The contact would have to pull at step {fail_step} (t = {t_fail:.4f} s, N = {info:.3g} N) and "
                 f"unilateral contact was requested; the {n_rows} rows before it are kept.")
     return f"The run stopped at step {fail_step} (t = {t_fail:.4f} s): {base}; the {n_rows} rows before it are kept."
-
-
-def build_table(model: KneeModel, arr, dt: float, Z, V, LF, LL, IT, FE, ME, W) -> pd.DataFrame:
-    """The result table from a solver's arrays (SI; angles in degrees); W is the external work [J]."""
-    n = Z.shape[0]
-    cols: dict[str, np.ndarray] = {
-        "time": np.arange(n) * dt,
-        "x0": Z[:, 0], "y0": Z[:, 1],
-        "alpha": np.degrees(Z[:, 2]), "flexion": np.degrees(Z[:, 2]) - 180.0,
-        "xc": Z[:, 4], "xpc": Z[:, 5], "N": Z[:, 3],
-        "vx0": V[:, 0], "vy0": V[:, 1], "flexion_rate": np.degrees(V[:, 2]),
-        "F_ext": FE, "M_ext": ME,
-    }
-    for k, lig in enumerate(model.ligaments):
-        cols[f"F_{lig.name}"] = LF[:, k]
-        cols[f"L_{lig.name}"] = LL[:, k]
-        cols[f"dL_{lig.name}"] = LL[:, k] - arr.l0[k]
-    mass, _, inertia = arr.inertia
-    cols["KE"] = 0.5 * mass * (V[:, 0] ** 2 + V[:, 1] ** 2) + 0.5 * inertia * V[:, 2] ** 2
-    cols["U_lig"] = strain_energy_history(arr.law, arr.par, np.ascontiguousarray(LL), arr.l0)
-    cols["W_ext"] = W
-    cols["iterations"] = IT
-    return pd.DataFrame(cols)

@@ -1,11 +1,19 @@
-"""Ligament laws: tension-only springs acting between a tibial and a femoral attachment.
+"""Ligament laws and the two-point force element they act through.
 
 The paper's law (eq. 12): F = K (L - l0)**2 for L > l0, F = 0 otherwise, with l0 the length at
 the starting configuration (zero initial strain). A ligament may carry a ``prestrain`` e0, in
 which case l0 = L_start / (1 + e0).
 
-Laws are selected by :class:`LigamentLaw`; their parameters travel to the compiled kernel as a
-row of a float array so that new laws add a branch here and nowhere else.
+**Registry.** :class:`LigamentLaw` is the one list of laws: its member name, lower-cased, is the
+law's name everywhere (model files, result metadata, reports); the compiled kernel switches on
+the member itself. A law's parameters travel as one row of ``N_LAW_PARAMS`` floats. A new law
+is a member, a branch in :func:`law_force` and :func:`law_energy`, and its parameter row in
+:meth:`Ligament.law_parameters`; nothing outside this file changes.
+
+**Element.** :func:`add_two_point` is a tension element between a point of body ``a`` and a
+point of body ``b`` (either may be the ground, body -1): its generalized forces on both bodies
+and their derivatives with respect to the coordinates (and, for rate-dependent laws, the
+velocities), written into the global arrays at the bodies' indices.
 """
 
 from __future__ import annotations
@@ -15,48 +23,207 @@ from dataclasses import dataclass
 from enum import IntEnum
 
 import numpy as np
-from .._jit import jit
+from .._jit import jit, jit_inline
 
 from ..errors import InputError
 
 
 class LigamentLaw(IntEnum):
-    """Force-elongation law of a ligament."""
+    """Force-elongation law of a ligament (the registry of laws)."""
 
     QUADRATIC = 0  #: F = K (L - l0)^2, L > l0 (Moeinzadeh et al. 1983, eq. 12)
+
+    @property
+    def key(self) -> str:
+        """The law's name in model files and result metadata."""
+        return self.name.lower()
+
+    @property
+    def rate_dependent(self) -> bool:
+        """The law's force depends on the lengthening rate (damping)."""
+        return False
+
+    @classmethod
+    def from_key(cls, key: str) -> "LigamentLaw":
+        try:
+            return cls[key.upper()]
+        except KeyError:
+            raise InputError("law", f"unknown ligament law {key!r}; known laws: {', '.join(m.key for m in cls)}.") from None
 
 
 N_LAW_PARAMS = 4
 
 
-@jit
-def law_force(law, par, length, l0):
-    """Tension F [N] and dF/dL [N/m] of one ligament of current length ``length`` [m]."""
+@jit_inline
+def law_force(law, par, m, length, rate, l0):
+    """Tension F [N], dF/dL [N/m] and dF/dL' [N s/m] of element ``m`` (parameters ``par[m]``) at
+    length ``length`` [m] and lengthening rate ``rate`` [m/s] for slack length ``l0`` [m]."""
     stretch = length - l0
     if stretch <= 0.0:
-        return 0.0, 0.0
-    if law == 0:
-        k = par[0]
-        return k * stretch * stretch, 2.0 * k * stretch
-    return np.nan, np.nan
+        return 0.0, 0.0, 0.0
+    if law == LigamentLaw.QUADRATIC:
+        k = par[m, 0]
+        return k * stretch * stretch, 2.0 * k * stretch, 0.0
+    return np.nan, np.nan, np.nan
 
 
-@jit
-def law_energy(law, par, length, l0):
-    """Strain energy [J] stored at length ``length`` [m]: the integral of F dL from l0."""
+@jit_inline
+def law_energy(law, par, m, length, l0):
+    """Strain energy [J] stored at length ``length`` [m]: the integral of the elastic F dL from l0."""
     stretch = length - l0
     if stretch <= 0.0:
         return 0.0
-    if law == 0:
-        return par[0] * stretch * stretch * stretch / 3.0
+    if law == LigamentLaw.QUADRATIC:
+        return par[m, 0] * stretch * stretch * stretch / 3.0
     return np.nan
+
+
+@jit_inline
+def lever(q, cs, body, px, py):
+    """Lever arm rho = T(theta) p [m] of body point p = (px, py) (local) and the body's origin;
+    ``cs[b] = (cos, sin)`` of each body's rotation; the ground (body -1) has the identity frame
+    and origin 0."""
+    if body < 0:
+        return px, py, 0.0, 0.0
+    ca = cs[body, 0]
+    sa = cs[body, 1]
+    b = 3 * body
+    return ca * px - sa * py, sa * px + ca * py, q[b], q[b + 1]
+
+
+@jit_inline
+def two_point_geometry(q, v, cs, ba, pax, pay, bb, pbx, pby, with_rate):
+    """Geometry of a two-point element from body ``ba`` point ``pa`` to body ``bb`` point ``pb``.
+
+    Returns (rax, ray, rbx, rby, dx, dy, L, Ldot): the lever arms of both points, the vector
+    d = P_b - P_a [m], its length L [m] and, when ``with_rate``, the lengthening rate L' [m/s]
+    (else 0).
+    """
+    rax, ray, xa, ya = lever(q, cs, ba, pax, pay)
+    rbx, rby, xb, yb = lever(q, cs, bb, pbx, pby)
+    dx = (rbx + xb) - xa - rax if bb >= 0 else rbx - xa - rax
+    dy = (rby + yb) - ya - ray if bb >= 0 else rby - ya - ray
+    L = math.sqrt(dx * dx + dy * dy)
+    if not with_rate:
+        return rax, ray, rbx, rby, dx, dy, L, 0.0
+    # d' = v_b + w_b x rho_b - v_a - w_a x rho_a
+    vdx = 0.0
+    vdy = 0.0
+    if ba >= 0:
+        i = 3 * ba
+        vdx -= v[i] - v[i + 2] * ray
+        vdy -= v[i + 1] + v[i + 2] * rax
+    if bb >= 0:
+        i = 3 * bb
+        vdx += v[i] - v[i + 2] * rby
+        vdy += v[i + 1] + v[i + 2] * rbx
+    return rax, ray, rbx, rby, dx, dy, L, (dx * vdx + dy * vdy) / L
+
+
+@jit_inline
+def add_two_point(law, par, m, l0, ba, pax, pay, bb, pbx, pby, q, v, cs, Q, K, C, with_tangent, with_rate):
+    """Add the tension element's generalized forces to Q and -dQ/dq to K, -dQ/dq' to C.
+
+    The tension F acts on body ``a`` along u = d / L (toward P_b) and on body ``b`` along -u.
+    K and C are the residual's tangent blocks (rows and columns of the body coordinates), so
+    the element subtracts its derivatives. ``cs``: (cos, sin) of each body's rotation;
+    ``with_rate``: the law depends on L' (which is then computed). Returns (F, L, L').
+    """
+    rax, ray, rbx, rby, dx, dy, L, Ld = two_point_geometry(q, v, cs, ba, pax, pay, bb, pbx, pby, with_rate)
+    F, dF, dFv = law_force(law, par, m, L, Ld, l0)
+    if F == 0.0 and dF == 0.0 and dFv == 0.0:
+        return F, L, Ld
+    ux = dx / L
+    uy = dy / L
+    fx = F * ux
+    fy = F * uy
+    if ba >= 0:
+        i = 3 * ba
+        Q[i] += fx
+        Q[i + 1] += fy
+        Q[i + 2] += rax * fy - ray * fx
+    if bb >= 0:
+        i = 3 * bb
+        Q[i] -= fx
+        Q[i + 1] -= fy
+        Q[i + 2] -= rbx * fy - rby * fx
+    if not with_tangent:
+        return F, L, Ld
+    # df/dd = dF u u^T + F/L (I - u u^T); dd/dq_a = -(e_x, e_y, w x rho_a), dd/dq_b = +(...)
+    g = F / L
+    sxx = dF * ux * ux + g * (1.0 - ux * ux)
+    syy = dF * uy * uy + g * (1.0 - uy * uy)
+    sxy = (dF - g) * ux * uy
+    for side in range(2):
+        bj = ba if side == 0 else bb
+        if bj < 0:
+            continue
+        sgn = -1.0 if side == 0 else 1.0
+        rjx = rax if side == 0 else rbx
+        rjy = ray if side == 0 else rby
+        for j in range(3):
+            if j == 0:
+                ddx, ddy = sgn, 0.0
+            elif j == 1:
+                ddx, ddy = 0.0, sgn
+            else:
+                ddx, ddy = -sgn * rjy, sgn * rjx
+            dfx = sxx * ddx + sxy * ddy
+            dfy = sxy * ddx + syy * ddy
+            col = 3 * bj + j
+            if ba >= 0:
+                i = 3 * ba
+                K[i, col] -= dfx
+                K[i + 1, col] -= dfy
+                dmz = rax * dfy - ray * dfx
+                if side == 0 and j == 2:  # d rho_a / d theta_a = (-ray, rax)
+                    dmz += -ray * fy - rax * fx
+                K[i + 2, col] -= dmz
+            if bb >= 0:
+                i = 3 * bb
+                K[i, col] += dfx
+                K[i + 1, col] += dfy
+                dmz = rbx * dfy - rby * dfx
+                if side == 1 and j == 2:
+                    dmz += -rby * fy - rbx * fx
+                K[i + 2, col] += dmz
+    if dFv != 0.0:
+        # f = F u with F depending on L' = u . d'; dL'/dq'_j = u . dd/dq_j (the same columns)
+        for side in range(2):
+            bj = ba if side == 0 else bb
+            if bj < 0:
+                continue
+            sgn = -1.0 if side == 0 else 1.0
+            rjx = rax if side == 0 else rbx
+            rjy = ray if side == 0 else rby
+            for j in range(3):
+                if j == 0:
+                    ddx, ddy = sgn, 0.0
+                elif j == 1:
+                    ddx, ddy = 0.0, sgn
+                else:
+                    ddx, ddy = -sgn * rjy, sgn * rjx
+                dFdv = dFv * (ux * ddx + uy * ddy)
+                col = 3 * bj + j
+                if ba >= 0:
+                    i = 3 * ba
+                    C[i, col] -= dFdv * ux
+                    C[i + 1, col] -= dFdv * uy
+                    C[i + 2, col] -= dFdv * (rax * uy - ray * ux)
+                if bb >= 0:
+                    i = 3 * bb
+                    C[i, col] += dFdv * ux
+                    C[i + 1, col] += dFdv * uy
+                    C[i + 2, col] += dFdv * (rbx * uy - rby * ux)
+    return F, L, Ld
 
 
 @jit
 def attachment_geometry(tib, fem, x0, y0, ca, sa):
     """Tibial lever arm rho = T(a) p' [m], ligament vector d = femur - tibia point [m], length L.
 
-    ``ca``, ``sa`` are cos and sin of the tibial rotation alpha.
+    ``ca``, ``sa`` are cos and sin of the tibial rotation alpha (a one-body view of
+    :func:`two_point_geometry`, for plain-data helpers).
     """
     rx = ca * tib[0] - sa * tib[1]
     ry = sa * tib[0] + ca * tib[1]
@@ -106,13 +273,14 @@ class Ligament:
 
     def law_parameters(self) -> np.ndarray:
         par = np.zeros(N_LAW_PARAMS)
-        par[0] = self.stiffness
+        if self.law == LigamentLaw.QUADRATIC:
+            par[0] = self.stiffness
         return par
 
-    def force(self, length: float, l0: float) -> float:
-        """Tension [N] at ``length`` [m] for slack length ``l0`` [m]."""
-        return law_force(int(self.law), self.law_parameters(), float(length), float(l0))[0]
+    def force(self, length: float, l0: float, rate: float = 0.0) -> float:
+        """Tension [N] at ``length`` [m] (and lengthening rate ``rate`` [m/s]) for slack length ``l0`` [m]."""
+        return law_force.py_func(self.law, self.law_parameters()[None, :], 0, float(length), float(rate), float(l0))[0]
 
     def energy(self, length: float, l0: float) -> float:
         """Strain energy [J] at ``length`` [m] for slack length ``l0`` [m]."""
-        return law_energy(int(self.law), self.law_parameters(), float(length), float(l0))
+        return law_energy.py_func(self.law, self.law_parameters()[None, :], 0, float(length), float(l0))

@@ -1,10 +1,14 @@
-"""External loads as functions of time.
+"""External loads: time histories (the load shapes) and the body loads they drive.
 
-A load is a scalar time function: the force F_e(t) [N] perpendicular to the tibial axis through
-the tibial centre of mass, or the moment M_e(t) [N m] about it. **Positive values extend the
-knee** (the force acts along -x' of the tibia; the moment is clockwise in the femur frame, -z).
+A time history is a scalar function of time (:class:`Load` and its shapes, registered in
+:class:`LoadShape` and :data:`SHAPES`). A **body load** (:class:`BodyLoad`) applies a history to
+a body: a force of that magnitude along a body-fixed direction through a body-fixed point, or a
+moment. The paper's load is a force perpendicular to the tibial axis through the tibial centre
+of mass (direction -x') and a moment about it; **positive values extend the knee** (the force
+acts along -x' of the tibia; the moment is clockwise in the femur frame, -z).
 
-Each load reaches the compiled kernel as ``(kind, params, table_t, table_v)``; see
+A history reaches the compiled assembly as a row of the load table: its shape, a parameter row
+``(amplitude, duration, decay, start)`` and, for tables, its (t, value) points; see
 :func:`load_value`.
 """
 
@@ -16,50 +20,79 @@ from enum import IntEnum
 from pathlib import Path
 
 import numpy as np
-from .._jit import jit
+from .._jit import jit_inline
 
 from ..errors import InputError
 
 
-class LoadKind(IntEnum):
-    ZERO = 0
-    RECTANGULAR = 1  #: eq. 24
-    EXPSINE = 2  #: eq. 25
-    TABLE = 3
+class LoadShape(IntEnum):
+    """The time-history shapes (the registry): ``key`` is the one name used by the CLI, model,
+    study and result files."""
+
+    NONE = 0
+    RECT = 1  #: rectangular pulse, eq. 24
+    EXPSINE = 2  #: exponentially decaying sine pulse, eq. 25
+    TABLE = 3  #: piecewise linear through (t, value) points
+
+    @property
+    def key(self) -> str:
+        return self.name.lower()
+
+    @classmethod
+    def from_key(cls, key: str, field: str = "shape") -> "LoadShape":
+        try:
+            return cls[key.upper()]
+        except KeyError:
+            raise InputError(field, f"unknown load shape {key!r}; known shapes: {', '.join(m.key for m in cls)}.") from None
 
 
-@jit
-def load_value(kind, par, tt, tv, t):
-    """Value of a load at time ``t`` [s]. ``par = (amplitude, duration, decay, start)``.
+class BodyLoadKind(IntEnum):
+    """How a body load acts (the registry of load kinds)."""
+
+    FORCE = 0  #: magnitude x body-fixed unit direction, through a body-fixed point
+    MOMENT = 1  #: magnitude x sign (-1: positive extends, the paper's convention)
+
+
+#: geometry row of a body load: (direction x', direction y', point x', point y') for a force,
+#: (sign, 0, 0, 0) for a moment
+N_LOAD_GEOM = 4
+
+
+@jit_inline
+def load_value(kind, par, k, tt, tv, o0, o1, t):
+    """Value of history ``k`` at time ``t`` [s]: ``kind`` its :class:`LoadShape`, ``par[k] =
+    (amplitude, duration, decay, start)``, a table's points ``tt[o0:o1]``, ``tv[o0:o1]``.
 
     At a jump of the rectangular pulse (within 1e-9 of its duration) the value is the mean of
     the one-sided limits, so that the trapezoidal impulse of a time step ending or starting on
     the jump is exact and Newmark keeps its second order; a pulse starting at t = 0 is on at
     t = 0 (H(0) = 1), as the initial accelerations need.
     """
-    if kind == 1:
-        s = t - par[3]
-        eps = 1e-9 * par[1]
+    if kind == LoadShape.RECT:
+        amp = par[k, 0]
+        dur = par[k, 1]
+        t_on = par[k, 3]
+        s = t - t_on
+        eps = 1e-9 * dur
         if abs(s) <= eps:
-            return par[0] if par[3] == 0.0 else 0.5 * par[0]
-        if abs(s - par[1]) <= eps:
-            return 0.5 * par[0]
-        if s > 0.0 and s < par[1]:
-            return par[0]
+            return amp if t_on == 0.0 else 0.5 * amp
+        if abs(s - dur) <= eps:
+            return 0.5 * amp
+        if s > 0.0 and s < dur:
+            return amp
         return 0.0
-    if kind == 2:
-        s = (t - par[3]) / par[1]
+    if kind == LoadShape.EXPSINE:
+        s = (t - par[k, 3]) / par[k, 1]
         if s >= 0.0 and s <= 1.0:
-            return par[0] * math.exp(-par[2] * s * s) * math.sin(math.pi * s)
+            return par[k, 0] * math.exp(-par[k, 2] * s * s) * math.sin(math.pi * s)
         return 0.0
-    if kind == 3:
-        n = tt.shape[0]
-        if t <= tt[0]:
-            return tv[0]
-        if t >= tt[n - 1]:
-            return tv[n - 1]
-        lo = 0
-        hi = n - 1
+    if kind == LoadShape.TABLE:
+        if t <= tt[o0]:
+            return tv[o0]
+        if t >= tt[o1 - 1]:
+            return tv[o1 - 1]
+        lo = o0
+        hi = o1 - 1
         while hi - lo > 1:
             mid = (lo + hi) // 2
             if tt[mid] <= t:
@@ -71,29 +104,32 @@ def load_value(kind, par, tt, tv, t):
     return 0.0
 
 
-@jit
-def next_jump(kind, par, t0, t1, eps):
-    """The first time in (t0 + eps, t1 - eps) where the load jumps, or -1.0 (rectangular pulses
-    jump at their start, when it is > 0, and at their end; the others are continuous)."""
-    if kind != 1:
+@jit_inline
+def next_jump(kind, par, k, t0, t1, eps):
+    """The first time in (t0 + eps, t1 - eps) where history ``k`` jumps, or -1.0 (rectangular
+    pulses jump at their start, when it is > 0, and at their end; the others are continuous)."""
+    if kind != LoadShape.RECT:
         return -1.0
-    for tj in (par[3], par[3] + par[1]):
-        if tj > t0 + eps and tj < t1 - eps and (tj > 0.0):
-            return tj
+    ta = par[k, 3]
+    tb = par[k, 3] + par[k, 1]
+    if ta > t0 + eps and ta < t1 - eps and ta > 0.0:
+        return ta
+    if tb > t0 + eps and tb < t1 - eps and tb > 0.0:
+        return tb
     return -1.0
 
 
-@jit
-def load_limits(kind, par, tt, tv, t):
-    """(left, right) limits of the load at ``t``: they differ only at a rectangular pulse's jump."""
-    if kind == 1:
-        eps = 1e-9 * par[1]
-        s = t - par[3]
-        if abs(s - par[1]) <= eps:
-            return par[0], 0.0
-        if abs(s) <= eps and par[3] > 0.0:
-            return 0.0, par[0]
-    v = load_value(kind, par, tt, tv, t)
+@jit_inline
+def load_limits(kind, par, k, tt, tv, o0, o1, t):
+    """(left, right) limits of history ``k`` at ``t``: they differ only at a rectangular pulse's jump."""
+    if kind == LoadShape.RECT:
+        eps = 1e-9 * par[k, 1]
+        s = t - par[k, 3]
+        if abs(s - par[k, 1]) <= eps:
+            return par[k, 0], 0.0
+        if abs(s) <= eps and par[k, 3] > 0.0:
+            return 0.0, par[k, 0]
+    v = load_value(kind, par, k, tt, tv, o0, o1, t)
     return v, v
 
 
@@ -103,7 +139,7 @@ _EMPTY = np.zeros(1)
 class Load:
     """Base of the load time functions. Call it with a time or an array of times [s]."""
 
-    kind: LoadKind = LoadKind.ZERO
+    kind: LoadShape = LoadShape.NONE
 
     def params(self) -> np.ndarray:
         return np.zeros(4)
@@ -115,14 +151,12 @@ class Load:
         """Times [s] where the load or its slope jumps (integrators restart there)."""
         return ()
 
-    def kernel_args(self):
-        tt, tv = self.table()
-        return int(self.kind), self.params(), tt, tv
-
     def __call__(self, t):
-        kind, par, tt, tv = self.kernel_args()
+        """The value at ``t`` [s] (the compiled law's own Python source: no compilation)."""
+        tt, tv = self.table()
+        par = self.params()[None, :]
         ts = np.atleast_1d(np.asarray(t, dtype=np.float64))
-        out = np.array([load_value(kind, par, tt, tv, float(s)) for s in ts])
+        out = np.array([load_value.py_func(int(self.kind), par, 0, tt, tv, 0, tt.shape[0], float(s)) for s in ts])
         return out if np.ndim(t) else float(out[0])
 
     def describe(self) -> dict:
@@ -133,10 +167,10 @@ class Load:
 class ZeroLoad(Load):
     """No load."""
 
-    kind = LoadKind.ZERO
+    kind = LoadShape.NONE
 
     def describe(self) -> dict:
-        return {"shape": "zero"}
+        return {"shape": LoadShape.NONE.key}
 
 
 def _check_pulse(amplitude: float, duration: float, start: float) -> None:
@@ -155,7 +189,7 @@ class RectangularPulse(Load):
     amplitude: float
     duration: float
     start: float = 0.0
-    kind = LoadKind.RECTANGULAR
+    kind = LoadShape.RECT
 
     def __post_init__(self) -> None:
         _check_pulse(self.amplitude, self.duration, self.start)
@@ -167,7 +201,7 @@ class RectangularPulse(Load):
         return (self.start, self.start + self.duration)
 
     def describe(self) -> dict:
-        return {"shape": "rect", "amplitude": self.amplitude, "duration": self.duration, "start": self.start}
+        return {"shape": LoadShape.RECT.key, "amplitude": self.amplitude, "duration": self.duration, "start": self.start}
 
 
 @dataclass(frozen=True)
@@ -182,7 +216,7 @@ class ExpSinePulse(Load):
     duration: float
     decay: float = 4.73
     start: float = 0.0
-    kind = LoadKind.EXPSINE
+    kind = LoadShape.EXPSINE
 
     def __post_init__(self) -> None:
         _check_pulse(self.amplitude, self.duration, self.start)
@@ -196,7 +230,7 @@ class ExpSinePulse(Load):
         return (self.start, self.start + self.duration)
 
     def describe(self) -> dict:
-        return {"shape": "expsine", "amplitude": self.amplitude, "duration": self.duration,
+        return {"shape": LoadShape.EXPSINE.key, "amplitude": self.amplitude, "duration": self.duration,
                 "decay": self.decay, "start": self.start}
 
 
@@ -207,7 +241,7 @@ class TabulatedLoad(Load):
     times: tuple[float, ...]
     values: tuple[float, ...]
     source: str = field(default="", compare=False)
-    kind = LoadKind.TABLE
+    kind = LoadShape.TABLE
 
     def __post_init__(self) -> None:
         t = np.asarray(self.times, dtype=np.float64)
@@ -237,4 +271,132 @@ class TabulatedLoad(Load):
         return tuple(self.times)
 
     def describe(self) -> dict:
-        return {"shape": "table", "source": self.source, "times": list(self.times), "values": list(self.values)}
+        return {"shape": LoadShape.TABLE.key, "source": self.source, "times": list(self.times), "values": list(self.values)}
+
+
+#: the registry of load shapes: key -> class (``none`` is :class:`ZeroLoad`)
+SHAPES: dict[str, type[Load]] = {
+    LoadShape.NONE.key: ZeroLoad,
+    LoadShape.RECT.key: RectangularPulse,
+    LoadShape.EXPSINE.key: ExpSinePulse,
+    LoadShape.TABLE.key: TabulatedLoad,
+}
+
+#: human-readable names of the shapes, for figure titles and reports
+SHAPE_LABELS = {LoadShape.NONE.key: "no load", LoadShape.RECT.key: "rectangular", LoadShape.EXPSINE.key: "exp-sine",
+                LoadShape.TABLE.key: "tabulated"}
+
+
+def pulse(shape: str, amplitude: float, duration: float, decay: float = 4.73, start: float = 0.0) -> Load:
+    """The pulse of a registered shape by its key (``rect`` or ``expsine``; ``none``: no load)."""
+    kind = LoadShape.from_key(shape, "load.shape")
+    if kind == LoadShape.NONE:
+        return ZeroLoad()
+    if kind == LoadShape.RECT:
+        return RectangularPulse(amplitude, duration, start=start)
+    if kind == LoadShape.EXPSINE:
+        return ExpSinePulse(amplitude, duration, decay=decay, start=start)
+    raise InputError("load.shape", "a tabulated load needs its (time, value) points: use TabulatedLoad.")
+
+
+@jit_inline
+def add_body_load(kind, body, geom, k, mag, cs, Q, K, with_tangent):
+    """Add body load ``mag`` [N or N m] on ``body`` to Q, and -dQ/dq to K (``cs[b]``: cos and
+    sin of each body's rotation).
+
+    FORCE: f = mag T(theta) e' at the body point p' (e' = geom[k, 0:2], p' = geom[k, 2:4]),
+    with the moment rho x f, rho = T(theta) p'; MOMENT: mag * geom[k, 0] about z.
+    """
+    b = 3 * body
+    if kind == BodyLoadKind.MOMENT:
+        Q[b + 2] += mag * geom[k, 0]
+        return
+    ca = cs[body, 0]
+    sa = cs[body, 1]
+    ex = ca * geom[k, 0] - sa * geom[k, 1]
+    ey = sa * geom[k, 0] + ca * geom[k, 1]
+    fx = mag * ex
+    fy = mag * ey
+    Q[b] += fx
+    Q[b + 1] += fy
+    px = geom[k, 2]
+    py = geom[k, 3]
+    has_arm = px != 0.0 or py != 0.0
+    if has_arm:
+        rx = ca * px - sa * py
+        ry = sa * px + ca * py
+        Q[b + 2] += rx * fy - ry * fx
+    if not with_tangent:
+        return
+    # d f / d theta = mag (-ey, ex); the moment rho x f = mag p' x e' does not change with theta
+    K[b, b + 2] -= -mag * ey
+    K[b + 1, b + 2] -= mag * ex
+
+
+@dataclass(frozen=True)
+class BodyLoad:
+    """A time history applied to a moving body.
+
+    Parameters
+    ----------
+    name : the column of its magnitude in results (``F_ext``, ``M_ext`` for the paper's loads).
+    history : the time history (magnitude [N] for a force, [N m] for a moment).
+    kind : :class:`BodyLoadKind`.
+    body : index of the moving body (0: the tibia).
+    direction : unit direction (x', y') in the body frame of a force (the paper: (-1, 0),
+        which extends the knee for positive magnitudes); for a moment, (sign, 0) with sign -1:
+        positive extends.
+    point : (x', y') [m] point of application of a force in the body frame (default: the
+        centre of mass).
+    """
+
+    name: str
+    history: Load
+    kind: BodyLoadKind = BodyLoadKind.FORCE
+    body: int = 0
+    direction: tuple[float, float] = (-1.0, 0.0)
+    point: tuple[float, float] = (0.0, 0.0)
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.history, Load):
+            raise InputError(f"loads.{self.name}", f"expected a kneedyn load history (RectangularPulse, ExpSinePulse, "
+                             f"TabulatedLoad), got {type(self.history).__name__}.")
+        object.__setattr__(self, "kind", BodyLoadKind(self.kind))
+        d = tuple(float(v) for v in self.direction)
+        p = tuple(float(v) for v in self.point)
+        if len(d) != 2 or len(p) != 2 or not all(math.isfinite(v) for v in (*d, *p)):
+            raise InputError(f"loads.{self.name}", "direction and point must be two finite numbers each.")
+        if self.kind == BodyLoadKind.FORCE and abs(math.hypot(*d) - 1.0) > 1e-12:
+            n = math.hypot(*d)
+            if n == 0.0:
+                raise InputError(f"loads.{self.name}.direction", "the direction of a force must not be zero.")
+            d = (d[0] / n, d[1] / n)
+        object.__setattr__(self, "direction", d)
+        object.__setattr__(self, "point", p)
+
+    @property
+    def unit(self) -> str:
+        return "N m" if self.kind == BodyLoadKind.MOMENT else "N"
+
+    def geometry(self) -> np.ndarray:
+        if self.kind == BodyLoadKind.MOMENT:
+            return np.array([self.direction[0], 0.0, 0.0, 0.0])
+        return np.array([*self.direction, *self.point])
+
+    def describe(self) -> dict:
+        out = {"kind": self.kind.name.lower(), "body": self.body, **self.history.describe()}
+        if self.kind == BodyLoadKind.FORCE:
+            out.update(direction=list(self.direction), point_m=list(self.point))
+        else:
+            out.update(sign=self.direction[0])
+        return out
+
+
+def paper_force(history: Load) -> BodyLoad:
+    """The paper's force: perpendicular to the tibial axis (-x') through its centre of mass."""
+    return BodyLoad("F_ext", history, BodyLoadKind.FORCE, 0, (-1.0, 0.0), (0.0, 0.0))
+
+
+def paper_moment(history: Load) -> BodyLoad:
+    """The paper's moment about the tibial centre of mass; positive extends."""
+    return BodyLoad("M_ext", history, BodyLoadKind.MOMENT, 0, (-1.0, 0.0), (0.0, 0.0))

@@ -11,19 +11,20 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from .._jit import jit
+from .._jit import jit_inline
 
 from ..errors import InputError
 
 
-@jit
-def poly_derivs(c, x):
-    """Value and first three derivatives of the ascending-power polynomial ``c`` at ``x``.
+@jit_inline
+def poly_eval(c, p, n, x):
+    """Value and first three derivatives of the ascending-power polynomial ``c[p, :n]`` at ``x``.
 
-    Horner's scheme carried for the derivatives; returns ``(f, f', f'', f''')``.
+    Horner's scheme carried for the derivatives. ``c`` is a
+    zero-padded coefficient table (the assembly's profile table), ``p`` the profile's row and
+    ``n`` its number of coefficients.
     """
-    n = c.shape[0]
-    f = c[n - 1]
+    f = c[p, n - 1]
     d1 = 0.0
     d2 = 0.0
     d3 = 0.0
@@ -31,7 +32,7 @@ def poly_derivs(c, x):
         d3 = d3 * x + 3.0 * d2
         d2 = d2 * x + 2.0 * d1
         d1 = d1 * x + f
-        f = f * x + c[i]
+        f = f * x + c[p, i]
     return f, d1, d2, d3
 
 
@@ -71,11 +72,11 @@ class PolynomialProfile:
     def evaluate(self, x: float) -> tuple[float, float, float]:
         """Value [m], slope [-] and second derivative [1/m] at ``x`` [m].
 
-        One-off evaluations run :func:`poly_derivs`'s own Python source (``py_func``): the
+        One-off evaluations run :func:`poly_eval`'s own Python source (``py_func``): the
         same algebra, without starting the compiler in processes that never step a model
         (a sweep's client, a model-file check).
         """
-        f, d1, d2, _ = poly_derivs.py_func(self.array, float(x))
+        f, d1, d2, _ = poly_eval.py_func(self.array[None, :], 0, len(self.coefficients), float(x))
         return f, d1, d2
 
     def curvature(self, x: float) -> float:

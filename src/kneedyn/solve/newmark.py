@@ -1,22 +1,30 @@
 """The paper's method: Newmark average acceleration (eq. 21) + Newton-Raphson (eq. 22-23).
 
-Unknowns at each time station: z = (x0, y0, alpha, N, x_c, x'_c). Equations: the three
-equations of motion (eq. 19) with accelerations replaced by the Newmark operator
-a = 4/dt^2 (x - x_n) - 4/dt v_n - a_n, the two compatibility equations (eq. 7) and the
-collinearity equation (eq. 9). The Jacobian is analytic, assembled from the model's own
-derivative functions (:mod:`kneedyn.model.knee`); the whole loop is compiled with Numba and
-touches no Python object.
+The stepper knows n unknowns z, the model's residual R and its tangent, and its own settings:
+nothing about which bodies, ligaments or contacts exist. The model
+(:func:`kneedyn.model.assembly.assemble`) gives R(z, q', q'', t) = [M q'' - Q ; constraints],
+K = dR/dz and C = dR/dq'; the stepper replaces the accelerations and velocities of the body
+coordinates by the Newmark operator, q'' = 4/h^2 (q - q_n) - 4/h q'_n - q''_n and
+q' = q'_n + h/2 (q''_n + q''), so that its Newton matrix is J = K + 2/h C + 4/h^2 M. For the
+paper's knee z = (x0, y0, alpha, N, x_c, x'_c): the equations of motion (eq. 19), the
+compatibility equations (eq. 7) and the collinearity equation (eq. 9). The whole loop is
+compiled with Numba and touches no Python object.
+
+The unknowns' kinds (:class:`kneedyn.model.assembly.Unknown`) set the Newton floors and the
+predictor: coordinates by the Newmark predictor, contact abscissae by quadratic extrapolation,
+multipliers from every other station.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 from .._jit import jit, jit_inline
 
-from ..model.knee import add_external_load, contact_constraints, ligament_state, tibia_loads
-from ..model.loads import load_limits, load_value, next_jump
+from ..model.assembly import (Unknown, assemble, borrowed, borrowed_array, check_contacts, element_state, load_forces, load_magnitude_limits,
+                              load_magnitudes, next_load_jump)
 from .status import Status
 
 _END = int(Status.END_TIME)
@@ -45,9 +53,11 @@ class NewtonSettings:
     atol_force: float = 1e-6
     max_iter: int = 30
 
-    def atol(self) -> np.ndarray:
-        l, a, f = self.atol_length, self.atol_angle, self.atol_force
-        return np.array([l, l, a, f, l, l])
+    def atol(self, kinds: np.ndarray) -> np.ndarray:
+        """The floor of each unknown, by its kind (:class:`kneedyn.model.assembly.Unknown`)."""
+        floor = {Unknown.LENGTH: self.atol_length, Unknown.ANGLE: self.atol_angle, Unknown.FORCE: self.atol_force,
+                 Unknown.ABSCISSA: self.atol_length}
+        return np.array([floor[Unknown(int(k))] for k in kinds], dtype=np.float64)
 
 
 @jit
@@ -90,81 +100,96 @@ def solve_dense(a, b, x):
     return True
 
 
-@jit
-def newmark_system(m, z, xn, vn, an, c0, c1, fext, mext, res, jac, q, dq, cr, cj, force, length):
-    """Residual ``res`` (6) and Jacobian ``jac`` (6 x 6) of the discrete equations at z."""
-    cf, ct, inertia, law, par, tib, fem, l0 = m
-    x0, y0, a, nf, xc, xpc = z[0], z[1], z[2], z[3], z[4], z[5]
-    tibia_loads(cf, law, par, tib, fem, l0, x0, y0, a, nf, xc, fext, mext, q, dq, force, length)
-    contact_constraints(cf, ct, x0, y0, a, xc, xpc, cr, cj)
-    for i in range(6):
-        for j in range(6):
-            jac[i, j] = 0.0
-    for i in range(3):
-        acc = c0 * (z[i] - xn[i]) - c1 * vn[i] - an[i]
-        res[i] = inertia[i] * acc - q[i]
-        jac[i, i] = inertia[i] * c0
-        for j in range(5):  # dq columns (x0, y0, alpha, N, xc) -> z columns 0..4
-            jac[i, j] -= dq[i, j]
-        res[3 + i] = cr[i]
-        jac[3 + i, 0] = cj[i, 0]
-        jac[3 + i, 1] = cj[i, 1]
-        jac[3 + i, 2] = cj[i, 2]
-        jac[3 + i, 4] = cj[i, 3]
-        jac[3 + i, 5] = cj[i, 4]
-
-
-@jit
-def initial_state(m, z, fext, mext, acc, force, length):
-    """Contact force N and accelerations consistent with the equations of motion at rest.
-
-    With zero velocities the twice-differentiated contact conditions read C_z z'' = 0; together
-    with the three equations of motion they fix (x0'', y0'', alpha'', N, x_c'', x'_c'').
-    Returns N; writes the accelerations into ``acc``.
-    """
-    cf, ct, inertia, law, par, tib, fem, l0 = m
-    q = np.zeros(3)
-    dq = np.zeros((3, 5))
-    cr = np.zeros(3)
-    cj = np.zeros((3, 5))
-    tibia_loads(cf, law, par, tib, fem, l0, z[0], z[1], z[2], 0.0, z[4], fext, mext, q, dq, force, length)
-    contact_constraints(cf, ct, z[0], z[1], z[2], z[4], z[5], cr, cj)
-    mat = np.zeros((6, 6))
-    rhs = np.zeros(6)
-    for i in range(3):
-        mat[i, i] = inertia[i]
-        mat[i, 3] = -dq[i, 3]
-        rhs[i] = q[i]
-        mat[3 + i, 0] = cj[i, 0]
-        mat[3 + i, 1] = cj[i, 1]
-        mat[3 + i, 2] = cj[i, 2]
-        mat[3 + i, 4] = cj[i, 3]
-        mat[3 + i, 5] = cj[i, 4]
-    sol = np.zeros(6)
-    if not solve_dense(mat, rhs, sol):  # the first Newton step then reports the failure
-        sol[:] = np.nan
-    for i in range(3):
-        acc[i] = sol[i]
-    return sol[3]
+_COORD_L = int(Unknown.LENGTH)
+_COORD_A = int(Unknown.ANGLE)
+_MULT = int(Unknown.FORCE)
 
 
 @jit_inline
-def newton_solve(m, z, xn, vn, an, h, fe, me, rtol, atol, max_iter, res, jac, dz, q, dq, cr, cj, force, length):
+def _newmark_kinematics(S, z, xn, vn, an, c0, c1, h, v, acc):
+    """Velocities and accelerations of the body coordinates at z by the Newmark operator."""
+    for i in range(S.nq):
+        a_new = c0 * (z[i] - xn[i]) - c1 * vn[i] - an[i]
+        acc[i] = a_new
+        v[i] = vn[i] + 0.5 * h * (an[i] + a_new)
+
+
+@jit_inline
+def newmark_system(S, z, xn, vn, an, c0, c1, h, mags, res, jac, v, acc, Q, C, cs, force, length, rate):
+    """Residual ``res`` (n) and Newton matrix ``jac`` (n x n) of the discrete equations at z.
+
+    ``v`` ... ``rate``: work space of the assembly (:func:`kneedyn.model.assembly.assemble`).
+    """
+    _newmark_kinematics(S, z, xn, vn, an, c0, c1, h, v, acc)
+    assemble(S, z, v, acc, mags, res, jac, C, Q, cs, force, length, rate)
+    nq = S.nq
+    for i in range(nq):
+        jac[i, i] += S.mass[i] * c0
+    if S.has_rate:
+        g = 0.5 * c1  # dq'/dq = 2/h
+        for i in range(nq):
+            for j in range(nq):
+                jac[i, j] += g * C[i, j]
+
+
+@jit
+def initial_state(S, z, mags, acc, v, a0, Q, C, cs, force, length, rate):
+    """Multipliers and accelerations consistent with the equations of motion at rest.
+
+    With zero velocities the twice-differentiated constraints read C_z z'' = 0; together with
+    the equations of motion they fix the coordinates' accelerations, the multipliers and the
+    contact abscissae's accelerations. Writes the multipliers into z and the accelerations into
+    ``acc``; returns False when the matrix is singular.
+    """
+    n = z.shape[0]
+    nq = S.nq
+    for i in range(n):
+        if S.kind[i] == _MULT:
+            z[i] = 0.0
+    for i in range(nq):
+        v[i] = 0.0
+        a0[i] = 0.0
+    res = np.zeros(n)
+    mat = np.zeros((n, n))
+    assemble(S, z, v, a0, mags, res, mat, C, Q, cs, force, length, rate)
+    rhs = np.zeros(n)
+    for i in range(nq):
+        rhs[i] = -res[i]
+        for j in range(n):
+            if j < nq:
+                mat[i, j] = S.mass[i] if i == j else 0.0
+            elif S.kind[j] != _MULT:
+                mat[i, j] = 0.0
+    sol = np.zeros(n)
+    ok = solve_dense(mat, rhs, sol)
+    if not ok:  # the first Newton step then reports the failure
+        sol[:] = np.nan
+    for i in range(nq):
+        acc[i] = sol[i]
+    for i in range(nq, n):
+        if S.kind[i] == _MULT:
+            z[i] = sol[i]
+    return ok
+
+
+@jit_inline
+def newton_solve(S, z, xn, vn, an, h, mags, rtol, atol, max_iter, res, jac, dz, v, acc, Q, C, cs, force, length, rate):
     """Newton-Raphson on the step of length ``h`` [s] from (xn, vn, an); z holds the predictor
     and receives the solution. Returns (code, iterations, info): code 0 when converged, else a
     failure status (info: the largest residual for Newton, inf for non-finite values)."""
     c0 = 4.0 / (h * h)
     c1 = 4.0 / h
+    n = z.shape[0]
     it = 0
     while it < max_iter:
         it += 1
-        newmark_system(m, z, xn, vn, an, c0, c1, fe, me, res, jac, q, dq, cr, cj, force, length)
-        for i in range(6):
+        newmark_system(S, z, xn, vn, an, c0, c1, h, mags, res, jac, v, acc, Q, C, cs, force, length, rate)
+        for i in range(n):
             res[i] = -res[i]
         if not solve_dense(jac, res, dz):
             return _SINGULAR, it, 0.0
         done = True
-        for i in range(6):
+        for i in range(n):
             if not np.isfinite(dz[i]):
                 return _NONFINITE, it, np.inf
             if abs(dz[i]) > rtol * abs(z[i]) + atol[i]:
@@ -173,17 +198,17 @@ def newton_solve(m, z, xn, vn, an, h, fe, me, rtol, atol, max_iter, res, jac, dz
         if done:
             return 0, it, 0.0
     rnorm = 0.0
-    for i in range(6):
+    for i in range(n):
         rnorm = max(rnorm, abs(res[i]))
     return _NEWTON, it, rnorm
 
 
 @jit_inline
-def _advance(z, xn, vn, an, h):
-    """Newmark update of the kinematic variables after a step of ``h``: (xn, vn, an) <- new."""
+def _advance(S, z, xn, vn, an, h):
+    """Newmark update of the body coordinates after a step of ``h``: (xn, vn, an) <- new."""
     c0 = 4.0 / (h * h)
     c1 = 4.0 / h
-    for i in range(3):
+    for i in range(S.nq):
         a_new = c0 * (z[i] - xn[i]) - c1 * vn[i] - an[i]
         vn[i] = vn[i] + 0.5 * h * (an[i] + a_new)
         an[i] = a_new
@@ -191,136 +216,168 @@ def _advance(z, xn, vn, an, h):
 
 
 @jit_inline
-def _next_jump(fkind, fpar, mkind, mpar, t0, eps):
-    """The first load jump after ``t0`` [s] (force or moment), or inf."""
-    tf = next_jump(fkind, fpar, t0, np.inf, eps)
-    tm = next_jump(mkind, mpar, t0, np.inf, eps)
-    if tf < 0.0:
-        tf = np.inf
-    if tm < 0.0:
-        tm = np.inf
-    return min(tf, tm)
-
-
-@jit_inline
-def _step_work(qs, qe, dqj, f_end, m_end, x_start, z):
+def _step_work(S, qs, qe, mags, x_start, z, cs):
     """External work over a (sub-)step, trapezoidal in the load; qs <- the load at its end."""
-    for i in range(3):
-        qe[i] = 0.0
-    add_external_load(f_end, m_end, z[2], qe, dqj)
+    load_forces(S, z, mags, qe, cs)
     w = 0.0
-    for i in range(3):
+    for i in range(S.nq):
         w += 0.5 * (qs[i] + qe[i]) * (z[i] - x_start[i])
         qs[i] = qe[i]
     return w
 
 
 @jit
-def _substeps(m, z, xn, vn, an, row, f0, m0, fload, mload, jump, t_cur, t, eps, rtol, atol, max_iter,
-              res, jac, dz, q, dq, cr, cj, force, length, qs, qe, qj, dqj):
+def _substeps(S, z, xn, vn, an, row, mags0, jump, t_cur, t, eps, rtol, atol, max_iter,
+              res, jac, dz, v, acc, Q, C, cs, force, length, rate, qs, qe, qj, left, right):
     """The sub-steps of a step (t_cur, t) that holds load jumps, out of the hot loop's way.
 
-    Each ends on a jump with the load's left limit; then the accelerations take the jump of the
+    Each ends on a jump with the loads' left limits; then the accelerations take the jump of the
     external load (M da = dQ_ext), so that the trapezoidal impulse on both sides is exact.
     Returns (code, info, t_cur, iterations, next jump, external work of the sub-steps).
     """
-    fkind, fpar, ftt, ftv = fload
-    mkind, mpar, mtt, mtv = mload
-    for i in range(3):
-        qs[i] = 0.0
-    add_external_load(f0, m0, xn[2], qs, dqj)
-    for i in range(3, 6):
+    nq = S.nq
+    n = z.shape[0]
+    load_forces(S, xn, mags0, qs, cs)
+    for i in range(nq, n):
         z[i] = row[i]
     its = 0
     work = 0.0
     while jump < t - eps:
         h = jump - t_cur
-        for i in range(3):
+        for i in range(nq):
             z[i] = xn[i] + h * vn[i] + 0.5 * h * h * an[i]
-        f_left, f_right = load_limits(fkind, fpar, ftt, ftv, jump)
-        m_left, m_right = load_limits(mkind, mpar, mtt, mtv, jump)
-        code, it, info = newton_solve(m, z, xn, vn, an, h, f_left, m_left, rtol, atol, max_iter,
-                                      res, jac, dz, q, dq, cr, cj, force, length)
+        load_magnitude_limits(S, jump, left, right)
+        code, it, info = newton_solve(S, z, xn, vn, an, h, left, rtol, atol, max_iter, res, jac, dz,
+                                      v, acc, Q, C, cs, force, length, rate)
         its += it
         if code != 0:
             return code, info, t_cur, its, jump, work
-        work += _step_work(qs, qe, dqj, f_left, m_left, xn, z)
-        _advance(z, xn, vn, an, h)
-        for i in range(3):
-            qj[i] = 0.0
-        add_external_load(f_right - f_left, m_right - m_left, z[2], qj, dqj)
-        for i in range(3):
-            an[i] += qj[i] / m[2][i]
+        work += _step_work(S, qs, qe, left, xn, z, cs)
+        _advance(S, z, xn, vn, an, h)
+        for k in range(left.shape[0]):
+            right[k] -= left[k]
+        load_forces(S, z, right, qj, cs)
+        for i in range(nq):
+            an[i] += qj[i] / S.mass[i]
             qs[i] += qj[i]
         t_cur = jump
-        jump = _next_jump(fkind, fpar, mkind, mpar, jump, eps)
+        jump = next_load_jump(S, jump, eps)
     return 0, 0.0, t_cur, its, jump, work
 
 
+class Work(NamedTuple):
+    """The stepper's work space (allocated once per run by :func:`newmark_run`)."""
+
+    z: np.ndarray  #: unknowns (n)
+    res: np.ndarray  #: residual (n)
+    jac: np.ndarray  #: Newton matrix (n, n)
+    dz: np.ndarray  #: Newton increment (n)
+    v: np.ndarray  #: assembly: velocities (nq)
+    acc: np.ndarray  #: assembly: accelerations (nq)
+    Q: np.ndarray  #: assembly: generalized forces (nq)
+    C: np.ndarray  #: assembly: dR/dq' (nq, nq)
+    cs: np.ndarray  #: assembly: bodies' (cos, sin) (n_body, 2)
+    force: np.ndarray  #: force elements' tension (n_force)
+    length: np.ndarray
+    rate: np.ndarray
+    vel: np.ndarray  #: converged velocities (nq)
+    a0: np.ndarray  #: initial accelerations (nq)
+    xn: np.ndarray  #: Newmark state at the step's start (nq)
+    vn: np.ndarray
+    an: np.ndarray
+    mags: np.ndarray  #: load magnitudes (n_load)
+    left: np.ndarray  #: load limits at a jump (n_load)
+    right: np.ndarray
+    qs: np.ndarray  #: external work bookkeeping (nq)
+    qe: np.ndarray
+    qj: np.ndarray
+
+
+@jit_inline
+def _borrowed_work(W):
+    b = borrowed_array
+    return Work(b(W.z), b(W.res), b(W.jac), b(W.dz), b(W.v), b(W.acc), b(W.Q), b(W.C), b(W.cs), b(W.force), b(W.length),
+                b(W.rate), b(W.vel), b(W.a0), b(W.xn), b(W.vn), b(W.an), b(W.mags), b(W.left), b(W.right), b(W.qs),
+                b(W.qe), b(W.qj))
+
+
 @jit
-def newmark_run(m, dom_f, dom_t, fload, mload, z0, dt, nsteps, alpha_stop, stop_turning,
-                turn_tol, unilateral, rtol, atol, max_iter, Z, V, A, LF, LL, IT, FE, ME, WE):
-    """Integrate from the pose z0 at rest for ``nsteps`` steps of ``dt`` [s].
+def newmark_run(S, z0, dt, nsteps, i_angle, alpha_stop, stop_turning, turn_tol, unilateral, rtol, atol, max_iter,
+                Z, V, A, LF, LL, LR, IT, LD, WE):
+    """Integrate from the state z0 at rest for ``nsteps`` steps of ``dt`` [s].
 
-    Outputs are written row by row into Z (n+1, 6), V, A (n+1, 3), LF, LL (n+1, n_lig), IT,
-    FE, ME (n+1). Returns ``(status, last_row, step_of_failure, info, turning_row)``.
+    Outputs are written row by row into Z (n+1, n), V, A (n+1, nq), LF, LL, LR (n+1, n_force:
+    tension, length, rate), IT (n+1), LD (n+1, n_load: the load magnitudes) and WE (the work of
+    the steps split at load jumps, NaN elsewhere). Returns ``(status, last_row,
+    step_of_failure, info, turning_row)``.
 
-    The turning point is the end of the extension phase: the row of least alpha, confirmed once
-    alpha has risen ``turn_tol`` [rad] above it (after the knee has extended by ``turn_tol``).
-    The hysteresis keeps the fast anterior-posterior rocking that rides on the extension from
-    being taken for the reversal. ``turning_row`` is -1 when none was confirmed.
+    The stop conditions watch the angle ``z[i_angle]`` (the tibial rotation alpha). The turning
+    point is the end of the extension phase: the row of least alpha, confirmed once alpha has
+    risen ``turn_tol`` [rad] above it (after the knee has extended by ``turn_tol``). The
+    hysteresis keeps the fast anterior-posterior rocking that rides on the extension from being
+    taken for the reversal. ``turning_row`` is -1 when none was confirmed.
     """
-    fkind, fpar, ftt, ftv = fload
-    mkind, mpar, mtt, mtv = mload
-    nlig = LF.shape[1]
-    force = np.zeros(nlig)
-    length = np.zeros(nlig)
-    res = np.zeros(6)
-    jac = np.zeros((6, 6))
-    dz = np.zeros(6)
-    q = np.zeros(3)
-    dq = np.zeros((3, 5))
-    cr = np.zeros(3)
-    cj = np.zeros((3, 5))
-    z = z0.copy()
-    fe = load_value(fkind, fpar, ftt, ftv, 0.0)
-    me = load_value(mkind, mpar, mtt, mtv, 0.0)
-    acc = np.zeros(3)
-    z[3] = initial_state(m, z, fe, me, acc, force, length)
-    for i in range(6):
+    n = z0.shape[0]
+    nq = S.nq
+    nf = LF.shape[1]
+    nl = LD.shape[1]
+    W = Work(z0.copy(), np.zeros(n), np.zeros((n, n)), np.zeros(n), np.zeros(nq), np.zeros(nq), np.zeros(nq),
+             np.zeros((nq, nq)), np.zeros((nq // 3, 2)), np.zeros(nf), np.zeros(nf), np.zeros(nf), np.zeros(nq), np.zeros(nq),
+             np.zeros(nq), np.zeros(nq), np.zeros(nq), np.zeros(nl), np.zeros(nl), np.zeros(nl), np.zeros(nq), np.zeros(nq),
+             np.zeros(nq))
+    out = _run(S, W, dt, nsteps, i_angle, alpha_stop, stop_turning, turn_tol, unilateral, rtol, atol, max_iter,
+               Z, V, A, LF, LL, LR, IT, LD, WE)
+    return out
+
+
+@jit
+def _run(S, W, dt, nsteps, i_angle, alpha_stop, stop_turning, turn_tol, unilateral, rtol, atol, max_iter,
+         Z, V, A, LF, LL, LR, IT, LD, WE):
+    """:func:`newmark_run` on borrowed views: its caller owns S, W and the outputs for the whole run."""
+    b = borrowed_array
+    S = borrowed(S)
+    W = _borrowed_work(W)
+    atol = b(atol)
+    Z, V, A, LF, LL, LR, IT, LD, WE = b(Z), b(V), b(A), b(LF), b(LL), b(LR), b(IT), b(LD), b(WE)
+    z, res, jac, dz, wv, wacc, wQ, wC, cs = W.z, W.res, W.jac, W.dz, W.v, W.acc, W.Q, W.C, W.cs
+    force, length, rate, vel, acc, xn, vn, an = W.force, W.length, W.rate, W.vel, W.a0, W.xn, W.vn, W.an
+    mags, left, right, qs, qe, qj = W.mags, W.left, W.right, W.qs, W.qe, W.qj
+    n = z.shape[0]
+    nq = S.nq
+    nf = LF.shape[1]
+    nl = LD.shape[1]
+    load_magnitudes(S, 0.0, mags)
+    initial_state(S, z, mags, acc, wv, wacc, wQ, wC, cs, force, length, rate)
+    for i in range(nq):
+        vel[i] = 0.0
+    element_state(S, z, vel, cs, force, length, rate)
+    for i in range(n):
         Z[0, i] = z[i]
-    for i in range(3):
+    for i in range(nq):
         V[0, i] = 0.0
         A[0, i] = acc[i]
-    for k in range(nlig):
+    for k in range(nf):
         LF[0, k] = force[k]
         LL[0, k] = length[k]
+        LR[0, k] = rate[k]
     IT[0] = 0
-    FE[0] = fe
-    ME[0] = me
+    for k in range(nl):
+        LD[0, k] = mags[k]
     c0_dt = 4.0 / (dt * dt)
     c1_dt = 4.0 / dt
-    xn = np.zeros(3)
-    vn = np.zeros(3)
-    an = np.zeros(3)
-    alpha_min = z[2]
+    alpha_min = z[i_angle]
     row_min = 0
     turn_row = -1
     eps = 1e-9 * dt
-    qs = np.zeros(3)
-    qe = np.zeros(3)
-    qj = np.zeros(3)
-    dqj = np.zeros((3, 5))
     WE[0] = np.nan
-    jump = _next_jump(fkind, fpar, mkind, mpar, 0.0, eps)
-    for n in range(nsteps):
-        t = (n + 1) * dt
-        fe = load_value(fkind, fpar, ftt, ftv, t)
-        me = load_value(mkind, mpar, mtt, mtv, t)
-        for i in range(3):
-            xn[i] = Z[n, i]
-            vn[i] = V[n, i]
-            an[i] = A[n, i]
+    jump = next_load_jump(S, 0.0, eps)
+    for step in range(nsteps):
+        t = (step + 1) * dt
+        load_magnitudes(S, t, mags)
+        for i in range(nq):
+            xn[i] = Z[step, i]
+            vn[i] = V[step, i]
+            an[i] = A[step, i]
         # A load jump inside the step (a pulse whose ends are not on the time grid) is stepped
         # onto exactly (:func:`_substeps`), which keeps the scheme second order. A jump on a
         # grid point needs none of this: there the load takes the mean of its limits.
@@ -332,33 +389,34 @@ def newmark_run(m, dom_f, dom_t, fload, mload, z0, dt, nsteps, alpha_stop, stop_
         work = 0.0
         if jump < t - eps:
             code, info, t_cur, its, jump, work = _substeps(
-                m, z, xn, vn, an, Z[n], FE[n], ME[n], fload, mload, jump, n * dt, t, eps, rtol, atol, max_iter,
-                res, jac, dz, q, dq, cr, cj, force, length, qs, qe, qj, dqj)
+                S, z, xn, vn, an, Z[step], LD[step], jump, step * dt, t, eps, rtol, atol, max_iter,
+                res, jac, dz, wv, wacc, wQ, wC, cs, force, length, rate, qs, qe, qj, left, right)
             if code != 0:
-                return code, n, n + 1, info, turn_row
+                return code, step, step + 1, info, turn_row
             substep = True
             h = t - t_cur
             c0 = 4.0 / (h * h)
             c1 = 4.0 / h
         if jump <= t + eps:  # on this grid point: handled by the mean of the limits
-            jump = _next_jump(fkind, fpar, mkind, mpar, t, eps)
-        for i in range(3):
+            jump = next_load_jump(S, t, eps)
+        for i in range(nq):
             z[i] = xn[i] + h * vn[i] + 0.5 * h * h * an[i]
-        # algebraic unknowns: quadratic extrapolation (the contact points rock fast); N from
-        # every other station, because the trapezoidal rule leaves a period-2-dt ripple on the
-        # multiplier that extrapolating neighbours would amplify. A good predictor saves the
-        # second Newton iteration in most steps.
+        # algebraic unknowns: quadratic extrapolation (the contact points rock fast); the
+        # multipliers from every other station, because the trapezoidal rule leaves a
+        # period-2-dt ripple on them that extrapolating neighbours would amplify. A good
+        # predictor saves the second Newton iteration in most steps.
         # After sub-steps, their solution is the predictor.
         if not substep:
-            for i in range(4, 6):
-                if n >= 2:
-                    z[i] = 3.0 * Z[n, i] - 3.0 * Z[n - 1, i] + Z[n - 2, i]
+            for i in range(nq, n):
+                if S.kind[i] == _MULT:
+                    if step >= 5:
+                        z[i] = 3.0 * Z[step - 1, i] - 3.0 * Z[step - 3, i] + Z[step - 5, i]
+                    else:
+                        z[i] = Z[step, i]
+                elif step >= 2:
+                    z[i] = 3.0 * Z[step, i] - 3.0 * Z[step - 1, i] + Z[step - 2, i]
                 else:
-                    z[i] = Z[n, i]
-            if n >= 5:
-                z[3] = 3.0 * Z[n - 1, 3] - 3.0 * Z[n - 3, 3] + Z[n - 5, 3]
-            else:
-                z[3] = Z[n, 3]
+                    z[i] = Z[step, i]
         # The iteration of newton_solve, written out here: called as a function (even inlined by
         # Numba) it made the 5,000-step paper case take 12-13 ms instead of 10 ms.
         converged = False
@@ -366,15 +424,15 @@ def newmark_run(m, dom_f, dom_t, fload, mload, z0, dt, nsteps, alpha_stop, stop_
         rnorm = 0.0
         while it < max_iter:
             it += 1
-            newmark_system(m, z, xn, vn, an, c0, c1, fe, me, res, jac, q, dq, cr, cj, force, length)
-            for i in range(6):
+            newmark_system(S, z, xn, vn, an, c0, c1, h, mags, res, jac, wv, wacc, wQ, wC, cs, force, length, rate)
+            for i in range(n):
                 res[i] = -res[i]
             if not solve_dense(jac, res, dz):
-                return _SINGULAR, n, n + 1, 0.0, turn_row
+                return _SINGULAR, step, step + 1, 0.0, turn_row
             done = True
-            for i in range(6):
+            for i in range(n):
                 if not np.isfinite(dz[i]):
-                    return _NONFINITE, n, n + 1, np.inf, turn_row
+                    return _NONFINITE, step, step + 1, np.inf, turn_row
                 if abs(dz[i]) > rtol * abs(z[i]) + atol[i]:
                     done = False
                 z[i] += dz[i]
@@ -383,42 +441,47 @@ def newmark_run(m, dom_f, dom_t, fload, mload, z0, dt, nsteps, alpha_stop, stop_
                 break
         if not converged:
             rnorm = 0.0
-            for i in range(6):
+            for i in range(n):
                 rnorm = max(rnorm, abs(res[i]))
-            return _NEWTON, n, n + 1, rnorm, turn_row
-        if z[4] < dom_f[0] or z[4] > dom_f[1]:
-            return _FDOM, n, n + 1, 0.0, turn_row
-        if z[5] < dom_t[0] or z[5] > dom_t[1]:
-            return _TDOM, n, n + 1, 0.0, turn_row
-        if unilateral and z[3] < 0.0:
-            return _TENSION, n, n + 1, z[3], turn_row
-        # ligament state at the converged point
-        ligament_state(m[3], m[4], m[5], m[6], m[7], z[0], z[1], z[2], force, length)
-        for i in range(6):
-            Z[n + 1, i] = z[i]
+            return _NEWTON, step, step + 1, rnorm, turn_row
+        side = check_contacts(S, z)
+        if side == 1:
+            return _FDOM, step, step + 1, 0.0, turn_row
+        if side == 2:
+            return _TDOM, step, step + 1, 0.0, turn_row
+        if unilateral:
+            for i in range(nq, n):
+                if S.kind[i] == _MULT and z[i] < 0.0:
+                    return _TENSION, step, step + 1, z[i], turn_row
+        for i in range(n):
+            Z[step + 1, i] = z[i]
         if substep:
-            work += _step_work(qs, qe, dqj, fe, me, xn, z)
-            WE[n + 1] = work
+            work += _step_work(S, qs, qe, mags, xn, z, cs)
+            WE[step + 1] = work
         else:
-            WE[n + 1] = np.nan
-        for i in range(3):
+            WE[step + 1] = np.nan
+        for i in range(nq):
             a_new = c0 * (z[i] - xn[i]) - c1 * vn[i] - an[i]
-            A[n + 1, i] = a_new
-            V[n + 1, i] = vn[i] + 0.5 * h * (an[i] + a_new)
-        for k in range(nlig):
-            LF[n + 1, k] = force[k]
-            LL[n + 1, k] = length[k]
-        IT[n + 1] = its + it
-        FE[n + 1] = fe
-        ME[n + 1] = me
+            A[step + 1, i] = a_new
+            V[step + 1, i] = vn[i] + 0.5 * h * (an[i] + a_new)
+            vel[i] = V[step + 1, i]
+        # element outputs at the converged state
+        element_state(S, z, vel, cs, force, length, rate)
+        for k in range(nf):
+            LF[step + 1, k] = force[k]
+            LL[step + 1, k] = length[k]
+            LR[step + 1, k] = rate[k]
+        IT[step + 1] = its + it
+        for k in range(nl):
+            LD[step + 1, k] = mags[k]
         if turn_row < 0:
-            if z[2] < alpha_min:
-                alpha_min = z[2]
-                row_min = n + 1
-            elif z[2] - alpha_min > turn_tol and Z[0, 2] - alpha_min > turn_tol:
+            if z[i_angle] < alpha_min:
+                alpha_min = z[i_angle]
+                row_min = step + 1
+            elif z[i_angle] - alpha_min > turn_tol and Z[0, i_angle] - alpha_min > turn_tol:
                 turn_row = row_min
                 if stop_turning:
                     return _TURN, turn_row, -1, 0.0, turn_row
-        if z[2] <= alpha_stop:
-            return _FLEX, n + 1, -1, 0.0, turn_row
+        if z[i_angle] <= alpha_stop:
+            return _FLEX, step + 1, -1, 0.0, turn_row
     return _END, nsteps, -1, 0.0, turn_row

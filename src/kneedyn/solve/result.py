@@ -11,23 +11,108 @@ import numpy as np
 import pandas as pd
 
 from ..errors import InputError, KneedynError
+from ..model.assembly import Elements, System, gravity_potential, kinetic_energy, strain_energy_history
 from .status import Status
 
 METADATA_KEY = "kneedyn"
 
 
-def column_units(ligaments: list[str]) -> dict[str, str]:
+# ---------------------------------------------------------------- result layout
+
+
+def table_layout(el: Elements) -> list[tuple[str, str]]:
+    """(column, unit) of every result column, generated from the model's elements, in order."""
+    cols: list[tuple[str, str]] = [("time", "s")]
+    for b in el.bodies:
+        cols += [(b.columns[0], "m"), (b.columns[1], "m"), (b.columns[2], "deg")]
+        if b.flexion:
+            cols.append(("flexion", "deg"))
+    for c in el.contacts:
+        if c.law.unknowns:
+            cols += [(c.columns[1], "m"), (c.columns[2], "m"), (c.columns[0], "N")]
+    for b in el.bodies:
+        cols += [(b.velocity_columns[0], "m/s"), (b.velocity_columns[1], "m/s"), (b.velocity_columns[2], "deg/s")]
+    cols += [(ld.name, ld.unit) for ld in el.loads]
+    for f in el.forces:
+        cols += [(f"F_{f.name}", "N"), (f"L_{f.name}", "m"), (f"dL_{f.name}", "m"), (f"Ldot_{f.name}", "m/s")]
+    cols += [("KE", "J"), ("U_lig", "J")]
+    if any(g != 0.0 for g in el.gravity):
+        cols.append(("U_grav", "J"))
+    cols += [("W_ext", "J"), ("iterations", "1")]
+    return cols
+
+
+def column_units(el: Elements) -> dict[str, str]:
     """Unit of every result column."""
-    units = {
-        "time": "s", "x0": "m", "y0": "m", "alpha": "deg", "flexion": "deg", "xc": "m", "xpc": "m",
-        "N": "N", "vx0": "m/s", "vy0": "m/s", "flexion_rate": "deg/s", "F_ext": "N", "M_ext": "N m",
-    }
-    for name in ligaments:
-        units[f"F_{name}"] = "N"
-        units[f"L_{name}"] = "m"
-        units[f"dL_{name}"] = "m"
-    units.update({"KE": "J", "U_lig": "J", "W_ext": "J", "iterations": "1"})
-    return units
+    return dict(table_layout(el))
+
+
+def build_table(el: Elements, S: System, time: np.ndarray, Z, V, LF, LL, LR, IT, LD, W) -> pd.DataFrame:
+    """The result table from a solver's arrays (SI; angles in degrees); W is the external work [J].
+
+    Z (n, unknowns), V (n, 3 per body), LF, LL, LR (n, force elements: tension, length,
+    lengthening rate), IT (n) Newton iterations, LD (n, body loads: magnitudes)."""
+    cols: dict[str, np.ndarray] = {"time": np.asarray(time, dtype=np.float64)}
+    for k, b in enumerate(el.bodies):
+        i = 3 * k
+        cols[b.columns[0]] = Z[:, i]
+        cols[b.columns[1]] = Z[:, i + 1]
+        cols[b.columns[2]] = np.degrees(Z[:, i + 2])
+        if b.flexion:
+            cols["flexion"] = np.degrees(Z[:, i + 2]) - 180.0
+    for k, c in enumerate(el.contacts):
+        iz = int(S.ct_z[k])
+        if iz >= 0:
+            cols[c.columns[1]] = Z[:, iz + 1]
+            cols[c.columns[2]] = Z[:, iz + 2]
+            cols[c.columns[0]] = Z[:, iz]
+    for k, b in enumerate(el.bodies):
+        i = 3 * k
+        cols[b.velocity_columns[0]] = V[:, i]
+        cols[b.velocity_columns[1]] = V[:, i + 1]
+        cols[b.velocity_columns[2]] = np.degrees(V[:, i + 2])
+    for k, ld in enumerate(el.loads):
+        cols[ld.name] = LD[:, k]
+    for k, f in enumerate(el.forces):
+        cols[f"F_{f.name}"] = LF[:, k]
+        cols[f"L_{f.name}"] = LL[:, k]
+        cols[f"dL_{f.name}"] = LL[:, k] - f.slack_length
+        cols[f"Ldot_{f.name}"] = LR[:, k]
+    cols["KE"] = kinetic_energy(S, V)
+    cols["U_lig"] = strain_energy_history(S, np.ascontiguousarray(LL))
+    if S.has_gravity:
+        cols["U_grav"] = gravity_potential(S, Z)
+    cols["W_ext"] = W
+    cols["iterations"] = IT
+    return pd.DataFrame(cols)
+
+
+# ---------------------------------------------------------------- scalar outputs
+
+#: the scalar outputs of a run (what summaries, sweeps and calibrations report): name -> unit;
+#: per ligament also ``peak_F_<NAME>`` [N] and ``t_peak_F_<NAME>`` [s]
+SCALAR_OUTPUTS: dict[str, str] = {
+    "peak_N": "N", "t_peak_N": "s", "min_N": "N", "end_time": "s", "end_flexion": "deg", "min_flexion": "deg",
+    "turning_time": "s", "turning_flexion": "deg", "reached_hyperextension": "bool", "contact_tension": "bool",
+}
+BOOL_OUTPUTS = frozenset(k for k, u in SCALAR_OUTPUTS.items() if u == "bool")
+
+
+def known_outputs(ligaments: list[str] | tuple[str, ...]) -> list[str]:
+    """Every scalar output :func:`summarize` gives for a model with these ligaments."""
+    per = [f"{p}{n}" for n in ligaments for p in ("peak_F_", "t_peak_F_")]
+    return per + list(SCALAR_OUTPUTS)
+
+
+def output_unit(name: str) -> str:
+    """Unit of a scalar output of :func:`summarize`."""
+    if name in SCALAR_OUTPUTS:
+        return SCALAR_OUTPUTS[name]
+    if name.startswith("t_peak_F_"):
+        return "s"
+    if name.startswith("peak_F_"):
+        return "N"
+    return "1"
 
 
 @dataclass
@@ -154,7 +239,7 @@ def read_metadata(path: str | Path) -> dict[str, Any]:
 
 def summarize(time: np.ndarray, flexion: np.ndarray, nforce: np.ndarray, ligament_forces: dict[str, np.ndarray],
               status: str, turning: dict[str, float] | None) -> dict[str, Any]:
-    """The scalar outputs of one run, as tables and sweeps report them.
+    """The scalar outputs of one run (:data:`SCALAR_OUTPUTS`), as tables, sweeps and calibrations report them.
 
     ``peak_F_<NAME>`` [N] and its time ``t_peak_F_<NAME>`` [s]; ``peak_N``, ``min_N`` [N] and ``t_peak_N`` [s];
     ``end_time`` [s]; ``end_flexion``, ``min_flexion`` [deg]; ``turning_time`` [s] and

@@ -1,0 +1,542 @@
+"""The planar multibody assembly: element tables in, residual and tangent out.
+
+The model is data: moving rigid **bodies** (the femur is the ground, body -1), articular
+**profiles** attached to bodies, and **elements** acting between bodies: contact pairs (a profile
+against a profile, each pair with its law), two-point force elements (ligaments, tendons, each
+with its law and parameter row) and body loads (a time history applied as a force or a moment),
+plus gravity. :class:`Elements` lists them as plain frozen data; :func:`build_system` packs them
+into one :class:`System`, a named tuple of arrays the compiled code reads by field name.
+
+For a state (q, q', q'', algebraic unknowns; time through the load magnitudes) :func:`assemble`
+loops over the element tables, switching on each element's law, and writes the residual
+
+    R = [ M q'' - Q(q, q', lambda, t) ;  constraint rows of the contact pairs ]
+
+and its tangent blocks K = dR/dz (coordinates and algebraic unknowns) and C = dR/dq' (only when
+a rate-dependent law is present); dR/dq'' is the diagonal mass ``System.mass``. The unknown
+vector z holds the body coordinates first (body b: z[3b:3b+3] = (x, y, theta) of its centre of
+mass in the femur frame), then each contact pair's algebraic unknowns at ``ct_z``; ``kind``
+says what each unknown is (a length, an angle, a multiplier force, a contact abscissa), which is
+all a stepper needs to know about them. Energies and outputs come from the same elements.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from enum import IntEnum
+from typing import NamedTuple
+
+import numpy as np
+
+from numba.core import cgutils, types
+from numba.extending import intrinsic
+
+from .._jit import jit, jit_inline
+from ..errors import InputError
+from .contact import ContactLaw, add_rigid_contact
+from .ligaments import N_LAW_PARAMS, LigamentLaw, add_two_point, law_energy, law_force, two_point_geometry
+from .loads import N_LOAD_GEOM, BodyLoad, LoadShape, add_body_load, load_limits, load_value, next_jump
+from .profiles import PolynomialProfile
+
+GROUND = -1  #: the femur
+
+
+class Unknown(IntEnum):
+    """What an unknown of the system is (sets its Newton floor and how a stepper predicts it)."""
+
+    LENGTH = 0  #: a body's position coordinate [m]
+    ANGLE = 1  #: a body's rotation [rad]
+    FORCE = 2  #: a constraint multiplier (a contact force) [N]
+    ABSCISSA = 3  #: a contact point's abscissa on its profile [m]
+
+
+# ---------------------------------------------------------------- plain data
+
+
+@dataclass(frozen=True)
+class Body:
+    """A moving rigid body: mass [kg], inertia about its centre of mass [kg m^2], starting pose
+    (x [m], y [m], theta [rad]) of its centre of mass in the femur frame, and the result columns
+    of its coordinates and velocities. ``flexion``: theta - 180 deg is reported as ``flexion``."""
+
+    name: str
+    mass: float
+    inertia: float
+    pose: tuple[float, float, float]
+    columns: tuple[str, str, str]
+    velocity_columns: tuple[str, str, str]
+    flexion: bool = False
+
+
+@dataclass(frozen=True)
+class AttachedProfile:
+    """An articular profile fixed in a body's frame (``body`` = -1: the femur)."""
+
+    name: str
+    body: int
+    profile: PolynomialProfile
+
+
+@dataclass(frozen=True)
+class ContactPair:
+    """Profile ``profiles[0]`` (on the ground) against profile ``profiles[1]`` under ``law``.
+
+    ``start``: the contact abscissae (on profile i, on profile j) [m] at the start; ``columns``:
+    result names of (multiplier, abscissa i, abscissa j)."""
+
+    name: str
+    law: ContactLaw
+    profiles: tuple[int, int]
+    start: tuple[float, float]
+    columns: tuple[str, str, str]
+    params: tuple[float, ...] = ()
+
+
+@dataclass(frozen=True)
+class ForceElement:
+    """A two-point tension element from ``point_a`` of ``body_a`` to ``point_b`` of ``body_b``
+    (local coordinates [m]; body -1: the femur), with its law, parameter row and slack length."""
+
+    name: str
+    law: LigamentLaw
+    params: tuple[float, ...]
+    body_a: int
+    point_a: tuple[float, float]
+    body_b: int
+    point_b: tuple[float, float]
+    slack_length: float
+
+
+@dataclass(frozen=True)
+class Elements:
+    """Everything the assembly needs, as plain data."""
+
+    bodies: tuple[Body, ...]
+    profiles: tuple[AttachedProfile, ...]
+    contacts: tuple[ContactPair, ...]
+    forces: tuple[ForceElement, ...]
+    loads: tuple[BodyLoad, ...]
+    gravity: tuple[float, float] = (0.0, 0.0)
+
+    @property
+    def n_coordinates(self) -> int:
+        return 3 * len(self.bodies)
+
+    def unknown_kinds(self) -> np.ndarray:
+        kinds = [Unknown.LENGTH, Unknown.LENGTH, Unknown.ANGLE] * len(self.bodies)
+        for c in self.contacts:
+            kinds += [Unknown.FORCE, Unknown.ABSCISSA, Unknown.ABSCISSA][: c.law.unknowns]
+        return np.array([int(k) for k in kinds], dtype=np.int64)
+
+    def start_vector(self) -> np.ndarray:
+        """z at the start: the bodies' poses, zero multipliers, the starting contact abscissae."""
+        z = [v for b in self.bodies for v in b.pose]
+        for c in self.contacts:
+            if c.law.unknowns:
+                z += [0.0, *c.start]
+        return np.array(z, dtype=np.float64)
+
+    def describe(self) -> dict:
+        return {
+            "bodies": [b.name for b in self.bodies],
+            "contacts": {c.name: c.law.key for c in self.contacts},
+            "force_elements": {f.name: f.law.key for f in self.forces},
+            "loads": {ld.name: ld.describe() for ld in self.loads},
+            "gravity_m_per_s2": list(self.gravity),
+        }
+
+
+class System(NamedTuple):
+    """The compiled model: element tables by name (SI units). Built by :func:`build_system`."""
+
+    nq: int  #: number of body coordinates
+    mass: np.ndarray  #: (nq,) diagonal mass matrix dR/dq''
+    kind: np.ndarray  #: (n,) :class:`Unknown` of each unknown
+    prof_c: np.ndarray  #: (n_prof, max_coeffs) zero-padded ascending coefficients
+    prof_n: np.ndarray  #: (n_prof,) number of coefficients
+    prof_dom: np.ndarray  #: (n_prof, 2) declared domains [m]
+    ct_law: np.ndarray  #: (n_contact,) :class:`ContactLaw`
+    ct_prof: np.ndarray  #: (n_contact, 2) profile i (ground), profile j
+    ct_body: np.ndarray  #: (n_contact,) the body carrying profile j
+    ct_par: np.ndarray  #: (n_contact, 4) law parameters
+    ct_z: np.ndarray  #: (n_contact,) index of the pair's first unknown and constraint row (-1: none)
+    fe_law: np.ndarray  #: (n_force,) :class:`LigamentLaw`
+    fe_body: np.ndarray  #: (n_force, 2) bodies a, b (-1: ground)
+    fe_pt: np.ndarray  #: (n_force, 4) point on a (x, y), point on b (x, y), local [m]
+    fe_par: np.ndarray  #: (n_force, N_LAW_PARAMS) law parameters
+    fe_l0: np.ndarray  #: (n_force,) slack lengths [m]
+    ld_kind: np.ndarray  #: (n_load,) :class:`BodyLoadKind`
+    ld_body: np.ndarray  #: (n_load,)
+    ld_geom: np.ndarray  #: (n_load, 4) direction and point (force) or sign (moment)
+    ld_shape: np.ndarray  #: (n_load,) :class:`LoadShape` of the history
+    ld_par: np.ndarray  #: (n_load, 4) (amplitude, duration, decay, start)
+    ld_tt: np.ndarray  #: tabulated histories' times, concatenated [s]
+    ld_tv: np.ndarray  #: and values
+    ld_toff: np.ndarray  #: (n_load + 1,) offsets into ld_tt / ld_tv
+    grav: np.ndarray  #: (2,) gravitational acceleration in the femur frame [m/s^2]
+    has_gravity: bool
+    has_rate: bool  #: some force element depends on its lengthening rate (C is needed)
+
+
+def _profile_table(profiles: tuple[AttachedProfile, ...]):
+    width = max((len(p.profile.coefficients) for p in profiles), default=1)
+    c = np.zeros((len(profiles), width))
+    for k, p in enumerate(profiles):
+        c[k, : len(p.profile.coefficients)] = p.profile.coefficients
+    n = np.array([len(p.profile.coefficients) for p in profiles], dtype=np.int64)
+    dom = np.array([p.profile.domain for p in profiles], dtype=np.float64).reshape(len(profiles), 2)
+    return c, n, dom
+
+
+def build_system(el: Elements) -> System:
+    """Pack :class:`Elements` into the compiled structure."""
+    nb = len(el.bodies)
+    mass = np.array([v for b in el.bodies for v in (b.mass, b.mass, b.inertia)], dtype=np.float64)
+    prof_c, prof_n, prof_dom = _profile_table(el.profiles)
+    nc = len(el.contacts)
+    ct_z = np.full(nc, -1, dtype=np.int64)
+    iz = 3 * nb
+    for k, c in enumerate(el.contacts):
+        if el.profiles[c.profiles[0]].body != GROUND:
+            raise InputError(f"contacts.{c.name}", "the first profile of a contact pair must be on the femur (the ground).")
+        if c.law.unknowns:
+            ct_z[k] = iz
+            iz += c.law.unknowns
+    ct_par = np.zeros((nc, 4))
+    for k, c in enumerate(el.contacts):
+        ct_par[k, : len(c.params)] = c.params
+    nf = len(el.forces)
+    fe_par = np.zeros((nf, N_LAW_PARAMS))
+    for k, f in enumerate(el.forces):
+        fe_par[k, : len(f.params)] = f.params
+    nl = len(el.loads)
+    tables = [ld.history.table() if ld.history.kind == LoadShape.TABLE else (np.zeros(0), np.zeros(0)) for ld in el.loads]
+    toff = np.zeros(nl + 1, dtype=np.int64)
+    for k, (tt, _) in enumerate(tables):
+        toff[k + 1] = toff[k] + tt.shape[0]
+    grav = np.array(el.gravity, dtype=np.float64)
+    return System(
+        nq=3 * nb,
+        mass=mass,
+        kind=el.unknown_kinds(),
+        prof_c=prof_c, prof_n=prof_n, prof_dom=prof_dom,
+        ct_law=np.array([int(c.law) for c in el.contacts], dtype=np.int64),
+        ct_prof=np.array([c.profiles for c in el.contacts], dtype=np.int64).reshape(nc, 2),
+        ct_body=np.array([el.profiles[c.profiles[1]].body for c in el.contacts], dtype=np.int64),
+        ct_par=ct_par,
+        ct_z=ct_z,
+        fe_law=np.array([int(f.law) for f in el.forces], dtype=np.int64),
+        fe_body=np.array([(f.body_a, f.body_b) for f in el.forces], dtype=np.int64).reshape(nf, 2),
+        fe_pt=np.array([(*f.point_a, *f.point_b) for f in el.forces], dtype=np.float64).reshape(nf, 4),
+        fe_par=fe_par,
+        fe_l0=np.array([f.slack_length for f in el.forces], dtype=np.float64),
+        ld_kind=np.array([int(ld.kind) for ld in el.loads], dtype=np.int64),
+        ld_body=np.array([ld.body for ld in el.loads], dtype=np.int64),
+        ld_geom=np.array([ld.geometry() for ld in el.loads], dtype=np.float64).reshape(nl, N_LOAD_GEOM),
+        ld_shape=np.array([int(ld.history.kind) for ld in el.loads], dtype=np.int64),
+        ld_par=np.array([ld.history.params() for ld in el.loads], dtype=np.float64).reshape(nl, 4),
+        ld_tt=np.concatenate([t for t, _ in tables] + [np.zeros(0)]).astype(np.float64),
+        ld_tv=np.concatenate([v for _, v in tables] + [np.zeros(0)]).astype(np.float64),
+        ld_toff=toff,
+        grav=grav,
+        has_gravity=bool(np.any(grav != 0.0)),
+        has_rate=any(f.law.rate_dependent for f in el.forces),
+    )
+
+
+# ---------------------------------------------------------------- borrowed tables
+
+
+@intrinsic
+def borrowed_array(typingctx, arr):
+    """A view of ``arr`` without ownership (no reference count): reading a table then costs no
+    atomic reference-count updates. Valid only while the owner keeps ``arr`` alive."""
+    if not isinstance(arr, types.Array):
+        return None
+
+    def codegen(context, builder, sig, args):
+        src = context.make_array(sig.args[0])(context, builder, value=args[0])
+        dst = context.make_array(sig.return_type)(context, builder)
+        dst.meminfo = cgutils.get_null_value(dst.meminfo.type)
+        dst.parent = cgutils.get_null_value(dst.parent.type)
+        dst.nitems = src.nitems
+        dst.itemsize = src.itemsize
+        dst.data = src.data
+        dst.shape = src.shape
+        dst.strides = src.strides
+        return dst._getvalue()
+
+    return arr(arr), codegen
+
+
+@jit_inline
+def borrowed(S):
+    """``S`` with every table as a borrowed view (:func:`borrowed_array`).
+
+    The compiled solvers call this once at entry, while their caller holds ``S``: the element
+    loops then read the tables as often as they like without the atomic reference-count update
+    Numba makes for every array taken out of a structure or bound to an inlined argument, which
+    otherwise costs more than the physics in the stepper's hot loop.
+    """
+    return System(
+        S.nq, borrowed_array(S.mass), borrowed_array(S.kind),
+        borrowed_array(S.prof_c), borrowed_array(S.prof_n), borrowed_array(S.prof_dom),
+        borrowed_array(S.ct_law), borrowed_array(S.ct_prof), borrowed_array(S.ct_body), borrowed_array(S.ct_par),
+        borrowed_array(S.ct_z),
+        borrowed_array(S.fe_law), borrowed_array(S.fe_body), borrowed_array(S.fe_pt), borrowed_array(S.fe_par),
+        borrowed_array(S.fe_l0),
+        borrowed_array(S.ld_kind), borrowed_array(S.ld_body), borrowed_array(S.ld_geom), borrowed_array(S.ld_shape),
+        borrowed_array(S.ld_par), borrowed_array(S.ld_tt), borrowed_array(S.ld_tv), borrowed_array(S.ld_toff),
+        borrowed_array(S.grav), S.has_gravity, S.has_rate,
+    )
+
+
+# ---------------------------------------------------------------- compiled assembly
+#
+# Every function here is inlined into its caller (``jit_inline``) and reads the tables of ``S``
+# into locals before its loops, indexing them with scalars only: a real call, or a row view of a
+# table inside a loop, costs an atomic reference-count update per array, which in the stepper's
+# hot loop is more than the physics.
+
+
+@jit_inline
+def body_trig(S, q, cs):
+    """cs[b] = (cos, sin) of each body's rotation: computed once per state, read by every element."""
+    for b in range(S.nq // 3):
+        cs[b, 0] = math.cos(q[3 * b + 2])
+        cs[b, 1] = math.sin(q[3 * b + 2])
+
+
+@jit_inline
+def add_force_elements(S, q, v, cs, Q, K, C, force, length, rate, with_tangent):
+    """Every two-point element's generalized forces; its tension, length and rate into the outputs
+    (the rate only when some law needs it)."""
+    law = S.fe_law
+    body = S.fe_body
+    pt = S.fe_pt
+    par = S.fe_par
+    l0 = S.fe_l0
+    with_rate = S.has_rate
+    for m in range(law.shape[0]):
+        F, L, Ld = add_two_point(law[m], par, m, l0[m], body[m, 0], pt[m, 0], pt[m, 1], body[m, 1], pt[m, 2], pt[m, 3],
+                                 q, v, cs, Q, K, C, with_tangent, with_rate)
+        force[m] = F
+        length[m] = L
+        rate[m] = Ld
+
+
+@jit_inline
+def add_loads(S, cs, mags, Q, K, with_tangent):
+    """Every body load at its magnitude ``mags[k]``, then gravity at each centre of mass."""
+    kind = S.ld_kind
+    body = S.ld_body
+    geom = S.ld_geom
+    for k in range(kind.shape[0]):
+        add_body_load(kind[k], body[k], geom, k, mags[k], cs, Q, K, with_tangent)
+    if S.has_gravity:
+        mass = S.mass
+        grav = S.grav
+        for b in range(S.nq // 3):
+            Q[3 * b] += mass[3 * b] * grav[0]
+            Q[3 * b + 1] += mass[3 * b] * grav[1]
+
+
+@jit_inline
+def add_contacts(S, z, cs, Q, R, K, with_tangent):
+    """Every contact pair: its forces on the bodies and, for constraint laws, its rows."""
+    law = S.ct_law
+    prof = S.ct_prof
+    body = S.ct_body
+    iz = S.ct_z
+    c = S.prof_c
+    nc = S.prof_n
+    for k in range(law.shape[0]):
+        pi = prof[k, 0]
+        pj = prof[k, 1]
+        if law[k] == ContactLaw.RIGID:
+            add_rigid_contact(c, pi, nc[pi], pj, nc[pj], body[k], iz[k], z, cs, Q, R, K, with_tangent)
+
+
+@jit_inline
+def assemble(S, z, v, acc, mags, R, K, C, Q, cs, force, length, rate):
+    """Residual R (n) and tangent K = dR/dz (n x n), C = dR/dq' (nq x nq, rate laws only).
+
+    ``z``: unknowns; ``v``, ``acc``: the coordinates' velocities and accelerations; ``mags``:
+    the body loads' magnitudes at this time (:func:`load_magnitudes`). Q (nq) receives the
+    generalized applied and contact forces, ``cs`` (n_body, 2) the bodies' cos and sin;
+    ``force``, ``length``, ``rate`` each force element's tension [N], length [m] and
+    lengthening rate [m/s] (0 unless a law depends on it).
+    """
+    nq = S.nq
+    n = z.shape[0]
+    for i in range(nq):
+        Q[i] = 0.0
+    for i in range(n):
+        for j in range(n):
+            K[i, j] = 0.0
+    if S.has_rate:
+        for i in range(nq):
+            for j in range(nq):
+                C[i, j] = 0.0
+    body_trig(S, z, cs)
+    add_force_elements(S, z, v, cs, Q, K, C, force, length, rate, True)
+    add_contacts(S, z, cs, Q, R, K, True)
+    add_loads(S, cs, mags, Q, K, True)
+    mass = S.mass
+    for i in range(nq):
+        R[i] = mass[i] * acc[i] - Q[i]
+
+
+@jit_inline
+def applied_forces(S, q, v, mags, Q, cs, force, length, rate):
+    """Generalized force Q (nq) of the force elements, body loads and gravity (no contact): the
+    part of the assembly an independent formulation shares."""
+    for i in range(S.nq):
+        Q[i] = 0.0
+    K = np.zeros((1, 1))
+    body_trig(S, q, cs)
+    add_force_elements(S, q, v, cs, Q, K, K, force, length, rate, False)
+    add_loads(S, cs, mags, Q, K, False)
+
+
+@jit_inline
+def load_magnitudes(S, t, mags):
+    """Each body load's magnitude at time ``t`` [s] (the mean of the limits at a jump)."""
+    shape = S.ld_shape
+    par = S.ld_par
+    tt = S.ld_tt
+    tv = S.ld_tv
+    off = S.ld_toff
+    for k in range(shape.shape[0]):
+        mags[k] = load_value(shape[k], par, k, tt, tv, off[k], off[k + 1], t)
+
+
+@jit_inline
+def load_magnitude_limits(S, t, left, right):
+    """Each body load's left and right limits at ``t`` [s] (they differ only at a jump)."""
+    shape = S.ld_shape
+    par = S.ld_par
+    tt = S.ld_tt
+    tv = S.ld_tv
+    off = S.ld_toff
+    for k in range(shape.shape[0]):
+        left[k], right[k] = load_limits(shape[k], par, k, tt, tv, off[k], off[k + 1], t)
+
+
+@jit_inline
+def next_load_jump(S, t0, eps):
+    """The first time after ``t0`` [s] where some body load jumps, or inf."""
+    shape = S.ld_shape
+    par = S.ld_par
+    tj = np.inf
+    for k in range(shape.shape[0]):
+        t = next_jump(shape[k], par, k, t0, np.inf, eps)
+        if t >= 0.0 and t < tj:
+            tj = t
+    return tj
+
+
+@jit_inline
+def load_forces(S, q, mags, Q, cs):
+    """Generalized force Q (nq) of the body loads alone at magnitudes ``mags`` (no gravity):
+    what the external work integrates."""
+    for i in range(S.nq):
+        Q[i] = 0.0
+    K = Q.reshape((1, -1))  # not written: no tangent
+    body_trig(S, q, cs)
+    kind = S.ld_kind
+    body = S.ld_body
+    geom = S.ld_geom
+    for k in range(kind.shape[0]):
+        add_body_load(kind[k], body[k], geom, k, mags[k], cs, Q, K, False)
+
+
+@jit_inline
+def element_state(S, q, v, cs, force, length, rate):
+    """Each force element's tension [N], length [m] and rate [m/s] at a state, no derivatives."""
+    law = S.fe_law
+    body = S.fe_body
+    pt = S.fe_pt
+    par = S.fe_par
+    l0 = S.fe_l0
+    body_trig(S, q, cs)
+    for m in range(law.shape[0]):
+        L, Ld = two_point_geometry(q, v, cs, body[m, 0], pt[m, 0], pt[m, 1], body[m, 1], pt[m, 2], pt[m, 3], True)[6:8]
+        force[m] = law_force(law[m], par, m, L, Ld, l0[m])[0]
+        length[m] = L
+        rate[m] = Ld
+
+
+@jit_inline
+def check_contacts(S, z):
+    """0 when every contact abscissa lies in its profile's domain; else 1 (profile i) or 2
+    (profile j) for the first pair that left it."""
+    iz = S.ct_z
+    prof = S.ct_prof
+    dom = S.prof_dom
+    for c in range(iz.shape[0]):
+        if iz[c] < 0:
+            continue
+        for side in range(2):
+            p = prof[c, side]
+            s = z[iz[c] + 1 + side]
+            if s < dom[p, 0] or s > dom[p, 1]:
+                return 1 + side
+    return 0
+
+
+@jit
+def strain_energy_history(S, lengths):
+    """Total elastic energy [J] of the force elements for each row of ``lengths`` (n, n_force)."""
+    law = S.fe_law
+    par = S.fe_par
+    l0 = S.fe_l0
+    out = np.zeros(lengths.shape[0])
+    for k in range(lengths.shape[0]):
+        u = 0.0
+        for m in range(law.shape[0]):
+            u += law_energy(law[m], par, m, lengths[k, m], l0[m])
+        out[k] = u
+    return out
+
+
+@jit
+def external_work(S, pose, mags, step_work):
+    """Cumulative work [J] of the body loads along a coordinate history ``pose`` (n, nq).
+
+    Trapezoidal in the load, dW = (Q_n + Q_n+1)/2 . (q_n+1 - q_n), except where ``step_work``
+    holds the work of a step the solver split at a load jump (NaN elsewhere).
+    """
+    n = pose.shape[0]
+    nq = S.nq
+    w = np.zeros(n)
+    q0 = np.zeros(nq)
+    q1 = np.zeros(nq)
+    cs = np.zeros((nq // 3, 2))
+    load_forces(S, pose[0], mags[0], q0, cs)
+    for k in range(1, n):
+        load_forces(S, pose[k], mags[k], q1, cs)
+        dw = 0.0
+        for i in range(nq):
+            dw += 0.5 * (q0[i] + q1[i]) * (pose[k, i] - pose[k - 1, i])
+            q0[i] = q1[i]
+        w[k] = w[k - 1] + (dw if np.isnan(step_work[k]) else step_work[k])
+    return w
+
+
+def kinetic_energy(S: System, V: np.ndarray) -> np.ndarray:
+    """Kinetic energy [J] of every body, summed, for each row of velocities V (n, nq)."""
+    ke = np.zeros(V.shape[0])
+    for b in range(S.nq // 3):
+        m, i = S.mass[3 * b], S.mass[3 * b + 2]
+        ke = ke + (0.5 * m * (V[:, 3 * b] ** 2 + V[:, 3 * b + 1] ** 2) + 0.5 * i * V[:, 3 * b + 2] ** 2)
+    return ke
+
+
+def gravity_potential(S: System, Z: np.ndarray) -> np.ndarray:
+    """Gravitational potential energy [J], -sum m g . r, zero at the femur origin."""
+    u = np.zeros(Z.shape[0])
+    for b in range(S.nq // 3):
+        u = u - S.mass[3 * b] * (S.grav[0] * Z[:, 3 * b] + S.grav[1] * Z[:, 3 * b + 1])
+    return u

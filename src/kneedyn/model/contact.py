@@ -1,0 +1,127 @@
+"""Contact laws between two articular profiles (the registry of contact laws and their physics).
+
+A contact pair joins profile ``i`` on body ``bi`` (the paper: the femoral profile, on the ground)
+and profile ``j`` on body ``bj`` (the tibial profile, on the tibia). The paper's law is a rigid,
+frictionless, bilateral constraint: the contact points coincide (eq. 7) and the tangents are
+parallel (eq. 9-10); the contact force N acts along the normal of profile ``i`` and is the
+constraint's multiplier. Its unknowns are (N, x_c, x'_c) and its equations three constraint
+rows, written by :func:`add_rigid_contact` at the indices the assembly gives it.
+
+A new law (compliant, unilateral) is a member of :class:`ContactLaw` and a branch in
+:func:`kneedyn.model.assembly.assemble` that calls its function here; a compliant law adds
+forces and no unknowns.
+"""
+
+from __future__ import annotations
+
+import math
+from enum import IntEnum
+
+from .._jit import jit_inline
+from ..errors import InputError
+from .profiles import poly_eval
+
+
+class ContactLaw(IntEnum):
+    """The contact laws (the registry)."""
+
+    RIGID = 0  #: bilateral rigid frictionless contact (Moeinzadeh et al. 1983, eq. 7, 9-10, 16)
+
+    @property
+    def key(self) -> str:
+        return self.name.lower()
+
+    @property
+    def unknowns(self) -> int:
+        """Algebraic unknowns the law adds to the system (multiplier and contact abscissae)."""
+        return 3 if self == ContactLaw.RIGID else 0
+
+    @classmethod
+    def from_key(cls, key: str) -> "ContactLaw":
+        try:
+            return cls[key.upper().replace("-", "_")]
+        except KeyError:
+            raise InputError("contact.law", f"unknown contact law {key!r}; known laws: {', '.join(m.key for m in cls)}.") from None
+
+
+@jit_inline
+def contact_pose(c, pf, nf, pt, nt, xc, xpc):
+    """Pose (x0, y0, alpha) of body j that puts abscissa xc of profile i (on the ground) on
+    abscissa xpc of profile j.
+
+    Tangents parallel (eq. 9-10): alpha = pi + atan f1'(xc) - atan f2'(xpc); points coincident
+    (eq. 7): r0 = rc - T(alpha) r'c.
+    """
+    f1, s1, _, _ = poly_eval(c, pf, nf, xc)
+    f2, s2, _, _ = poly_eval(c, pt, nt, xpc)
+    a = math.pi + math.atan(s1) - math.atan(s2)
+    ca = math.cos(a)
+    sa = math.sin(a)
+    x0 = xc - (ca * xpc - sa * f2)
+    y0 = f1 - (sa * xpc + ca * f2)
+    return x0, y0, a
+
+
+@jit_inline
+def femoral_normal(c, pf, nf, xc):
+    """Unit outward normal of profile i (row ``pf`` of ``c``) at xc (toward body j) and its xc-derivative."""
+    _, s1, k1, _ = poly_eval(c, pf, nf, xc)
+    w = math.sqrt(1.0 + s1 * s1)
+    w3 = w * w * w
+    return -s1 / w, 1.0 / w, -k1 / w3, -k1 * s1 / w3
+
+
+@jit_inline
+def add_rigid_contact(c, pf, nf, pt, nt, bj, iz, z, cs, Q, R, K, with_tangent):
+    """The rigid contact's force on body j (eq. 16) and its three constraint rows (eq. 7, 9).
+
+    Profiles: rows ``pf`` (on the ground) and ``pt`` (on body ``bj``) of the coefficient table
+    ``c``, with ``nf`` and ``nt`` coefficients. Unknowns at ``iz``: (N, x_c, x'_c); constraint
+    rows R[iz:iz+3]. Q gets the generalized
+    contact force N n(x_c) at r_c = (x_c, f1(x_c)) on body j (N > 0 pushes j away from i); K
+    (the residual's tangent) gets -dQ/dz in the rows of body j and the constraint Jacobian in
+    the contact's rows. Profile i is on the ground.
+    """
+    b = 3 * bj
+    x0 = z[b]
+    y0 = z[b + 1]
+    nforce = z[iz]
+    xc = z[iz + 1]
+    xpc = z[iz + 2]
+    f1, s1, k1, _ = poly_eval(c, pf, nf, xc)
+    nx, ny, dnx, dny = femoral_normal(c, pf, nf, xc)
+    ax = xc - x0
+    ay = f1 - y0
+    arm = ax * ny - ay * nx
+    Q[b] += nforce * nx
+    Q[b + 1] += nforce * ny
+    Q[b + 2] += nforce * arm
+    f2, s2, k2, _ = poly_eval(c, pt, nt, xpc)
+    ca = cs[bj, 0]
+    sa = cs[bj, 1]
+    R[iz] = x0 + ca * xpc - sa * f2 - xc
+    R[iz + 1] = y0 + sa * xpc + ca * f2 - f1
+    R[iz + 2] = sa * (1.0 + s1 * s2) + ca * (s2 - s1)
+    if not with_tangent:
+        return
+    K[b, iz] -= nx
+    K[b + 1, iz] -= ny
+    K[b + 2, iz] -= arm
+    K[b, iz + 1] -= nforce * dnx
+    K[b + 1, iz + 1] -= nforce * dny
+    # d(arm)/dxc = (1, s1) x n + a x dn; (1, s1) x n = sqrt(1 + s1^2)
+    K[b + 2, iz + 1] -= nforce * (math.sqrt(1.0 + s1 * s1) + ax * dny - ay * dnx)
+    K[b + 2, b] -= -nforce * ny
+    K[b + 2, b + 1] -= nforce * nx
+    r = iz
+    K[r, b] = 1.0
+    K[r, b + 2] = -sa * xpc - ca * f2
+    K[r, iz + 1] = -1.0
+    K[r, iz + 2] = ca - sa * s2
+    K[r + 1, b + 1] = 1.0
+    K[r + 1, b + 2] = ca * xpc - sa * f2
+    K[r + 1, iz + 1] = -s1
+    K[r + 1, iz + 2] = sa + ca * s2
+    K[r + 2, b + 2] = ca * (1.0 + s1 * s2) - sa * (s2 - s1)
+    K[r + 2, iz + 1] = k1 * (sa * s2 - ca)
+    K[r + 2, iz + 2] = k2 * (ca + sa * s1)
