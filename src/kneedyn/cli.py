@@ -38,10 +38,8 @@ def _root(
     """kneedyn: dynamic simulation of the human knee."""
 
 
-class PulseShape(str, Enum):
-    RECT = "rect"
-    EXPSINE = "expsine"
-    TABLE = "table"
+#: the CLI's pulse shapes: the keys of the load-shape registry (``none``: no force)
+PulseShape = Enum("PulseShape", {k.upper(): k for k in ("rect", "expsine", "table", "none")}, type=str)
 
 
 def fail(message: str, code: int = 2) -> None:
@@ -72,15 +70,14 @@ def resolve_model(preset: Optional[str], model_file: Optional[Path]):
 
 def make_load(shape: PulseShape, amplitude: float, duration: float, pulse_file: Optional[Path]):
     from .errors import InputError
-    from .model.loads import ExpSinePulse, RectangularPulse, TabulatedLoad
+    from .model.loads import LoadShape, TabulatedLoad, pulse
 
-    if shape is PulseShape.TABLE:
+    if shape.value == LoadShape.TABLE.key:
         if pulse_file is None:
             raise InputError("--pulse-file", "--pulse table needs --pulse-file with (time, value) rows.")
         return TabulatedLoad.from_csv(pulse_file)
     try:
-        cls = RectangularPulse if shape is PulseShape.RECT else ExpSinePulse
-        return cls(amplitude=amplitude, duration=duration)
+        return pulse(shape.value, amplitude, duration)
     except InputError as exc:
         raise InputError(f"--{exc.field.split('.')[-1]}", str(exc).split(": ", 1)[1]) from None
 

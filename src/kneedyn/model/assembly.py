@@ -535,8 +535,8 @@ def kinetic_energy(S: System, V: np.ndarray) -> np.ndarray:
 
 
 def gravity_potential(S: System, Z: np.ndarray) -> np.ndarray:
-    """Gravitational potential energy [J], -sum m g . r, zero at the femur origin."""
+    """Gravitational potential energy [J], -sum m g . (r - r_start), zero at the first row."""
     u = np.zeros(Z.shape[0])
     for b in range(S.nq // 3):
-        u = u - S.mass[3 * b] * (S.grav[0] * Z[:, 3 * b] + S.grav[1] * Z[:, 3 * b + 1])
+        u = u - S.mass[3 * b] * (S.grav[0] * (Z[:, 3 * b] - Z[0, 3 * b]) + S.grav[1] * (Z[:, 3 * b + 1] - Z[0, 3 * b + 1]))
     return u

@@ -83,11 +83,16 @@ class KneeModel:
     tibia_profile: PolynomialProfile
     ligaments: tuple[Ligament, ...]
     start: StartContact
+    gravity: tuple[float, float] = (0.0, 0.0)
     provenance: dict[str, Any] = field(default_factory=dict, compare=False, repr=False)
     citation: str = field(default="", compare=False, repr=False)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "ligaments", tuple(self.ligaments))
+        g = tuple(float(v) for v in self.gravity)
+        if len(g) != 2 or not all(math.isfinite(v) for v in g):
+            raise InputError("gravity.acceleration", f"gravity must be two finite numbers [gx, gy] in m/s^2, got {list(self.gravity)}.")
+        object.__setattr__(self, "gravity", g)
         names = [lig.name for lig in self.ligaments]
         if len(set(names)) != len(names):
             raise InputError("ligaments", f"ligament names must be unique, got {names}.")
@@ -153,6 +158,7 @@ class KneeModel:
             forces=tuple(ForceElement(l.name, l.law, tuple(l.law_parameters()), 0, l.tibia, GROUND, l.femur, float(l0[k]))
                          for k, l in enumerate(self.ligaments)),
             loads=tuple(loads),
+            gravity=self.gravity,
         )
 
     def system(self, loads: Sequence[BodyLoad] = ()) -> System:
@@ -177,6 +183,7 @@ class KneeModel:
                 tibia_profile=PolynomialProfile(tuple(d["tibia_profile"]["coefficients"]), tuple(d["tibia_profile"]["domain_m"])),
                 ligaments=ligs,
                 start=StartContact(d["start"]["femur_x_m"], d["start"]["tibia_x_m"]),
+                gravity=tuple(d.get("gravity_m_per_s2", (0.0, 0.0))),
                 provenance=d.get("provenance", {}),
             )
         except (KeyError, TypeError) as exc:
@@ -195,5 +202,6 @@ class KneeModel:
                 for l in self.ligaments
             },
             "start": {"femur_x_m": self.start.femur_x, "tibia_x_m": self.start.tibia_x},
+            "gravity_m_per_s2": list(self.gravity),
             "provenance": self.provenance,
         }

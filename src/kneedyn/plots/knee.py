@@ -13,7 +13,6 @@ from pathlib import Path
 import numpy as np
 
 from ..model.knee import KneeModel, tibia_to_femur
-from ..model.profiles import poly_derivs
 from .style import ligament_color, style
 
 SHAFT_HALF_WIDTH = 0.022  # m, drawn only
@@ -21,7 +20,7 @@ SHAFT_HALF_WIDTH = 0.022  # m, drawn only
 
 def _profile_xy(profile, n=120):
     xs = np.linspace(*profile.domain, n)
-    return xs, np.array([poly_derivs.py_func(profile.array, x)[0] for x in xs])
+    return xs, np.array([profile.evaluate(x)[0] for x in xs])
 
 
 def _tibia_to_femur(row, pts):
@@ -44,12 +43,12 @@ class KneeArtist:
         ax.plot(fx, fy, color="0.25", lw=2.0)
         top = -0.12
         for sx in (-SHAFT_HALF_WIDTH * 1.2, SHAFT_HALF_WIDTH * 1.2):
-            y_edge = poly_derivs.py_func(model.femur_profile.array, sx)[0]
+            y_edge = model.femur_profile.evaluate(sx)[0]
             ax.plot([sx, sx], [y_edge, top], color="0.25", lw=1.2)
         tx, ty = _profile_xy(model.tibia_profile)
         self._tib = np.c_[tx, ty]
-        ys = poly_derivs.py_func(model.tibia_profile.array, SHAFT_HALF_WIDTH)[0]
-        yn = poly_derivs.py_func(model.tibia_profile.array, -SHAFT_HALF_WIDTH)[0]
+        ys = model.tibia_profile.evaluate(SHAFT_HALF_WIDTH)[0]
+        yn = model.tibia_profile.evaluate(-SHAFT_HALF_WIDTH)[0]
         self._shaft = [np.array([[SHAFT_HALF_WIDTH, ys], [SHAFT_HALF_WIDTH, -0.18]]),
                        np.array([[-SHAFT_HALF_WIDTH, yn], [-SHAFT_HALF_WIDTH, -0.18]])]
         (self.tib_line,) = ax.plot([], [], color="#5d6d7e", lw=2.0)
@@ -86,7 +85,7 @@ class KneeArtist:
             f = row["F"][lig.name]
             line.set_linewidth(0.9 + 4.0 * min(f / self.max_force, 1.0))
             line.set_linestyle("-" if f > 0 else (0, (2, 2)))
-        f1, s1, _, _ = poly_derivs.py_func(self.model.femur_profile.array, row["xc"])
+        f1, s1, _ = self.model.femur_profile.evaluate(row["xc"])
         self.contact.set_data([row["xc"]], [f1])
         w = math.hypot(1.0, s1)
         length = 0.004 + 0.03 * min(max(row["N"], 0.0) / self.max_force, 1.0)

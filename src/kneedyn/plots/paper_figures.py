@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from ..solve.result import Result
-from ..studies.paper import AMPLITUDES, DURATIONS, case_id
+from ..paper_cases import AMPLITUDES, DURATIONS, EXPSINE, RECT, case_id
 from .style import SERIES, ligament_color, style
 
 
@@ -18,7 +18,7 @@ def fig3(results: dict[str, Result]):
     """Ligament forces vs flexion angle, flexion decreasing left to right (a rect, b exp-sine)."""
     with style() as plt:
         fig, axes = plt.subplots(1, 2, figsize=(10, 4.2), sharey=False)
-        for ax, (label, shape) in zip(axes, (("(a) rectangular", "rect"), ("(b) exponentially decaying sine", "expsine"))):
+        for ax, (label, shape) in zip(axes, (("(a) rectangular", RECT), ("(b) exponentially decaying sine", EXPSINE))):
             r = results[case_id(shape, 60.0, 0.05)]
             t = r.table
             for k, name in enumerate(r.ligament_names):
@@ -40,7 +40,7 @@ def fig4(results: dict[str, Result]):
         fig, axes = plt.subplots(1, 2, figsize=(10, 4.2))
         for ax, (label, name) in zip(axes, (("(a) anterior cruciate", "AC"), ("(b) lateral collateral", "LC"))):
             for k, dur in enumerate(DURATIONS):
-                t = results[case_id("rect", 60.0, dur)].table
+                t = results[case_id(RECT, 60.0, dur)].table
                 ax.plot(t["time"], t[f"F_{name}"], color=SERIES[k], label=f"t0 = {dur:.2f} s")
                 _end_label(ax, t, "time", f"F_{name}", f"({t['flexion'].iloc[-1]:.1f}°)", SERIES[k])
             ax.set_xlabel("time [s]")
@@ -57,10 +57,10 @@ def fig5(results: dict[str, Result]):
     with style() as plt:
         fig, axes = plt.subplots(2, 2, figsize=(10, 7.5))
         panels = [
-            ("(a) rectangular, 60 N", [(f"t0 = {d:.2f} s", case_id("rect", 60.0, d)) for d in DURATIONS], 0.24),
-            ("(b) exp-sine, 60 N", [(f"t0 = {d:.2f} s", case_id("expsine", 60.0, d)) for d in DURATIONS], 0.5),
-            ("(c) rectangular, 0.05 s", [(f"A = {a:g} N", case_id("rect", a, 0.05)) for a in AMPLITUDES], 0.6),
-            ("(d) exp-sine, 0.05 s", [(f"A = {a:g} N", case_id("expsine", a, 0.05)) for a in AMPLITUDES], 0.6),
+            ("(a) rectangular, 60 N", [(f"t0 = {d:.2f} s", case_id(RECT, 60.0, d)) for d in DURATIONS], 0.24),
+            ("(b) exp-sine, 60 N", [(f"t0 = {d:.2f} s", case_id(EXPSINE, 60.0, d)) for d in DURATIONS], 0.5),
+            ("(c) rectangular, 0.05 s", [(f"A = {a:g} N", case_id(RECT, a, 0.05)) for a in AMPLITUDES], 0.6),
+            ("(d) exp-sine, 0.05 s", [(f"A = {a:g} N", case_id(EXPSINE, a, 0.05)) for a in AMPLITUDES], 0.6),
         ]
         for ax, (title, series, t_axis) in zip(axes.flat, panels):
             for k, (label, cid) in enumerate(series):
@@ -81,7 +81,7 @@ def fig6(results: dict[str, Result]):
     """Femoral and tibial contact points vs flexion (a rect, b exp-sine, 60 N, 0.05 s)."""
     with style() as plt:
         fig, axes = plt.subplots(2, 2, figsize=(10, 6.5), sharex="col")
-        for col, (label, shape) in enumerate((("(a) rectangular", "rect"), ("(b) exp-sine", "expsine"))):
+        for col, (label, shape) in enumerate((("(a) rectangular", RECT), ("(b) exp-sine", EXPSINE))):
             t = results[case_id(shape, 60.0, 0.05)].table
             for row, (col_name, what, color) in enumerate((("xpc", "tibial contact point x'c", SERIES[2]), ("xc", "femoral contact point xc", SERIES[1]))):
                 ax = axes[row, col]
@@ -103,8 +103,8 @@ def fig7(results: dict[str, Result]):
     """x0, y0, x_c, x'_c and flexion vs time: (a) rect 20 N 0.15 s, (b) exp-sine 100 N 0.15 s."""
     with style() as plt:
         fig, axes = plt.subplots(3, 2, figsize=(10, 8), sharex="col")
-        for col, (label, cid) in enumerate((("(a) rectangular, 20 N, 0.15 s", case_id("rect", 20.0, 0.15)),
-                                            ("(b) exp-sine, 100 N, 0.15 s", case_id("expsine", 100.0, 0.15)))):
+        for col, (label, cid) in enumerate((("(a) rectangular, 20 N, 0.15 s", case_id(RECT, 20.0, 0.15)),
+                                            ("(b) exp-sine, 100 N, 0.15 s", case_id(EXPSINE, 100.0, 0.15)))):
             t = results[cid].table
             ax = axes[0, col]
             ax.plot(t["time"], t["x0"] * 1e3, color=SERIES[0], label="x0")
@@ -132,7 +132,7 @@ def knee(results: dict[str, Result]):
     from ..model.knee import KneeModel
     from .knee import snapshots
 
-    r = results[case_id("rect", 60.0, 0.05)]
+    r = results[case_id(RECT, 60.0, 0.05)]
     t = r.table
     fig = snapshots(KneeModel.from_dict(r.metadata["model"]), t, [0, len(t) // 2, len(t) - 1],
                     ["(a) start", "(b) mid-extension", "(c) turning point"])

@@ -133,13 +133,14 @@ def newmark_system(S, z, xn, vn, an, c0, c1, h, mags, res, jac, v, acc, Q, C, cs
 
 
 @jit
-def initial_state(S, z, mags, acc, v, a0, Q, C, cs, force, length, rate):
+def initial_state(S, z, mags, acc, zdd, v, a0, Q, C, cs, force, length, rate):
     """Multipliers and accelerations consistent with the equations of motion at rest.
 
     With zero velocities the twice-differentiated constraints read C_z z'' = 0; together with
     the equations of motion they fix the coordinates' accelerations, the multipliers and the
-    contact abscissae's accelerations. Writes the multipliers into z and the accelerations into
-    ``acc``; returns False when the matrix is singular.
+    contact abscissae's accelerations. Writes the multipliers into z, the coordinates'
+    accelerations into ``acc`` and the whole solution (accelerations, multipliers, abscissae's
+    accelerations) into ``zdd``; returns False when the matrix is singular.
     """
     n = z.shape[0]
     nq = S.nq
@@ -160,15 +161,14 @@ def initial_state(S, z, mags, acc, v, a0, Q, C, cs, force, length, rate):
                 mat[i, j] = S.mass[i] if i == j else 0.0
             elif S.kind[j] != _MULT:
                 mat[i, j] = 0.0
-    sol = np.zeros(n)
-    ok = solve_dense(mat, rhs, sol)
+    ok = solve_dense(mat, rhs, zdd)
     if not ok:  # the first Newton step then reports the failure
-        sol[:] = np.nan
+        zdd[:] = np.nan
     for i in range(nq):
-        acc[i] = sol[i]
+        acc[i] = zdd[i]
     for i in range(nq, n):
         if S.kind[i] == _MULT:
-            z[i] = sol[i]
+            z[i] = zdd[i]
     return ok
 
 
@@ -347,7 +347,7 @@ def _run(S, W, dt, nsteps, i_angle, alpha_stop, stop_turning, turn_tol, unilater
     nf = LF.shape[1]
     nl = LD.shape[1]
     load_magnitudes(S, 0.0, mags)
-    initial_state(S, z, mags, acc, wv, wacc, wQ, wC, cs, force, length, rate)
+    initial_state(S, z, mags, acc, dz, wv, wacc, wQ, wC, cs, force, length, rate)
     for i in range(nq):
         vel[i] = 0.0
     element_state(S, z, vel, cs, force, length, rate)

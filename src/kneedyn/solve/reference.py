@@ -25,25 +25,37 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from .._jit import jit
-from ..errors import KneedynError
-from ..model.knee import KneeModel, contact_pose, femoral_normal, tibia_loads
-from ..model.loads import Load, ZeroLoad, load_value
-from ..model.profiles import poly_derivs
+from ..errors import InputError, KneedynError
+from ..model.assembly import applied_forces, element_state, load_forces, load_magnitudes
+from ..model.contact import ContactLaw, contact_pose, femoral_normal
+from ..model.knee import KneeModel
+from ..model.loads import Load, ZeroLoad, paper_force, paper_moment
+from ..model.profiles import poly_eval
 
 
 @jit
-def _rhs_core(cf, ct, inertia, law, par, tib, fem, l0, fload, mload, t, y, out_acc, force, length):
-    """State derivative of (xc, xpc, xc', xpc', W) and the pose acceleration into out_acc."""
+def _rhs_core(S, t, y, out_acc, mags, Q, cs, force, length, rate, vel):
+    """State derivative of (xc, xpc, xc', xpc', W) and the pose acceleration into out_acc.
+
+    The applied generalized forces Q come from the model's own force elements and loads
+    (:func:`kneedyn.model.assembly.applied_forces`); the contact enters only through the
+    minimal coordinates.
+    """
+    c = S.prof_c
+    pf = S.ct_prof[0, 0]
+    pt = S.ct_prof[0, 1]
+    nf = S.prof_n[pf]
+    nt = S.prof_n[pt]
     xc, xpc, vxc, vxpc = y[0], y[1], y[2], y[3]
-    f1, s1, k1, j1 = poly_derivs(cf, xc)
-    f2, s2, k2, j2 = poly_derivs(ct, xpc)
+    f1, s1, k1, j1 = poly_eval(c, pf, nf, xc)
+    f2, s2, k2, j2 = poly_eval(c, pt, nt, xpc)
     w1 = 1.0 + s1 * s1
     w2 = 1.0 + s2 * s2
     th1 = k1 / w1
     th2 = k2 / w2
     th1p = j1 / w1 - 2.0 * s1 * k1 * k1 / (w1 * w1)
     th2p = j2 / w2 - 2.0 * s2 * k2 * k2 / (w2 * w2)
-    x0, y0, a = contact_pose(cf, ct, xc, xpc)  # the model's pose for these contact points
+    x0, y0, a = contact_pose(c, pf, nf, pt, nt, xc, xpc)  # the model's pose for these contact points
     ca = math.cos(a)
     sa = math.sin(a)
     rhx = xc - x0  # rho = T r'c, the tibial contact point relative to the centre of mass
@@ -64,18 +76,22 @@ def _rhs_core(cf, ct, inertia, law, par, tib, fem, l0, fload, mload, t, y, out_a
     by = -rhy * adot * adot + rhx * c_a + 2.0 * tax * adot * vxpc + (ca * k2) * vxpc * vxpc
     c_x = 0.0 - bx
     c_y = k1 * vxc * vxc - by
-    fkind, fpar, ftt, ftv = fload
-    mkind, mpar, mtt, mtv = mload
-    fe = load_value(fkind, fpar, ftt, ftv, t)
-    me = load_value(mkind, mpar, mtt, mtv, t)
-    q = np.zeros(3)
-    dq = np.zeros((3, 5))
-    tibia_loads(cf, law, par, tib, fem, l0, x0, y0, a, 0.0, xc, fe, me, q, dq, force, length)
-    m0, m1, m2 = inertia[0], inertia[1], inertia[2]
+    vx0 = j00 * vxc + j01 * vxpc
+    vy0 = j10 * vxc + j11 * vxpc
+    pose = np.empty(3)
+    pose[0] = x0
+    pose[1] = y0
+    pose[2] = a
+    vel[0] = vx0
+    vel[1] = vy0
+    vel[2] = adot
+    load_magnitudes(S, t, mags)
+    applied_forces(S, pose, vel, mags, Q, cs, force, length, rate)
+    m0, m1, m2 = S.mass[0], S.mass[1], S.mass[2]
     # J^T M J q'' = J^T (Q - M c)
-    r0 = q[0] - m0 * c_x
-    r1 = q[1] - m1 * c_y
-    r2 = q[2] - m2 * c_a
+    r0 = Q[0] - m0 * c_x
+    r1 = Q[1] - m1 * c_y
+    r2 = Q[2] - m2 * c_a
     a11 = m0 * j00 * j00 + m1 * j10 * j10 + m2 * j20 * j20
     a12 = m0 * j00 * j01 + m1 * j10 * j11 + m2 * j20 * j21
     a22 = m0 * j01 * j01 + m1 * j11 * j11 + m2 * j21 * j21
@@ -92,19 +108,20 @@ def _rhs_core(cf, ct, inertia, law, par, tib, fem, l0, fload, mload, t, y, out_a
     dy[1] = vxpc
     dy[2] = qa
     dy[3] = qb
-    # external power: generalized external load . pose velocity
-    vx0 = j00 * vxc + j01 * vxpc
-    vy0 = j10 * vxc + j11 * vxpc
-    dy[4] = -fe * ca * vx0 - fe * sa * vy0 - me * adot
-    return dy, x0, y0, a, vx0, vy0, adot, q[0], q[1], fe, me
+    # external power: the body loads' generalized force (no ligaments, no gravity) . velocity
+    power = 0.0
+    Qe = np.zeros(3)
+    load_forces(S, pose, mags, Qe, cs)
+    for i in range(3):
+        power += Qe[i] * vel[i]
+    dy[4] = power
+    return dy, x0, y0, a
 
 
 @jit
-def _rhs(t, y, cf, ct, inertia, law, par, tib, fem, l0, fload, mload):
+def _rhs(t, y, S, mags, Q, cs, force, length, rate, vel):
     acc = np.zeros(3)
-    n = l0.shape[0]
-    dy = _rhs_core(cf, ct, inertia, law, par, tib, fem, l0, fload, mload, t, y, acc, np.zeros(n), np.zeros(n))[0]
-    return dy
+    return _rhs_core(S, t, y, acc, mags, Q, cs, force, length, rate, vel)[0]
 
 
 def simulate_reference(
@@ -123,14 +140,18 @@ def simulate_reference(
     ``t_eval`` [s] are the output times (default: every 1e-4 s); output comes from the
     integrator's dense output. The integration restarts at every load breakpoint.
     """
-    from ..simulate import build_table  # table layout shared with the Newmark facade
-    from .result import Result
+    from .result import Result, build_table
 
     force = force if force is not None else ZeroLoad()
     moment = moment if moment is not None else ZeroLoad()
-    arr = model.arrays()
-    args = (arr.cf, arr.ct, arr.inertia, arr.law, arr.par, arr.tib, arr.fem, arr.l0,
-            force.kernel_args(), moment.kernel_args())
+    el = model.elements((paper_force(force), paper_moment(moment)))
+    if len(el.bodies) != 1 or len(el.contacts) != 1 or el.contacts[0].law != ContactLaw.RIGID:
+        raise InputError("model", "the minimal-coordinate reference covers one body in rigid contact with the femur.")
+    from ..model.assembly import build_system
+
+    S = build_system(el)
+    nf, nl = len(el.forces), len(el.loads)
+    work = (np.zeros(nl), np.zeros(3), np.zeros((1, 2)), np.zeros(nf), np.zeros(nf), np.zeros(nf), np.zeros(3))
     if t_eval is None:
         t_eval = np.arange(int(round(t_end / 1e-4)) + 1) * 1e-4
     t_eval = np.asarray(t_eval, dtype=float)
@@ -141,7 +162,7 @@ def simulate_reference(
     wall = time.perf_counter()
     nfev = 0
     for lo, hi in zip(cuts[:-1], cuts[1:]):
-        sol = solve_ivp(_rhs, (lo, hi), y, method=method, rtol=rtol, atol=atol, dense_output=True, args=args)
+        sol = solve_ivp(_rhs, (lo, hi), y, method=method, rtol=rtol, atol=atol, dense_output=True, args=(S, *work))
         if sol.status < 0:
             raise KneedynError(f"the reference integration failed at t = {sol.t[-1]:.6f} s: {sol.message}")
         nfev += sol.nfev
@@ -149,32 +170,30 @@ def simulate_reference(
         states[sel] = sol.sol(t_eval[sel]).T
         y = sol.y[:, -1]
     wall = time.perf_counter() - wall
-    nlig = arr.l0.shape[0]
     n = t_eval.size
     Z = np.zeros((n, 6))
     V = np.zeros((n, 3))
-    LF = np.zeros((n, nlig))
-    LL = np.zeros((n, nlig))
-    FE = np.zeros(n)
-    ME = np.zeros(n)
-    work = states[:, 4]
+    LF = np.zeros((n, nf))
+    LL = np.zeros((n, nf))
+    LR = np.zeros((n, nf))
+    LD = np.zeros((n, nl))
+    work_ext = states[:, 4]
     acc = np.zeros(3)
+    mags, Q, cs, force_k, length_k, rate_k, vel = work
+    c, pf = S.prof_c, int(S.ct_prof[0, 0])
     for k in range(n):
-        force_k = np.zeros(nlig)
-        length_k = np.zeros(nlig)
-        dy, x0, y0, a, vx0, vy0, adot, qx, qy, fe, me = _rhs_core(*args[:10], float(t_eval[k]), states[k], acc, force_k, length_k)
-        nx, ny, _, _ = femoral_normal(arr.cf, states[k, 0])
+        _, x0, y0, a = _rhs_core(S, float(t_eval[k]), states[k], acc, mags, Q, cs, force_k, length_k, rate_k, vel)
+        nx, ny, _, _ = femoral_normal(c, pf, int(S.prof_n[pf]), states[k, 0])
         # Newton's law along the contact normal: M r0'' . n = (F_lig + F_ext) . n + N
-        nforce = arr.inertia[0] * (acc[0] * nx + acc[1] * ny) - (qx * nx + qy * ny)
+        nforce = S.mass[0] * (acc[0] * nx + acc[1] * ny) - (Q[0] * nx + Q[1] * ny)
         Z[k] = (x0, y0, a, nforce, states[k, 0], states[k, 1])
-        V[k] = (vx0, vy0, adot)
+        V[k] = vel
+        element_state(S, Z[k, :3].copy(), vel, cs, force_k, length_k, rate_k)  # with the lengthening rates
         LF[k] = force_k
         LL[k] = length_k
-        FE[k] = fe
-        ME[k] = me
-    dt = float(t_eval[1] - t_eval[0]) if n > 1 else 1.0
-    table = build_table(model, arr, dt, Z, V, LF, LL, np.zeros(n, dtype=np.int64), FE, ME, work)
-    table["time"] = t_eval
+        LR[k] = rate_k
+        LD[k] = mags
+    table = build_table(el, S, t_eval, Z, V, LF, LL, LR, np.zeros(n, dtype=np.int64), LD, work_ext)
     meta = {
         "solver": {"method": f"minimal-coordinates-lagrange+{method}", "rtol": rtol, "atol": atol, "nfev": int(nfev)},
         "model": model.to_dict(),

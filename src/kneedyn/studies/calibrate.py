@@ -42,10 +42,10 @@ from pydantic import BaseModel, ConfigDict, ValidationError
 
 from ..errors import InputError, input_error_from
 from ..simulate import SolverSettings, integrate
-from ..solve.result import summarize
+from ..solve.result import known_outputs
 from ..tables import read_toml
 from .parameters import base_value, with_value
-from .study import SUMMARY_SCALARS, LoadSection, ModelRef, pulse_from
+from .study import LoadSection, ModelRef, pulse_from
 
 
 class _Strict(BaseModel):
@@ -103,7 +103,7 @@ def calibrate(spec: CalibrationSpec, base_dir: Path = Path(".")) -> dict[str, An
         raise InputError("parameters", "a calibration needs at least one parameter.")
     if not spec.targets:
         raise InputError("targets", "a calibration needs at least one target.")
-    known = set(SUMMARY_SCALARS) | {f"peak_F_{l.name}" for l in model.ligaments}
+    known = set(known_outputs([l.name for l in model.ligaments]))
     for k, t in enumerate(spec.targets):
         if t.output not in known:
             raise InputError(f"targets.{k}.output", f"unknown output {t.output!r}; choose from {', '.join(sorted(known))}.")
@@ -125,8 +125,7 @@ def calibrate(spec: CalibrationSpec, base_dir: Path = Path(".")) -> dict[str, An
         vals = []
         for t in spec.targets:
             raw = integrate(m, pulse_from(t.load.model_dump()), settings=spec.solver)
-            s = summarize(raw.time, raw.flexion_deg, raw.Z[:, 3],
-                          {l.name: raw.LF[:, k] for k, l in enumerate(m.ligaments)}, raw.status.name, raw.turning())
+            s = raw.summary()
             v = s[t.output]
             vals.append(float(v) if v is not None else math.nan)
         return vals

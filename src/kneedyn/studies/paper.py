@@ -15,33 +15,11 @@ import numpy as np
 import pandas as pd
 
 from ..model.knee import KneeModel
-from ..model.loads import ExpSinePulse, Load, RectangularPulse
+from ..paper_cases import AMPLITUDES, DURATIONS, EXPSINE, PAPER_SHAPES, RECT, case_id, paper_cases  # noqa: F401 (re-exported)
 from ..simulate import simulate
 from ..solve.result import Result
 
 T_AXIS_END = 0.6  #: s, the longest time axis of the paper's figures (Fig. 5c, 5d)
-AMPLITUDES = (20.0, 60.0, 100.0, 140.0, 180.0)
-DURATIONS = (0.05, 0.10, 0.15)
-SHAPES = {"rect": RectangularPulse, "expsine": ExpSinePulse}
-
-
-def case_id(shape: str, amplitude: float, duration: float) -> str:
-    return f"{shape}-{amplitude:g}N-{duration:g}s"
-
-
-def paper_cases() -> dict[str, Load]:
-    """Every load case the paper reports (Figs. 3-7), keyed by :func:`case_id`."""
-    cases: dict[str, Load] = {}
-    for shape, cls in SHAPES.items():
-        for dur in DURATIONS:
-            cases[case_id(shape, 60.0, dur)] = cls(60.0, dur)
-        for amp in AMPLITUDES:
-            cases[case_id(shape, amp, 0.05)] = cls(amp, 0.05)
-    cases[case_id("rect", 20.0, 0.15)] = RectangularPulse(20.0, 0.15)  # Fig. 7a
-    cases[case_id("expsine", 100.0, 0.15)] = ExpSinePulse(100.0, 0.15)  # Fig. 7b
-    return cases
-
-
 def run_cases(model: KneeModel, progress: Callable[[str], None] | None = None, dt: float = 1e-4) -> dict[str, Result]:
     out = {}
     for cid, load in paper_cases().items():
@@ -128,7 +106,7 @@ def statements(model: KneeModel, results: dict[str, Result]) -> list[Statement]:
         "p. 258", f"x0 = {x0 * 100:.3f} cm, y0 = {y0 * 100:.3f} cm, alpha = {math.degrees(a):.3f} deg",
         got == (-20.16, 17.49, 234.79)))
 
-    fig3 = [case_id("rect", 60.0, 0.05), case_id("expsine", 60.0, 0.05)]
+    fig3 = [case_id(RECT, 60.0, 0.05), case_id(EXPSINE, 60.0, 0.05)]
     elong = []
     ok = True
     for cid in fig3:
@@ -140,7 +118,7 @@ def statements(model: KneeModel, results: dict[str, Result]) -> list[Statement]:
                           "; ".join(elong) + " (at the end of extension)", ok))
 
     ratios = []
-    for cid in fig3 + [case_id("rect", 60.0, 0.15), case_id("rect", 180.0, 0.05)]:
+    for cid in fig3 + [case_id(RECT, 60.0, 0.15), case_id(RECT, 180.0, 0.05)]:
         s = results[cid].summary()
         ratios.append((cid, s.get("peak_F_AC", 0.0) / max(s.get("peak_F_LC", 0.0), s.get("peak_F_MC", 0.0), 1e-9)))
     rows.append(Statement("The AC force is substantially higher (here: at least 2x) than the LC and MC forces",
@@ -194,7 +172,7 @@ def statements(model: KneeModel, results: dict[str, Result]) -> list[Statement]:
     rows.append(Statement("The tibial contact point's slope changes sign (rolling and sliding); toward the end of extension "
                           "negative slopes (rolling) predominate", "p. 260, Fig. 6", "; ".join(tib), ok))
 
-    for shape in SHAPES:
+    for shape in PAPER_SHAPES:
         for what, values, key in (("shorter pulses (60 N, t0 = 0.05, 0.10, 0.15 s)", DURATIONS, lambda v, s=shape: case_id(s, 60.0, v)),
                                   ("smaller amplitudes (0.05 s, A = 20 ... 180 N)", AMPLITUDES, lambda v, s=shape: case_id(s, v, 0.05))):
             rs = [results[key(v)] for v in values]
@@ -214,7 +192,7 @@ def statements(model: KneeModel, results: dict[str, Result]) -> list[Statement]:
                                   "Cases that have not turned by the end of the time axis are left out of the ranking."
                                   if len(known) < len(flex) else ""))
 
-    for cid, printed in ((case_id("rect", 60.0, 0.05), 0.232), (case_id("expsine", 60.0, 0.05), 0.447)):
+    for cid, printed in ((case_id(RECT, 60.0, 0.05), 0.232), (case_id(EXPSINE, 60.0, 0.05), 0.447)):
         tp = results[cid].metadata.get("turning_point")
         got_t = tp["time"] if tp else math.nan
         rows.append(Statement(f"Fig. 6 labels the end of the {cid} curves t = {printed:.3f} s", "Fig. 6",

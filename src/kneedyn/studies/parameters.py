@@ -84,16 +84,3 @@ def parameter_unit(path: str) -> str:
     if path.startswith("start."):
         return "m"
     return _FIELD_UNITS.get(last, "1")
-
-
-def output_unit(name: str) -> str:
-    """Unit of a summary output of :func:`kneedyn.solve.result.summarize`."""
-    if name.startswith("t_peak_") or name in ("end_time", "turning_time"):
-        return "s"
-    if name.startswith("peak_F_") or name in ("peak_N", "min_N"):
-        return "N"
-    if name.endswith("flexion"):
-        return "deg"
-    if name in ("reached_hyperextension", "contact_tension"):
-        return "bool"
-    return "1"

@@ -46,11 +46,13 @@ from pydantic import BaseModel, ConfigDict, ValidationError, model_validator
 from ..errors import InputError, input_error_from
 from ..tables import read_toml
 from ..model.knee import KneeModel
+from ..model.loads import SHAPES, LoadShape, pulse
 from ..simulate import SolverSettings
+from ..solve.result import known_outputs
 from .parameters import base_value, with_value
 
-SUMMARY_SCALARS = ("peak_N", "min_N", "end_time", "end_flexion", "min_flexion", "turning_time", "turning_flexion",
-                   "reached_hyperextension", "contact_tension")
+#: the pulse shapes a study's [load] table may name (the registry's keys)
+PULSE_SHAPES = tuple(k for k in SHAPES if k not in (LoadShape.NONE.key, LoadShape.TABLE.key))
 
 
 class _Strict(BaseModel):
@@ -77,7 +79,7 @@ class StudySection(_Strict):
 
 
 class LoadSection(_Strict):
-    shape: Literal["rect", "expsine"] = "rect"
+    shape: Literal[PULSE_SHAPES] = LoadShape.RECT.key  # type: ignore[valid-type]
     amplitude: float = 60.0
     duration: float = 0.05
     decay: float = 4.73
@@ -85,11 +87,7 @@ class LoadSection(_Strict):
 
 def pulse_from(load: dict[str, Any]):
     """The force pulse a ``[load]`` table (or a load dict changed by a sweep) describes."""
-    from ..model.loads import ExpSinePulse, RectangularPulse
-
-    if load["shape"] == "rect":
-        return RectangularPulse(load["amplitude"], load["duration"])
-    return ExpSinePulse(load["amplitude"], load["duration"], decay=load["decay"])
+    return pulse(load["shape"], load["amplitude"], load["duration"], decay=load.get("decay", 4.73))
 
 
 class DesignSection(_Strict):
@@ -198,7 +196,7 @@ class Study:
             return
         for p in self.names:
             self._base(p)
-        known = set(SUMMARY_SCALARS) | {f"peak_F_{l.name}" for l in self.model.ligaments} | {f"t_peak_F_{l.name}" for l in self.model.ligaments}
+        known = set(known_outputs([l.name for l in self.model.ligaments]))
         for out in self.spec.outputs.summaries:
             if out not in known:
                 raise InputError("outputs.summaries", f"unknown output {out!r}; choose from {', '.join(sorted(known))}.")

@@ -32,10 +32,10 @@ from ..errors import InputError, KneedynError
 from ..model.knee import KneeModel
 from ..solve.result import write_parquet
 from ..solve.status import Status
-from .parameters import output_unit, parameter_unit
+from ..solve.result import BOOL_OUTPUTS, output_unit
+from .parameters import parameter_unit
 from .study import Study, pulse_from
 
-BOOL_OUTPUTS = ("reached_hyperextension", "contact_tension")
 
 
 @dataclass(frozen=True)
@@ -54,7 +54,6 @@ class RunSpec:
 def evaluate_run(rs: RunSpec, run_id: int, values: np.ndarray) -> dict[str, Any]:
     """One run's row; failures become a row with ``ok = False`` and the reason."""
     from ..simulate import integrate, simulate
-    from ..solve.result import summarize
     from .parameters import with_value
 
     row: dict[str, Any] = {"run_id": int(run_id), **{n: float(v) for n, v in zip(rs.names, values)}}
@@ -75,9 +74,7 @@ def evaluate_run(rs: RunSpec, run_id: int, values: np.ndarray) -> dict[str, Any]
             summ, status, message = res.summary(), res.metadata["status"], res.message
         else:
             raw = integrate(model, pulse, settings=rs.solver)
-            names = [l.name for l in model.ligaments]
-            summ = summarize(raw.time, raw.flexion_deg, raw.Z[:, 3], {n: raw.LF[:, k] for k, n in enumerate(names)},
-                             raw.status.name, raw.turning())
+            summ = raw.summary()
             status, message = raw.status.name, raw.message
         ok = not Status[status].is_error
         row.update({k: summ.get(k) for k in rs.outputs})

@@ -16,7 +16,8 @@ import numpy as np
 
 from ..errors import KneedynError
 from ..model.knee import KneeModel
-from ..model.loads import ExpSinePulse, Load, RectangularPulse
+from ..model.loads import Load, pulse
+from ..paper_cases import EXPSINE, PAPER_SHAPES, RECT
 from ..simulate import simulate
 from ..solve.reference import simulate_reference
 
@@ -40,14 +41,9 @@ class Tolerances:
 
 def verify_cases(quick: bool = False) -> list[tuple[str, Load]]:
     """The fixed case set: both shapes, 60 and 180 N, 0.05 and 0.15 s (quick: two cases)."""
-    if quick:
-        return [("rect 60 N 0.05 s", RectangularPulse(60.0, 0.05)), ("expsine 180 N 0.15 s", ExpSinePulse(180.0, 0.15))]
-    cases = []
-    for shape, cls in (("rect", RectangularPulse), ("expsine", ExpSinePulse)):
-        for amp in (60.0, 180.0):
-            for dur in (0.05, 0.15):
-                cases.append((f"{shape} {amp:g} N {dur:g} s", cls(amp, dur)))
-    return cases
+    grid = [(RECT, 60.0, 0.05), (EXPSINE, 180.0, 0.15)] if quick else [
+        (shape, amp, dur) for shape in PAPER_SHAPES for amp in (60.0, 180.0) for dur in (0.05, 0.15)]
+    return [(f"{shape} {amp:g} N {dur:g} s", pulse(shape, amp, dur)) for shape, amp, dur in grid]
 
 
 def _run(model: KneeModel, load: Load, dt: float, t_end: float):

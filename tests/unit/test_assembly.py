@@ -1,0 +1,218 @@
+"""The planar multibody assembly: invariants over every registered element kind.
+
+The cases below cover each registry (ligament laws, contact laws, body-load kinds, gravity, a
+second moving body); :func:`test_every_registered_kind_has_a_case` fails when a new law or kind
+is registered without one, so a new element is tested by the tangent, consistency and (in
+``tests/integration/test_invariants.py``) energy and order tests the day it is added.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+import kneedyn
+from kneedyn.model.assembly import Body, ContactLaw, Elements, ForceElement, Unknown, assemble, build_system
+from kneedyn.model.ligaments import LigamentLaw
+from kneedyn.model.loads import BodyLoad, BodyLoadKind, RectangularPulse, ZeroLoad, paper_force, paper_moment
+from kneedyn.solve.newmark import initial_state, newmark_system
+
+
+def _paper(model, law=LigamentLaw.QUADRATIC):
+    ligs = tuple(dataclasses.replace(l, law=law) for l in model.ligaments)
+    return model.replace(ligaments=ligs).elements((paper_force(RectangularPulse(60.0, 0.05)), paper_moment(ZeroLoad())))
+
+
+def _with_loads(model):
+    el = _paper(model)
+    extra = (BodyLoad("F_tt", RectangularPulse(25.0, 0.05), BodyLoadKind.FORCE, 0, (0.6, -0.8), (0.01, 0.15)),
+             BodyLoad("M_x", RectangularPulse(3.0, 0.05), BodyLoadKind.MOMENT, 0, (-1.0, 0.0)))
+    return dataclasses.replace(el, loads=el.loads + extra)
+
+
+def _gravity(model):
+    return dataclasses.replace(_paper(model), gravity=(-4.0, -8.9))
+
+
+def _two_bodies(model):
+    """The knee plus a second free body held by two tension elements (one to the tibia, one to
+    the femur): a two-body system with elements between two moving bodies."""
+    el = _paper(model)
+    x0, y0, a = el.bodies[0].pose
+    patella = Body("patella", 0.1, 2e-5, (0.03, 0.02, 1.2), ("px", "py", "pa"), ("vpx", "vpy", "vpa"))
+    tendon = ForceElement("PT", LigamentLaw.QUADRATIC, (3e7,), 1, (0.0, -0.02), 0, (0.03, 0.17), 0.97 * _distance(
+        (0.03, 0.02, 1.2), (0.0, -0.02), (x0, y0, a), (0.03, 0.17)))
+    quad = ForceElement("QT", LigamentLaw.QUADRATIC, (2e7,), 1, (0.0, 0.02), -1, (0.02, 0.1), 0.98 * _distance(
+        (0.03, 0.02, 1.2), (0.0, 0.02), (0.0, 0.0, 0.0), (0.02, 0.1)))
+    return dataclasses.replace(el, bodies=el.bodies + (patella,), forces=el.forces + (tendon, quad))
+
+
+def _distance(pose_a, pa, pose_b, pb):
+    def world(pose, p):
+        x, y, t = pose
+        return np.array([x + math.cos(t) * p[0] - math.sin(t) * p[1], y + math.sin(t) * p[0] + math.cos(t) * p[1]])
+    return float(np.linalg.norm(world(pose_a, pa) - world(pose_b, pb)))
+
+
+CASES = {"paper": _paper, "loads": _with_loads, "gravity": _gravity, "two-bodies": _two_bodies}
+CASES.update({f"law-{law.key}": (lambda m, law=law: _paper(m, law)) for law in LigamentLaw})
+
+
+def test_every_registered_kind_has_a_case(paper_model):
+    laws, contacts, loads, gravity, bodies = set(), set(), set(), False, 1
+    for make in CASES.values():
+        el = make(paper_model)
+        laws |= {f.law for f in el.forces}
+        contacts |= {c.law for c in el.contacts}
+        loads |= {ld.kind for ld in el.loads}
+        gravity |= any(g != 0.0 for g in el.gravity)
+        bodies = max(bodies, len(el.bodies))
+    assert laws == set(LigamentLaw)
+    assert contacts == set(ContactLaw)
+    assert loads == set(BodyLoadKind)
+    assert gravity and bodies >= 2
+
+
+def _state(el, rng, dalpha):
+    """A perturbed state with some ligaments taut and a non-zero contact force."""
+    S = build_system(el)
+    z = el.start_vector()
+    z[2] += dalpha
+    z[S.kind == Unknown.FORCE] = 150.0
+    scale = np.where(S.kind == Unknown.ANGLE, 1e-2, np.where(S.kind == Unknown.FORCE, 10.0, 2e-3))
+    z = z + rng.normal(size=z.size) * scale
+    v = rng.normal(size=S.nq) * 0.2
+    acc = rng.normal(size=S.nq) * 5.0
+    mags = np.array([60.0 * (k + 1) / len(el.loads) for k in range(len(el.loads))])
+    return S, z, v, acc, mags
+
+
+def _residual(S, z, v, acc, mags, el):
+    n, nq, nf = z.size, S.nq, len(el.forces)
+    R, K, C = np.zeros(n), np.zeros((n, n)), np.zeros((nq, nq))
+    f, L, Ld = np.zeros(nf), np.zeros(nf), np.zeros(nf)
+    assemble(S, z, v, acc, mags, R, K, C, np.zeros(nq), np.zeros((nq // 3, 2)), f, L, Ld)
+    return R, K, C, f
+
+
+@pytest.mark.parametrize("case", sorted(CASES))
+@pytest.mark.parametrize("dalpha", [-0.3, -0.6])
+def test_tangent_matches_central_differences(paper_model, rng, case, dalpha):
+    """dR/dz and dR/dq' of the assembly against central differences (h = 1e-6 of each scale)."""
+    el = CASES[case](paper_model)
+    S, z, v, acc, mags = _state(el, rng, dalpha)
+    R, K, C, force = _residual(S, z, v, acc, mags, el)
+    assert (force > 0).sum() >= 2, "the perturbed state must exercise taut elements"
+    scale = np.where(S.kind == Unknown.FORCE, 10.0, 1e-3)
+    fd = np.zeros_like(K)
+    for j in range(z.size):
+        h = 1e-6 * scale[j]
+        zp, zm = z.copy(), z.copy()
+        zp[j] += h
+        zm[j] -= h
+        fd[:, j] = (_residual(S, zp, v, acc, mags, el)[0] - _residual(S, zm, v, acc, mags, el)[0]) / (2 * h)
+    row = np.abs(fd).max(axis=1, keepdims=True)  # rows mix N and m units
+    np.testing.assert_allclose(K / row, fd / row, atol=1e-7)
+    fdv = np.zeros((S.nq, S.nq))
+    for j in range(S.nq):
+        vp, vm = v.copy(), v.copy()
+        vp[j] += 1e-6
+        vm[j] -= 1e-6
+        fdv[:, j] = (_residual(S, z, vp, acc, mags, el)[0][: S.nq] - _residual(S, z, vm, acc, mags, el)[0][: S.nq]) / 2e-6
+    Cm = C if S.has_rate else np.zeros_like(C)
+    np.testing.assert_allclose(Cm, fdv, atol=1e-6 * max(1.0, np.abs(fdv).max()))
+
+
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_newton_matrix_is_the_derivative_of_the_newmark_residual(paper_model, rng, case):
+    """The stepper's J = K + 2/h C + 4/h^2 M against central differences of its residual."""
+    el = CASES[case](paper_model)
+    S, z, v, acc, mags = _state(el, rng, -0.3)
+    n, nq, nf = z.size, S.nq, len(el.forces)
+    xn = z[:nq] - 1e-4
+    vn, an = v, acc
+    h = 1e-4
+
+    def system(zz):
+        res, jac = np.zeros(n), np.zeros((n, n))
+        newmark_system(S, zz, xn, vn, an, 4 / h**2, 4 / h, h, mags, res, jac, np.zeros(nq), np.zeros(nq), np.zeros(nq),
+                       np.zeros((nq, nq)), np.zeros((nq // 3, 2)), np.zeros(nf), np.zeros(nf), np.zeros(nf))
+        return res, jac
+
+    _, jac = system(z)
+    scale = np.where(S.kind == Unknown.FORCE, 10.0, 1e-3)
+    fd = np.zeros_like(jac)
+    for j in range(n):
+        d = 1e-6 * scale[j]
+        zp, zm = z.copy(), z.copy()
+        zp[j] += d
+        zm[j] -= d
+        fd[:, j] = (system(zp)[0] - system(zm)[0]) / (2 * d)
+    row = np.abs(fd).max(axis=1, keepdims=True)
+    np.testing.assert_allclose(jac / row, fd / row, atol=1e-7)
+
+
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_initial_state_satisfies_motion_and_constraint_acceleration(paper_model, case):
+    """At rest: M q'' = Q(q, N) and the constraints' acceleration vanishes along the computed
+    z'' (a central difference of the constraint residuals, independent of the solve)."""
+    el = CASES[case](paper_model)
+    S = build_system(el)
+    z = el.start_vector()
+    n, nq, nf = z.size, S.nq, len(el.forces)
+    mags = np.array([60.0, 0.0] + [20.0] * (len(el.loads) - 2))
+    acc, zdd = np.zeros(nq), np.zeros(n)
+    assert initial_state(S, z, mags, acc, zdd, np.zeros(nq), np.zeros(nq), np.zeros(nq), np.zeros((nq, nq)),
+                         np.zeros((nq // 3, 2)), np.zeros(nf), np.zeros(nf), np.zeros(nf))
+    R, K, _, _ = _residual(S, z, np.zeros(nq), acc, mags, el)
+    Q = S.mass * acc - R[:nq]
+    np.testing.assert_allclose(R[:nq], 0.0, atol=1e-9 * np.abs(Q).max())  # equations of motion
+    np.testing.assert_allclose(R[nq:], 0.0, atol=1e-14)  # the start is on the constraint
+    direction = zdd.copy()
+    direction[S.kind == Unknown.FORCE] = 0.0  # multipliers do not enter the constraints
+    h = 1e-6 / np.abs(direction).max()
+    rp = _residual(S, z + h * direction, np.zeros(nq), acc, mags, el)[0][nq:]
+    rm = _residual(S, z - h * direction, np.zeros(nq), acc, mags, el)[0][nq:]
+    dphi = (rp - rm) / (2 * h)
+    scale = np.abs(K[nq:, :] * direction).max(axis=1)
+    np.testing.assert_allclose(dphi / scale, 0.0, atol=1e-6)  # round-off of the difference; a wrong z'' gives O(1)
+    assert np.abs(acc).max() > 0.0
+
+
+def test_starting_configuration_reproduces_the_paper(paper_model):
+    x0, y0, alpha = paper_model.start_pose()
+    # p. 258: x0 = -20.16 cm, y0 = 17.49 cm, alpha = 234.79 deg (to the printed digits)
+    assert round(x0 * 100, 2) == -20.16
+    assert round(y0 * 100, 2) == 17.49
+    assert round(math.degrees(alpha), 2) == 234.79
+
+
+def test_ligaments_are_slack_at_the_start(paper_model):
+    el = _paper(paper_model)
+    np.testing.assert_allclose(paper_model.ligament_lengths(*paper_model.start_pose()), [f.slack_length for f in el.forces],
+                               rtol=1e-15)
+
+
+def test_unknown_layout_of_the_paper_knee(paper_model):
+    """z = (x0, y0, alpha, N, x_c, x'_c), as the paper's Newton-Raphson iterates."""
+    S = build_system(_paper(paper_model))
+    assert list(S.kind) == [Unknown.LENGTH, Unknown.LENGTH, Unknown.ANGLE, Unknown.FORCE, Unknown.ABSCISSA, Unknown.ABSCISSA]
+    assert S.nq == 3 and list(S.ct_z) == [3]
+
+
+def test_contact_pair_must_start_on_the_femur(paper_model):
+    el = _paper(paper_model)
+    swapped = dataclasses.replace(el, contacts=(dataclasses.replace(el.contacts[0], profiles=(1, 0)),))
+    with pytest.raises(kneedyn.InputError, match="first profile of a contact pair"):
+        build_system(swapped)
+
+
+def test_elements_are_plain_data(paper_model):
+    """The element tables describe themselves (what result files record)."""
+    d = _with_loads(paper_model).describe()
+    assert d["bodies"] == ["tibia"] and d["contacts"] == {"tibiofemoral": "rigid"}
+    assert set(d["force_elements"]) == {"MC", "LC", "AC", "PC"} and set(d["loads"]) == {"F_ext", "M_ext", "F_tt", "M_x"}
+    assert isinstance(_paper(paper_model), Elements)
