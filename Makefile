@@ -10,12 +10,12 @@ $(BIN)/python:
 	$(PY) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 
-$(STAMP): pyproject.toml | $(BIN)/python
-	$(BIN)/python -m pip install --quiet -e .
+$(STAMP): pyproject.toml constraints.txt | $(BIN)/python
+	$(BIN)/python -m pip install --quiet -c constraints.txt -e .
 	touch $@
 
-$(TSTAMP): pyproject.toml | $(BIN)/python
-	$(BIN)/python -m pip install --quiet -e ".[test]"
+$(TSTAMP): pyproject.toml constraints.txt | $(BIN)/python
+	$(BIN)/python -m pip install --quiet -c constraints.txt -e ".[test]"
 	touch $@ $(STAMP)
 
 install: $(STAMP)
@@ -30,11 +30,22 @@ test: $(TSTAMP)
 	$(BIN)/ruff check src tests benchmarks
 	$(BIN)/python -m pytest -q
 
-bench: $(STAMP)
-	$(BIN)/python benchmarks/run.py
+## bench: this checkout and the baseline commit (BASE, installed in .bench/) side by side in one run
+BASE ?= 3d082f175c4195a5551dcfb9e01a53c27833e614
+BASE_PY := .bench/$(BASE)/venv/bin/python
+
+$(BASE_PY):
+	rm -rf .bench/$(BASE) && mkdir -p .bench/$(BASE)/src
+	git archive $(BASE) | tar -x -C .bench/$(BASE)/src
+	$(PY) -m venv .bench/$(BASE)/venv
+	$(BASE_PY) -m pip install --quiet --upgrade pip
+	$(BASE_PY) -m pip install --quiet -c constraints.txt .bench/$(BASE)/src
+
+bench: $(STAMP) $(BASE_PY)
+	$(BIN)/python benchmarks/run.py --baseline $(BASE_PY) --baseline-label base-$(shell echo $(BASE) | cut -c1-7)
 
 paper: $(STAMP)
 	$(BIN)/kneedyn paper --out paper-out
 
 clean:
-	rm -rf $(VENV) build *.egg-info src/*.egg-info
+	rm -rf $(VENV) .bench build *.egg-info src/*.egg-info

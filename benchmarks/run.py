@@ -1,7 +1,13 @@
 """kneedyn benchmark: prints figures, asserts nothing.
 
+    make bench                                    # this checkout and the baseline commit, side by side
     .venv/bin/python benchmarks/run.py            # kernel, reference, 1,000-run sweep
     .venv/bin/python benchmarks/run.py --runs 10000
+    .venv/bin/python benchmarks/run.py --baseline OTHER/bin/python   # + the kernel of another install
+
+0. with ``--baseline PYTHON``: the kernel timing (:mod:`benchmarks.kernel`) run alternately by
+   this checkout's interpreter and the baseline's, rounds interleaved so that both see the same
+   machine state; the medians of the rounds side by side;
 
 1. one 0.5 s paper case (rectangular 60 N, 0.05 s) at dt = 1e-4 s (5,000 steps) with the
    compiled kernel, after warm-up: the stepper alone and the full ``simulate`` (table included);
@@ -44,12 +50,41 @@ def timed(fn, repeat):
     return statistics.median(times), min(times), out
 
 
+def side_by_side(baseline: str, label: str, rounds: int) -> dict:
+    """Kernel medians of this checkout and a baseline installation, timed in interleaved rounds."""
+    script = str(ROOT / "benchmarks" / "kernel.py")
+    baseline = str(Path(baseline).absolute())  # relative to the caller; the runs start in /
+    runs: dict[str, list[dict]] = {"this": [], label: []}
+    for _ in range(rounds):
+        for name, py in (("this", sys.executable), (label, baseline)):
+            out = subprocess.run([py, script, "--repeat", "30"], capture_output=True, text=True, check=True, cwd="/")
+            runs[name].append(json.loads(out.stdout.strip().splitlines()[-1]))
+    summary = {}
+    for name, rs in runs.items():
+        summary[name] = {k: statistics.median(r[k] for r in rs) for k in ("kernel_ms", "integrate_ms", "simulate_ms")}
+        summary[name].update(version=rs[0]["version"], file=rs[0]["file"], steps=rs[0]["steps"],
+                             newton_iterations=rs[0]["newton_iterations"])
+    a, b = summary["this"], summary[label]
+    print(f"side by side, {rounds} interleaved rounds x 30 runs, one 0.5 s paper case ({a['steps']} steps):")
+    print(f"  {'':28s} {'this checkout':>14s} {label[:12]:>14s}   ratio")
+    for k, what in (("kernel_ms", "compiled stepper [ms]"), ("integrate_ms", "integrate() [ms]"), ("simulate_ms", "simulate() with table [ms]")):
+        print(f"  {what:28s} {a[k]:14.2f} {b[k]:14.2f}   {a[k] / b[k]:5.2f}")
+    print(f"  Newton iterations: {a['newton_iterations']} (this) vs {b['newton_iterations']} ({label})")
+    return summary
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--runs", type=int, default=1000, help="runs in the sweep (a multiple of 10)")
     ap.add_argument("--workers", type=int, default=os.cpu_count())
     ap.add_argument("--json", type=Path, default=None, help="also write the figures here")
+    ap.add_argument("--baseline", default=None, help="python of a baseline installation: its kernel is timed side by side")
+    ap.add_argument("--baseline-label", default="baseline")
+    ap.add_argument("--rounds", type=int, default=5, help="interleaved rounds of the side-by-side kernel timing")
     args = ap.parse_args()
+    figures: dict = {}
+    if args.baseline:
+        figures["side_by_side"] = side_by_side(args.baseline, args.baseline_label, args.rounds)
 
     model = kneedyn.load_preset("moeinzadeh1983")
     pulse = kneedyn.RectangularPulse(60.0, 0.05)
@@ -60,7 +95,7 @@ def main() -> None:
     s_med, s_min, res = timed(lambda: kneedyn.simulate(model, force=pulse, t_end=0.5), 30)
     r_med, r_min, ref = timed(lambda: simulate_reference(model, force=pulse, t_eval=res.table["time"].to_numpy()), 3)
     dflex = float(np.abs(res.table["flexion"] - ref.table["flexion"]).max())
-    figures = {
+    figures |= {
         "steps": raw.rows - 1,
         "newton_iterations": int(raw.IT.sum()),
         "kernel_ms_median": k_med * 1e3, "kernel_ms_min": k_min * 1e3,
