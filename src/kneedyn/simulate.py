@@ -137,9 +137,7 @@ def simulate(
                               stop_at_turning_point=stop_at_turning_point, turning_tolerance_deg=turning_tolerance_deg,
                               unilateral=unilateral, newton=newton)
     raw = integrate(model, force, moment, loads=loads, settings=settings)
-    nq = raw.system.nq
-    work = external_work(raw.system, np.ascontiguousarray(raw.Z[:, :nq]), np.ascontiguousarray(raw.LD), raw.WE)
-    table = build_table(raw.elements, raw.system, raw.time, raw.Z, raw.V, raw.LF, raw.LL, raw.LR, raw.IT, raw.LD, work)
+    table = raw.table()
     meta: dict[str, Any] = {
         "package": "kneedyn", "version": __version__,
         "model": model.to_dict(),
@@ -208,6 +206,12 @@ class RawRun:
             return None
         return {"time": float(self.turn_row * self.settings["dt_s"]), "flexion": float(self.flexion_deg[self.turn_row])}
 
+    def table(self):
+        """The result table (:func:`kneedyn.solve.result.build_table`), with the external work."""
+        nq = self.system.nq
+        work = external_work(self.system, np.ascontiguousarray(self.Z[:, :nq]), np.ascontiguousarray(self.LD), self.WE)
+        return build_table(self.elements, self.system, self.time, self.Z, self.V, self.LF, self.LL, self.LR, self.IT, self.LD, work)
+
     def summary(self) -> dict[str, Any]:
         """The scalar outputs (:func:`kneedyn.solve.result.summarize`) without building the table."""
         return summarize(self.time, self.flexion_deg, self.nforce,
@@ -227,9 +231,19 @@ def integrate(model: KneeModel, force: Load | None = None, moment: Load | None =
         if not isinstance(ld, BodyLoad):
             raise InputError(f"loads.{k}", f"expected a kneedyn.BodyLoad, got {type(ld).__name__}.")
     el = model.elements((paper_force(force), paper_moment(moment), *loads))
+    return integrate_elements(el, settings=settings)
+
+
+def integrate_elements(el: Elements, *, settings: SolverSettings = SolverSettings()) -> RawRun:
+    """Run the compiled stepper on any element tables (body 0's angle is the flexion angle).
+
+    The paper's force and moment are the loads named ``F_ext`` and ``M_ext`` (no load if absent).
+    """
     names = [ld.name for ld in el.loads]
     if len(set(names)) != len(names):
         raise InputError("loads", f"load names must be unique (F_ext and M_ext are the paper's force and moment), got {names}.")
+    by_name = {ld.name: ld.history for ld in el.loads}
+    force, moment = by_name.get("F_ext", ZeroLoad()), by_name.get("M_ext", ZeroLoad())
     S = build_system(el)
     nsteps, dt, newton = settings.steps, settings.dt, settings.newton
     n, nq, nf, nl = S.kind.shape[0], S.nq, len(el.forces), len(el.loads)

@@ -15,50 +15,13 @@ import numpy as np
 import pytest
 
 import kneedyn
-from kneedyn.model.assembly import Body, ContactLaw, Elements, ForceElement, Unknown, assemble, build_system
+from kneedyn.model.assembly import ContactLaw, Elements, Unknown, assemble, build_system
 from kneedyn.model.ligaments import LigamentLaw
-from kneedyn.model.loads import BodyLoad, BodyLoadKind, RectangularPulse, ZeroLoad, paper_force, paper_moment
+from kneedyn.model.loads import BodyLoadKind
 from kneedyn.solve.newmark import initial_state, newmark_system
 
 
-def _paper(model, law=LigamentLaw.QUADRATIC):
-    ligs = tuple(dataclasses.replace(l, law=law) for l in model.ligaments)
-    return model.replace(ligaments=ligs).elements((paper_force(RectangularPulse(60.0, 0.05)), paper_moment(ZeroLoad())))
-
-
-def _with_loads(model):
-    el = _paper(model)
-    extra = (BodyLoad("F_tt", RectangularPulse(25.0, 0.05), BodyLoadKind.FORCE, 0, (0.6, -0.8), (0.01, 0.15)),
-             BodyLoad("M_x", RectangularPulse(3.0, 0.05), BodyLoadKind.MOMENT, 0, (-1.0, 0.0)))
-    return dataclasses.replace(el, loads=el.loads + extra)
-
-
-def _gravity(model):
-    return dataclasses.replace(_paper(model), gravity=(-4.0, -8.9))
-
-
-def _two_bodies(model):
-    """The knee plus a second free body held by two tension elements (one to the tibia, one to
-    the femur): a two-body system with elements between two moving bodies."""
-    el = _paper(model)
-    x0, y0, a = el.bodies[0].pose
-    patella = Body("patella", 0.1, 2e-5, (0.03, 0.02, 1.2), ("px", "py", "pa"), ("vpx", "vpy", "vpa"))
-    tendon = ForceElement("PT", LigamentLaw.QUADRATIC, (3e7,), 1, (0.0, -0.02), 0, (0.03, 0.17), 0.97 * _distance(
-        (0.03, 0.02, 1.2), (0.0, -0.02), (x0, y0, a), (0.03, 0.17)))
-    quad = ForceElement("QT", LigamentLaw.QUADRATIC, (2e7,), 1, (0.0, 0.02), -1, (0.02, 0.1), 0.98 * _distance(
-        (0.03, 0.02, 1.2), (0.0, 0.02), (0.0, 0.0, 0.0), (0.02, 0.1)))
-    return dataclasses.replace(el, bodies=el.bodies + (patella,), forces=el.forces + (tendon, quad))
-
-
-def _distance(pose_a, pa, pose_b, pb):
-    def world(pose, p):
-        x, y, t = pose
-        return np.array([x + math.cos(t) * p[0] - math.sin(t) * p[1], y + math.sin(t) * p[0] + math.cos(t) * p[1]])
-    return float(np.linalg.norm(world(pose_a, pa) - world(pose_b, pb)))
-
-
-CASES = {"paper": _paper, "loads": _with_loads, "gravity": _gravity, "two-bodies": _two_bodies}
-CASES.update({f"law-{law.key}": (lambda m, law=law: _paper(m, law)) for law in LigamentLaw})
+from tests.element_cases import CASES, paper_elements, with_loads
 
 
 def test_every_registered_kind_has_a_case(paper_model):
@@ -191,20 +154,20 @@ def test_starting_configuration_reproduces_the_paper(paper_model):
 
 
 def test_ligaments_are_slack_at_the_start(paper_model):
-    el = _paper(paper_model)
+    el = paper_elements(paper_model)
     np.testing.assert_allclose(paper_model.ligament_lengths(*paper_model.start_pose()), [f.slack_length for f in el.forces],
                                rtol=1e-15)
 
 
 def test_unknown_layout_of_the_paper_knee(paper_model):
     """z = (x0, y0, alpha, N, x_c, x'_c), as the paper's Newton-Raphson iterates."""
-    S = build_system(_paper(paper_model))
+    S = build_system(paper_elements(paper_model))
     assert list(S.kind) == [Unknown.LENGTH, Unknown.LENGTH, Unknown.ANGLE, Unknown.FORCE, Unknown.ABSCISSA, Unknown.ABSCISSA]
     assert S.nq == 3 and list(S.ct_z) == [3]
 
 
 def test_contact_pair_must_start_on_the_femur(paper_model):
-    el = _paper(paper_model)
+    el = paper_elements(paper_model)
     swapped = dataclasses.replace(el, contacts=(dataclasses.replace(el.contacts[0], profiles=(1, 0)),))
     with pytest.raises(kneedyn.InputError, match="first profile of a contact pair"):
         build_system(swapped)
@@ -212,7 +175,7 @@ def test_contact_pair_must_start_on_the_femur(paper_model):
 
 def test_elements_are_plain_data(paper_model):
     """The element tables describe themselves (what result files record)."""
-    d = _with_loads(paper_model).describe()
+    d = with_loads(paper_model).describe()
     assert d["bodies"] == ["tibia"] and d["contacts"] == {"tibiofemoral": "rigid"}
     assert set(d["force_elements"]) == {"MC", "LC", "AC", "PC"} and set(d["loads"]) == {"F_ext", "M_ext", "F_tt", "M_x"}
-    assert isinstance(_paper(paper_model), Elements)
+    assert isinstance(paper_elements(paper_model), Elements)

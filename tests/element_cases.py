@@ -1,0 +1,56 @@
+"""The element registry of the tests: one case per ligament law, contact law, body-load kind,
+gravity and a second moving body (cf. diffrax's test helpers). ``CASES[name](model)`` gives
+plain :class:`kneedyn.model.assembly.Elements`; unit tests check their tangents and initial
+states, integration tests their energy balance, order and rest. A new law or kind needs a case
+here (``tests/unit/test_assembly.py::test_every_registered_kind_has_a_case`` says so)."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from kneedyn.model.assembly import Body, ForceElement
+from kneedyn.model.ligaments import LigamentLaw
+from kneedyn.model.loads import BodyLoad, BodyLoadKind, RectangularPulse, ZeroLoad, paper_force, paper_moment
+
+
+def paper_elements(model, law=LigamentLaw.QUADRATIC):
+    ligs = tuple(dataclasses.replace(l, law=law) for l in model.ligaments)
+    return model.replace(ligaments=ligs).elements((paper_force(RectangularPulse(60.0, 0.05)), paper_moment(ZeroLoad())))
+
+
+def with_loads(model):
+    el = paper_elements(model)
+    extra = (BodyLoad("F_tt", RectangularPulse(25.0, 0.05), BodyLoadKind.FORCE, 0, (0.6, -0.8), (0.01, 0.15)),
+             BodyLoad("M_x", RectangularPulse(3.0, 0.05), BodyLoadKind.MOMENT, 0, (-1.0, 0.0)))
+    return dataclasses.replace(el, loads=el.loads + extra)
+
+
+def with_gravity(model):
+    return dataclasses.replace(paper_elements(model), gravity=(-4.0, -8.9))
+
+
+def two_bodies(model):
+    """The knee plus a second free body held by two tension elements (one to the tibia, one to
+    the femur): a two-body system with elements between two moving bodies."""
+    el = paper_elements(model)
+    x0, y0, a = el.bodies[0].pose
+    patella = Body("patella", 0.1, 2e-5, (0.03, 0.02, 1.2), ("px", "py", "pa"), ("vpx", "vpy", "vpa"))
+    tendon = ForceElement("PT", LigamentLaw.QUADRATIC, (3e7,), 1, (0.0, -0.02), 0, (0.03, 0.17), distance(
+        (0.03, 0.02, 1.2), (0.0, -0.02), (x0, y0, a), (0.03, 0.17)))
+    quad = ForceElement("QT", LigamentLaw.QUADRATIC, (2e7,), 1, (0.0, 0.02), -1, (0.02, 0.1), distance(
+        (0.03, 0.02, 1.2), (0.0, 0.02), (0.0, 0.0, 0.0), (0.02, 0.1)))
+    return dataclasses.replace(el, bodies=el.bodies + (patella,), forces=el.forces + (tendon, quad))
+
+
+def distance(pose_a, pa, pose_b, pb):
+    def world(pose, p):
+        x, y, t = pose
+        return np.array([x + math.cos(t) * p[0] - math.sin(t) * p[1], y + math.sin(t) * p[0] + math.cos(t) * p[1]])
+    return float(np.linalg.norm(world(pose_a, pa) - world(pose_b, pb)))
+
+
+CASES = {"paper": paper_elements, "loads": with_loads, "gravity": with_gravity, "two-bodies": two_bodies}
+CASES.update({f"law-{law.key}": (lambda m, law=law: paper_elements(m, law)) for law in LigamentLaw})
