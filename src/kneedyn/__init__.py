@@ -8,6 +8,8 @@
 from ._version import __version__ as __version__
 from .errors import InputError as InputError
 from .errors import KneedynError as KneedynError
+from .model import BodyLoad as BodyLoad
+from .model import BodyLoadKind as BodyLoadKind
 from .model import ExpSinePulse as ExpSinePulse
 from .model import KneeModel as KneeModel
 from .model import Ligament as Ligament

@@ -2,10 +2,14 @@
 
 from .knee import KneeModel, StartContact, Tibia
 from .ligaments import Ligament, LigamentLaw
-from .loads import ExpSinePulse, Load, RectangularPulse, TabulatedLoad, ZeroLoad
+from .assembly import Elements
+from .loads import BodyLoad, BodyLoadKind, ExpSinePulse, Load, RectangularPulse, TabulatedLoad, ZeroLoad
 from .profiles import PolynomialProfile
 
 __all__ = [
+    "BodyLoad",
+    "BodyLoadKind",
+    "Elements",
     "ExpSinePulse",
     "KneeModel",
     "Ligament",
