@@ -388,6 +388,14 @@ def assemble(S, z, v, acc, mags, R, K, C, Q, cs, force, length, rate):
         R[i] = mass[i] * acc[i] - Q[i]
 
 
+@jit
+def assemble_once(S, z, v, acc, mags, R, K, C, Q, cs, force, length, rate):
+    """:func:`assemble` as a compiled function of its own, for the paths that are not hot (the
+    initial state, sub-steps): one more inlined copy of the assembly in each of them would only
+    add compile time."""
+    assemble(S, z, v, acc, mags, R, K, C, Q, cs, force, length, rate)
+
+
 @jit_inline
 def applied_forces(S, q, v, mags, Q, cs, force, length, rate):
     """Generalized force Q (nq) of the force elements, body loads and gravity (no contact): the

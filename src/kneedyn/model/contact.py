@@ -17,7 +17,7 @@ from __future__ import annotations
 import math
 from enum import IntEnum
 
-from .._jit import jit_inline
+from .._jit import jit, jit_inline
 from ..errors import InputError
 from .profiles import poly_eval
 
@@ -44,7 +44,7 @@ class ContactLaw(IntEnum):
             raise InputError("contact.law", f"unknown contact law {key!r}; known laws: {', '.join(m.key for m in cls)}.") from None
 
 
-@jit_inline
+@jit
 def contact_pose(c, pf, nf, pt, nt, xc, xpc):
     """Pose (x0, y0, alpha) of body j that puts abscissa xc of profile i (on the ground) on
     abscissa xpc of profile j.
@@ -62,7 +62,7 @@ def contact_pose(c, pf, nf, pt, nt, xc, xpc):
     return x0, y0, a
 
 
-@jit_inline
+@jit
 def femoral_normal(c, pf, nf, xc):
     """Unit outward normal of profile i (row ``pf`` of ``c``) at xc (toward body j) and its xc-derivative."""
     _, s1, k1, _ = poly_eval(c, pf, nf, xc)

@@ -54,7 +54,7 @@ class LigamentLaw(IntEnum):
 N_LAW_PARAMS = 4
 
 
-@jit_inline
+@jit
 def law_force(law, par, m, length, rate, l0):
     """Tension F [N], dF/dL [N/m] and dF/dL' [N s/m] of element ``m`` (parameters ``par[m]``) at
     length ``length`` [m] and lengthening rate ``rate`` [m/s] for slack length ``l0`` [m]."""
@@ -67,7 +67,7 @@ def law_force(law, par, m, length, rate, l0):
     return np.nan, np.nan, np.nan
 
 
-@jit_inline
+@jit
 def law_energy(law, par, m, length, l0):
     """Strain energy [J] stored at length ``length`` [m]: the integral of the elastic F dL from l0."""
     stretch = length - l0
@@ -78,7 +78,7 @@ def law_energy(law, par, m, length, l0):
     return np.nan
 
 
-@jit_inline
+@jit
 def lever(q, cs, body, px, py):
     """Lever arm rho = T(theta) p [m] of body point p = (px, py) (local) and the body's origin;
     ``cs[b] = (cos, sin)`` of each body's rotation; the ground (body -1) has the identity frame
@@ -91,7 +91,7 @@ def lever(q, cs, body, px, py):
     return ca * px - sa * py, sa * px + ca * py, q[b], q[b + 1]
 
 
-@jit_inline
+@jit
 def two_point_geometry(q, v, cs, ba, pax, pay, bb, pbx, pby, with_rate):
     """Geometry of a two-point element from body ``ba`` point ``pa`` to body ``bb`` point ``pb``.
 

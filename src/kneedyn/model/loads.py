@@ -20,7 +20,7 @@ from enum import IntEnum
 from pathlib import Path
 
 import numpy as np
-from .._jit import jit_inline
+from .._jit import jit, jit_inline
 
 from ..errors import InputError
 
@@ -58,7 +58,7 @@ class BodyLoadKind(IntEnum):
 N_LOAD_GEOM = 4
 
 
-@jit_inline
+@jit
 def load_value(kind, par, k, tt, tv, o0, o1, t):
     """Value of history ``k`` at time ``t`` [s]: ``kind`` its :class:`LoadShape`, ``par[k] =
     (amplitude, duration, decay, start)``, a table's points ``tt[o0:o1]``, ``tv[o0:o1]``.
@@ -104,7 +104,7 @@ def load_value(kind, par, k, tt, tv, o0, o1, t):
     return 0.0
 
 
-@jit_inline
+@jit
 def next_jump(kind, par, k, t0, t1, eps):
     """The first time in (t0 + eps, t1 - eps) where history ``k`` jumps, or -1.0 (rectangular
     pulses jump at their start, when it is > 0, and at their end; the others are continuous)."""
@@ -119,7 +119,7 @@ def next_jump(kind, par, k, t0, t1, eps):
     return -1.0
 
 
-@jit_inline
+@jit
 def load_limits(kind, par, k, tt, tv, o0, o1, t):
     """(left, right) limits of history ``k`` at ``t``: they differ only at a rectangular pulse's jump."""
     if kind == LoadShape.RECT:

@@ -11,12 +11,12 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from .._jit import jit_inline
+from .._jit import jit
 
 from ..errors import InputError
 
 
-@jit_inline
+@jit
 def poly_eval(c, p, n, x):
     """Value and first three derivatives of the ascending-power polynomial ``c[p, :n]`` at ``x``.
 

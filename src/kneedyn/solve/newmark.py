@@ -23,7 +23,7 @@ from typing import NamedTuple
 import numpy as np
 from .._jit import jit, jit_inline
 
-from ..model.assembly import (Unknown, assemble, borrowed, borrowed_array, check_contacts, element_state, load_forces, load_magnitude_limits,
+from ..model.assembly import (Unknown, assemble, assemble_once, borrowed, borrowed_array, check_contacts, element_state, load_forces, load_magnitude_limits,
                               load_magnitudes, next_load_jump)
 from .status import Status
 
@@ -115,13 +115,8 @@ def _newmark_kinematics(S, z, xn, vn, an, c0, c1, h, v, acc):
 
 
 @jit_inline
-def newmark_system(S, z, xn, vn, an, c0, c1, h, mags, res, jac, v, acc, Q, C, cs, force, length, rate):
-    """Residual ``res`` (n) and Newton matrix ``jac`` (n x n) of the discrete equations at z.
-
-    ``v`` ... ``rate``: work space of the assembly (:func:`kneedyn.model.assembly.assemble`).
-    """
-    _newmark_kinematics(S, z, xn, vn, an, c0, c1, h, v, acc)
-    assemble(S, z, v, acc, mags, res, jac, C, Q, cs, force, length, rate)
+def _newton_matrix(S, jac, c0, c1, C):
+    """K (in ``jac``) -> J = K + 2/h C + 4/h^2 M."""
     nq = S.nq
     for i in range(nq):
         jac[i, i] += S.mass[i] * c0
@@ -130,6 +125,26 @@ def newmark_system(S, z, xn, vn, an, c0, c1, h, mags, res, jac, v, acc, Q, C, cs
         for i in range(nq):
             for j in range(nq):
                 jac[i, j] += g * C[i, j]
+
+
+@jit_inline
+def newmark_system(S, z, xn, vn, an, c0, c1, h, mags, res, jac, v, acc, Q, C, cs, force, length, rate):
+    """Residual ``res`` (n) and Newton matrix ``jac`` (n x n) of the discrete equations at z.
+
+    ``v`` ... ``rate``: work space of the assembly (:func:`kneedyn.model.assembly.assemble`).
+    The assembly is inlined here: this is the hot loop.
+    """
+    _newmark_kinematics(S, z, xn, vn, an, c0, c1, h, v, acc)
+    assemble(S, z, v, acc, mags, res, jac, C, Q, cs, force, length, rate)
+    _newton_matrix(S, jac, c0, c1, C)
+
+
+@jit
+def newmark_system_once(S, z, xn, vn, an, c0, c1, h, mags, res, jac, v, acc, Q, C, cs, force, length, rate):
+    """:func:`newmark_system` calling the assembly's own compiled copy (sub-steps: not hot)."""
+    _newmark_kinematics(S, z, xn, vn, an, c0, c1, h, v, acc)
+    assemble_once(S, z, v, acc, mags, res, jac, C, Q, cs, force, length, rate)
+    _newton_matrix(S, jac, c0, c1, C)
 
 
 @jit
@@ -152,7 +167,7 @@ def initial_state(S, z, mags, acc, zdd, v, a0, Q, C, cs, force, length, rate):
         a0[i] = 0.0
     res = np.zeros(n)
     mat = np.zeros((n, n))
-    assemble(S, z, v, a0, mags, res, mat, C, Q, cs, force, length, rate)
+    assemble_once(S, z, v, a0, mags, res, mat, C, Q, cs, force, length, rate)
     rhs = np.zeros(n)
     for i in range(nq):
         rhs[i] = -res[i]
@@ -183,7 +198,7 @@ def newton_solve(S, z, xn, vn, an, h, mags, rtol, atol, max_iter, res, jac, dz, 
     it = 0
     while it < max_iter:
         it += 1
-        newmark_system(S, z, xn, vn, an, c0, c1, h, mags, res, jac, v, acc, Q, C, cs, force, length, rate)
+        newmark_system_once(S, z, xn, vn, an, c0, c1, h, mags, res, jac, v, acc, Q, C, cs, force, length, rate)
         for i in range(n):
             res[i] = -res[i]
         if not solve_dense(jac, res, dz):
