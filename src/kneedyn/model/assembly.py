@@ -402,7 +402,7 @@ def applied_forces(S, q, v, mags, Q, cs, force, length, rate):
     part of the assembly an independent formulation shares."""
     for i in range(S.nq):
         Q[i] = 0.0
-    K = np.zeros((1, 1))
+    K = Q.reshape((1, -1))  # not written: no tangent
     body_trig(S, q, cs)
     add_force_elements(S, q, v, cs, Q, K, K, force, length, rate, False)
     add_loads(S, cs, mags, Q, K, False)
@@ -497,6 +497,7 @@ def check_contacts(S, z):
 @jit
 def strain_energy_history(S, lengths):
     """Total elastic energy [J] of the force elements for each row of ``lengths`` (n, n_force)."""
+    S = borrowed(S)  # the caller holds S
     law = S.fe_law
     par = S.fe_par
     l0 = S.fe_l0
@@ -516,6 +517,7 @@ def external_work(S, pose, mags, step_work):
     Trapezoidal in the load, dW = (Q_n + Q_n+1)/2 . (q_n+1 - q_n), except where ``step_work``
     holds the work of a step the solver split at a load jump (NaN elsewhere).
     """
+    S = borrowed(S)  # the caller holds S
     n = pose.shape[0]
     nq = S.nq
     w = np.zeros(n)
