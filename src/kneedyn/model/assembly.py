@@ -327,13 +327,19 @@ def add_force_elements(S, q, v, cs, Q, K, C, force, length, rate, with_tangent):
 
 
 @jit_inline
-def add_loads(S, cs, mags, Q, K, with_tangent):
-    """Every body load at its magnitude ``mags[k]``, then gravity at each centre of mass."""
+def body_load_loop(S, cs, mags, Q, K, with_tangent):
+    """Every body load at its magnitude ``mags[k]``."""
     kind = S.ld_kind
     body = S.ld_body
     geom = S.ld_geom
     for k in range(kind.shape[0]):
         add_body_load(kind[k], body[k], geom, k, mags[k], cs, Q, K, with_tangent)
+
+
+@jit_inline
+def add_loads(S, cs, mags, Q, K, with_tangent):
+    """Every body load at its magnitude ``mags[k]``, then gravity at each centre of mass."""
+    body_load_loop(S, cs, mags, Q, K, with_tangent)
     if S.has_gravity:
         mass = S.mass
         grav = S.grav
@@ -453,11 +459,7 @@ def load_forces(S, q, mags, Q, cs):
         Q[i] = 0.0
     K = Q.reshape((1, -1))  # not written: no tangent
     body_trig(S, q, cs)
-    kind = S.ld_kind
-    body = S.ld_body
-    geom = S.ld_geom
-    for k in range(kind.shape[0]):
-        add_body_load(kind[k], body[k], geom, k, mags[k], cs, Q, K, False)
+    body_load_loop(S, cs, mags, Q, K, False)
 
 
 @jit_inline

@@ -121,6 +121,19 @@ def two_point_geometry(q, v, cs, ba, pax, pay, bb, pbx, pby, with_rate):
 
 
 @jit_inline
+def _dd_dq(side, j, rax, ray, rbx, rby):
+    """d(P_b - P_a)/dq_j for coordinate j (x, y, theta) of body a (side 0) or b (side 1)."""
+    sgn = -1.0 if side == 0 else 1.0
+    if j == 0:
+        return sgn, 0.0
+    if j == 1:
+        return 0.0, sgn
+    if side == 0:
+        return -sgn * ray, sgn * rax
+    return -sgn * rby, sgn * rbx
+
+
+@jit_inline
 def add_two_point(law, par, m, l0, ba, pax, pay, bb, pbx, pby, q, v, cs, Q, K, C, with_tangent, with_rate):
     """Add the tension element's generalized forces to Q and -dQ/dq to K, -dQ/dq' to C.
 
@@ -158,16 +171,8 @@ def add_two_point(law, par, m, l0, ba, pax, pay, bb, pbx, pby, q, v, cs, Q, K, C
         bj = ba if side == 0 else bb
         if bj < 0:
             continue
-        sgn = -1.0 if side == 0 else 1.0
-        rjx = rax if side == 0 else rbx
-        rjy = ray if side == 0 else rby
         for j in range(3):
-            if j == 0:
-                ddx, ddy = sgn, 0.0
-            elif j == 1:
-                ddx, ddy = 0.0, sgn
-            else:
-                ddx, ddy = -sgn * rjy, sgn * rjx
+            ddx, ddy = _dd_dq(side, j, rax, ray, rbx, rby)
             dfx = sxx * ddx + sxy * ddy
             dfy = sxy * ddx + syy * ddy
             col = 3 * bj + j
@@ -193,16 +198,8 @@ def add_two_point(law, par, m, l0, ba, pax, pay, bb, pbx, pby, q, v, cs, Q, K, C
             bj = ba if side == 0 else bb
             if bj < 0:
                 continue
-            sgn = -1.0 if side == 0 else 1.0
-            rjx = rax if side == 0 else rbx
-            rjy = ray if side == 0 else rby
             for j in range(3):
-                if j == 0:
-                    ddx, ddy = sgn, 0.0
-                elif j == 1:
-                    ddx, ddy = 0.0, sgn
-                else:
-                    ddx, ddy = -sgn * rjy, sgn * rjx
+                ddx, ddy = _dd_dq(side, j, rax, ray, rbx, rby)
                 dFdv = dFv * (ux * ddx + uy * ddy)
                 col = 3 * bj + j
                 if ba >= 0:
