@@ -16,8 +16,15 @@ from kneedyn.model.ligaments import LigamentLaw
 from kneedyn.model.loads import BodyLoad, BodyLoadKind, RectangularPulse, ZeroLoad, paper_force, paper_moment
 
 
+#: parameters that make each law's case a knee (stiffness in the law's own unit, damping on)
+LAW_PARAMETERS = {
+    LigamentLaw.QUADRATIC: {},
+    LigamentLaw.BLANKEVOORT1991: {"stiffness": 5000.0, "damping": 5.0, "transition_strain": 0.06},
+}
+
+
 def paper_elements(model, law=LigamentLaw.QUADRATIC):
-    ligs = tuple(dataclasses.replace(l, law=law) for l in model.ligaments)
+    ligs = tuple(dataclasses.replace(l, law=law, **LAW_PARAMETERS[law]) for l in model.ligaments)
     return model.replace(ligaments=ligs).elements((paper_force(RectangularPulse(60.0, 0.05)), paper_moment(ZeroLoad())))
 
 

@@ -513,6 +513,21 @@ def strain_energy_history(S, lengths):
 
 
 @jit
+def elastic_force_history(S, lengths):
+    """Each force element's elastic tension [N] (its law at zero lengthening rate) for each row of
+    ``lengths`` (n, n_force): the tension minus it is the damping force."""
+    S = borrowed(S)  # the caller holds S
+    law = S.fe_law
+    par = S.fe_par
+    l0 = S.fe_l0
+    out = np.zeros(lengths.shape)
+    for k in range(lengths.shape[0]):
+        for m in range(law.shape[0]):
+            out[k, m] = law_force(law[m], par, m, lengths[k, m], 0.0, l0[m])[0]
+    return out
+
+
+@jit
 def external_work(S, pose, mags, step_work):
     """Cumulative work [J] of the body loads along a coordinate history ``pose`` (n, nq).
 
@@ -544,6 +559,17 @@ def kinetic_energy(S: System, V: np.ndarray) -> np.ndarray:
         m, i = S.mass[3 * b], S.mass[3 * b + 2]
         ke = ke + (0.5 * m * (V[:, 3 * b] ** 2 + V[:, 3 * b + 1] ** 2) + 0.5 * i * V[:, 3 * b + 2] ** 2)
     return ke
+
+
+def damping_dissipation(S: System, time: np.ndarray, LF: np.ndarray, LL: np.ndarray, LR: np.ndarray) -> np.ndarray:
+    """Energy [J] dissipated by the force elements' damping up to each row: the trapezoidal
+    integral of (F - F_elastic) L' over time (>= 0 and non-decreasing: damping acts only while
+    an element lengthens)."""
+    power = ((LF - elastic_force_history(S, np.ascontiguousarray(LL))) * LR).sum(axis=1)
+    e = np.zeros(power.shape[0])
+    if power.shape[0] > 1:
+        e[1:] = np.cumsum(0.5 * (power[1:] + power[:-1]) * np.diff(time))
+    return e
 
 
 def gravity_potential(S: System, Z: np.ndarray) -> np.ndarray:

@@ -24,7 +24,7 @@ import numpy as np
 from ..errors import InputError
 from .assembly import AttachedProfile, Body, ContactPair, Elements, ForceElement, GROUND, System, build_system
 from .contact import ContactLaw, contact_pose
-from .ligaments import Ligament, attachment_geometry
+from .ligaments import Ligament, LigamentLaw, attachment_geometry
 from .loads import BodyLoad
 from .profiles import PolynomialProfile
 
@@ -140,10 +140,9 @@ class KneeModel:
         return np.array([attachment_geometry(np.asarray(l.tibia), np.asarray(l.femur), x0, y0, ca, sa)[4] for l in self.ligaments])
 
     def slack_lengths(self) -> np.ndarray:
-        """l0 [m] of each ligament: start length / (1 + prestrain)."""
+        """l0 [m] of each ligament: from its reference strain, reference force or given slack length."""
         start = self.ligament_lengths(*self.start_pose())
-        e0 = np.array([l.prestrain for l in self.ligaments])
-        return start / (1.0 + e0)
+        return np.array([l.slack_from_start(float(L)) for l, L in zip(self.ligaments, start)])
 
     def elements(self, loads: Sequence[BodyLoad] = ()) -> Elements:
         """The knee as element tables for the assembly, driven by ``loads``."""
@@ -168,12 +167,14 @@ class KneeModel:
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> "KneeModel":
         """The model recorded in a result file's metadata (the inverse of :meth:`to_dict`)."""
-        from .ligaments import LigamentLaw
 
         try:
             ligs = tuple(
-                Ligament(name=n, stiffness=v["stiffness_N_per_m2"], tibia=tuple(v["tibia_m"]), femur=tuple(v["femur_m"]),
-                         prestrain=v["prestrain"], law=LigamentLaw.from_key(v["law"]))
+                Ligament(name=n, stiffness=v.get("stiffness", v.get("stiffness_N_per_m2")), tibia=tuple(v["tibia_m"]),
+                         femur=tuple(v["femur_m"]), prestrain=v["prestrain"], law=LigamentLaw.from_key(v["law"]),
+                         transition_strain=v.get("transition_strain", 0.06), damping=v.get("damping_N_s", 0.0),
+                         reference_force=v.get("reference_force_N"), slack_length=v.get("slack_length_m"),
+                         bundle=v.get("bundle"))
                 for n, v in d["ligaments"].items()
             )
             return cls(
@@ -197,8 +198,13 @@ class KneeModel:
             "femur_profile": {"coefficients": list(self.femur_profile.coefficients), "domain_m": list(self.femur_profile.domain)},
             "tibia_profile": {"coefficients": list(self.tibia_profile.coefficients), "domain_m": list(self.tibia_profile.domain)},
             "ligaments": {
-                l.name: {"law": l.law.key, "stiffness_N_per_m2": l.stiffness, "tibia_m": list(l.tibia),
-                         "femur_m": list(l.femur), "prestrain": l.prestrain}
+                l.name: {"law": l.law.key, **({"stiffness_N_per_m2": l.stiffness} if l.law == LigamentLaw.QUADRATIC else
+                                              {"stiffness": l.stiffness, "stiffness_unit": "N per unit strain",
+                                               "transition_strain": l.transition_strain, "damping_N_s": l.damping}),
+                         "tibia_m": list(l.tibia), "femur_m": list(l.femur), "prestrain": l.prestrain,
+                         **({"reference_force_N": l.reference_force} if l.reference_force is not None else {}),
+                         **({"slack_length_m": l.slack_length} if l.slack_length is not None else {}),
+                         **({"bundle": l.bundle} if l.bundle else {})}
                 for l in self.ligaments
             },
             "start": {"femur_x_m": self.start.femur_x, "tibia_x_m": self.start.tibia_x},

@@ -32,6 +32,7 @@ class LigamentLaw(IntEnum):
     """Force-elongation law of a ligament (the registry of laws)."""
 
     QUADRATIC = 0  #: F = K (L - l0)^2, L > l0 (Moeinzadeh et al. 1983, eq. 12)
+    BLANKEVOORT1991 = 1  #: toe region and linear part in strain, with damping (Blankevoort et al. 1991)
 
     @property
     def key(self) -> str:
@@ -41,7 +42,7 @@ class LigamentLaw(IntEnum):
     @property
     def rate_dependent(self) -> bool:
         """The law's force depends on the lengthening rate (damping)."""
-        return False
+        return self == LigamentLaw.BLANKEVOORT1991
 
     @classmethod
     def from_key(cls, key: str) -> "LigamentLaw":
@@ -52,6 +53,9 @@ class LigamentLaw(IntEnum):
 
 
 N_LAW_PARAMS = 4
+#: strain [-] over which the damping of ``blankevoort1991`` is phased in (OpenSim's
+#: Blankevoort1991Ligament uses the same 0.01 for its damping transition)
+DAMPING_PHASE_IN = 0.01
 
 
 @jit
@@ -64,6 +68,28 @@ def law_force(law, par, m, length, rate, l0):
     if law == LigamentLaw.QUADRATIC:
         k = par[m, 0]
         return k * stretch * stretch, 2.0 * k * stretch, 0.0
+    if law == LigamentLaw.BLANKEVOORT1991:
+        k = par[m, 0]
+        et = par[m, 1]
+        c = par[m, 2]
+        eps = stretch / l0
+        if eps < et:
+            fs = 0.5 * k / et * eps * eps
+            dfs = k / et * eps
+        else:
+            fs = k * (eps - 0.5 * et)
+            dfs = k
+        erate = rate / l0
+        if c > 0.0 and erate > 0.0:
+            # damping phased in over 0 < eps < DAMPING_PHASE_IN by the cubic smooth step 3s^2 - 2s^3
+            s = eps / DAMPING_PHASE_IN
+            w = 1.0
+            dw = 0.0
+            if s < 1.0:
+                w = s * s * (3.0 - 2.0 * s)
+                dw = 6.0 * s * (1.0 - s) / DAMPING_PHASE_IN
+            return fs + c * erate * w, (dfs + c * erate * dw) / l0, c * w / l0
+        return fs, dfs / l0, 0.0
     return np.nan, np.nan, np.nan
 
 
@@ -75,6 +101,13 @@ def law_energy(law, par, m, length, l0):
         return 0.0
     if law == LigamentLaw.QUADRATIC:
         return par[m, 0] * stretch * stretch * stretch / 3.0
+    if law == LigamentLaw.BLANKEVOORT1991:
+        k = par[m, 0]
+        et = par[m, 1]
+        eps = stretch / l0
+        if eps < et:
+            return l0 * k * eps * eps * eps / (6.0 * et)
+        return l0 * k * (et * et / 6.0 + 0.5 * (eps * eps - et * et) - 0.5 * et * (eps - et))
     return np.nan
 
 
@@ -106,7 +139,13 @@ def two_point_geometry(q, v, cs, ba, pax, pay, bb, pbx, pby, with_rate):
     L = math.sqrt(dx * dx + dy * dy)
     if not with_rate:
         return rax, ray, rbx, rby, dx, dy, L, 0.0
-    # d' = v_b + w_b x rho_b - v_a - w_a x rho_a
+    vdx, vdy = relative_velocity(v, ba, bb, rax, ray, rbx, rby)
+    return rax, ray, rbx, rby, dx, dy, L, (dx * vdx + dy * vdy) / L
+
+
+@jit_inline
+def relative_velocity(v, ba, bb, rax, ray, rbx, rby):
+    """d' = v_b + w_b x rho_b - v_a - w_a x rho_a [m/s], the rate of d = P_b - P_a."""
     vdx = 0.0
     vdy = 0.0
     if ba >= 0:
@@ -117,7 +156,7 @@ def two_point_geometry(q, v, cs, ba, pax, pay, bb, pbx, pby, with_rate):
         i = 3 * bb
         vdx += v[i] - v[i + 2] * rby
         vdy += v[i + 1] + v[i + 2] * rbx
-    return rax, ray, rbx, rby, dx, dy, L, (dx * vdx + dy * vdy) / L
+    return vdx, vdy
 
 
 @jit_inline
@@ -131,6 +170,21 @@ def _dd_dq(side, j, rax, ray, rbx, rby):
     if side == 0:
         return -sgn * ray, sgn * rax
     return -sgn * rby, sgn * rbx
+
+
+@jit_inline
+def _add_along(ba, bb, rax, ray, rbx, rby, ux, uy, g, M, col):
+    """-d/dq_col of the generalized forces of a tension change g [N] along u, into column col."""
+    if ba >= 0:
+        i = 3 * ba
+        M[i, col] -= g * ux
+        M[i + 1, col] -= g * uy
+        M[i + 2, col] -= g * (rax * uy - ray * ux)
+    if bb >= 0:
+        i = 3 * bb
+        M[i, col] += g * ux
+        M[i + 1, col] += g * uy
+        M[i + 2, col] += g * (rbx * uy - rby * ux)
 
 
 @jit_inline
@@ -193,25 +247,25 @@ def add_two_point(law, par, m, l0, ba, pax, pay, bb, pbx, pby, q, v, cs, Q, K, C
                     dmz += -rby * fy - rbx * fx
                 K[i + 2, col] += dmz
     if dFv != 0.0:
-        # f = F u with F depending on L' = u . d'; dL'/dq'_j = u . dd/dq_j (the same columns)
+        # F depends on L' = u . d': dL'/dq'_j = u . dd/dq_j (into C), and
+        # dL'/dq_j = (du/dq_j) . d' + u . dd'/dq_j with du/dq_j = (I - u u^T) dd/dq_j / L (into K)
+        vdx, vdy = relative_velocity(v, ba, bb, rax, ray, rbx, rby)
         for side in range(2):
             bj = ba if side == 0 else bb
             if bj < 0:
                 continue
             for j in range(3):
                 ddx, ddy = _dd_dq(side, j, rax, ray, rbx, rby)
-                dFdv = dFv * (ux * ddx + uy * ddy)
-                col = 3 * bj + j
-                if ba >= 0:
-                    i = 3 * ba
-                    C[i, col] -= dFdv * ux
-                    C[i + 1, col] -= dFdv * uy
-                    C[i + 2, col] -= dFdv * (rax * uy - ray * ux)
-                if bb >= 0:
-                    i = 3 * bb
-                    C[i, col] += dFdv * ux
-                    C[i + 1, col] += dFdv * uy
-                    C[i + 2, col] += dFdv * (rbx * uy - rby * ux)
+                ud = ux * ddx + uy * ddy
+                dLd_dq = ((ddx - ux * ud) * vdx + (ddy - uy * ud) * vdy) / L
+                if j == 2:  # d(w x rho)/d theta = -w rho, with the sign of the side
+                    w = v[3 * bj + 2]
+                    if side == 0:
+                        dLd_dq += w * (ux * rax + uy * ray)
+                    else:
+                        dLd_dq -= w * (ux * rbx + uy * rby)
+                _add_along(ba, bb, rax, ray, rbx, rby, ux, uy, dFv * ud, C, 3 * bj + j)
+                _add_along(ba, bb, rax, ray, rbx, rby, ux, uy, dFv * dLd_dq, K, 3 * bj + j)
     return F, L, Ld
 
 
@@ -231,16 +285,24 @@ def attachment_geometry(tib, fem, x0, y0, ca, sa):
 
 @dataclass(frozen=True)
 class Ligament:
-    """One ligament.
+    """One ligament, or one fibre of a ligament bundle.
 
     Parameters
     ----------
     name : short name (``MC``, ``LC``, ``AC``, ``PC`` or any other); columns are ``F_<name>``.
-    stiffness : K [N/m^2] of the quadratic law (15 N/mm^2 = 15e6 N/m^2).
+    stiffness : the quadratic law's K [N/m^2] (15 N/mm^2 = 15e6 N/m^2), or the
+        ``blankevoort1991`` law's k [N per unit strain].
     tibia : (x', y') [m] attachment in the tibia frame.
     femur : (x, y) [m] attachment in the femur frame.
-    prestrain : e0 [-], strain at the starting configuration (the paper: 0).
+    prestrain : the reference strain e_r [-] at the starting configuration, l0 = L_start / (1 + e_r)
+        (the paper: 0); model files call it ``prestrain`` (quadratic) or ``reference_strain``.
     law : the force-elongation law.
+    transition_strain : e_t [-] of ``blankevoort1991``, the end of the toe region (0.06).
+    damping : c [N s per unit strain] of ``blankevoort1991`` (0: none).
+    reference_force : the tension [N] at the starting configuration (instead of a strain): l0
+        from the inverse of the force-length curve.
+    slack_length : l0 [m] itself (instead of a strain or force).
+    bundle : the ligament this fibre belongs to; the table gets ``F_<bundle>``, the sum.
     """
 
     name: str
@@ -249,30 +311,70 @@ class Ligament:
     femur: tuple[float, float]
     prestrain: float = 0.0
     law: LigamentLaw = LigamentLaw.QUADRATIC
+    transition_strain: float = 0.06
+    damping: float = 0.0
+    reference_force: float | None = None
+    slack_length: float | None = None
+    bundle: str | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "tibia", (float(self.tibia[0]), float(self.tibia[1])))
         object.__setattr__(self, "femur", (float(self.femur[0]), float(self.femur[1])))
-        object.__setattr__(self, "stiffness", float(self.stiffness))
-        object.__setattr__(self, "prestrain", float(self.prestrain))
+        for name in ("stiffness", "prestrain", "transition_strain", "damping"):
+            object.__setattr__(self, name, float(getattr(self, name)))
         object.__setattr__(self, "law", LigamentLaw(self.law))
         field = f"ligaments.{self.name}"
         if not self.name or not self.name.replace("_", "").isalnum():
             raise InputError("ligaments", f"ligament name {self.name!r} must be letters, digits or '_'.")
         if self.name == "ext":  # F_ext is the external force column
             raise InputError("ligaments.ext", "the name 'ext' is reserved for the external load columns; rename the ligament.")
+        unit = "N/m^2" if self.law == LigamentLaw.QUADRATIC else "N (per unit strain)"
         if not (math.isfinite(self.stiffness) and self.stiffness > 0.0):
-            raise InputError(f"{field}.stiffness", f"stiffness must be a positive number of N/m^2, got {self.stiffness}.")
+            raise InputError(f"{field}.stiffness", f"stiffness must be a positive number of {unit}, got {self.stiffness}.")
         if not all(math.isfinite(v) for v in (*self.tibia, *self.femur)):
             raise InputError(f"{field}", "attachment coordinates must be finite numbers of metres.")
         if not (math.isfinite(self.prestrain) and self.prestrain > -1.0):
-            raise InputError(f"{field}.prestrain", f"prestrain must be a number > -1, got {self.prestrain}.")
+            raise InputError(f"{field}.prestrain", f"the reference strain must be a number > -1, got {self.prestrain}.")
+        if not (math.isfinite(self.transition_strain) and self.transition_strain > 0.0):
+            raise InputError(f"{field}.transition_strain", f"must be a positive strain, got {self.transition_strain}.")
+        if not (math.isfinite(self.damping) and self.damping >= 0.0):
+            raise InputError(f"{field}.damping", f"must be >= 0 N s per unit strain, got {self.damping}.")
+        if self.damping > 0.0 and not self.law.rate_dependent:
+            raise InputError(f"{field}.damping", f"the {self.law.key} law has no damping.")
+        given = [k for k in ("reference_force", "slack_length") if getattr(self, k) is not None]
+        if len(given) > 1 or (given and self.prestrain != 0.0):
+            raise InputError(field, "give one of reference_strain (prestrain), reference_force and slack_length.")
+        if self.reference_force is not None:
+            object.__setattr__(self, "reference_force", float(self.reference_force))
+            if not (math.isfinite(self.reference_force) and self.reference_force >= 0.0):
+                raise InputError(f"{field}.reference_force", f"must be a tension >= 0 N, got {self.reference_force}.")
+        if self.slack_length is not None:
+            object.__setattr__(self, "slack_length", float(self.slack_length))
+            if not (math.isfinite(self.slack_length) and self.slack_length > 0.0):
+                raise InputError(f"{field}.slack_length", f"must be a length > 0 m, got {self.slack_length}.")
+        if self.bundle is not None and (not self.bundle or not self.bundle.replace("_", "").isalnum()):
+            raise InputError(f"{field}.bundle", f"bundle name {self.bundle!r} must be letters, digits or '_'.")
 
     def law_parameters(self) -> np.ndarray:
         par = np.zeros(N_LAW_PARAMS)
-        if self.law == LigamentLaw.QUADRATIC:
-            par[0] = self.stiffness
+        par[0] = self.stiffness
+        if self.law == LigamentLaw.BLANKEVOORT1991:
+            par[1] = self.transition_strain
+            par[2] = self.damping
         return par
+
+    def slack_from_start(self, start_length: float) -> float:
+        """l0 [m] from the length at the starting configuration and the given reference."""
+        if self.slack_length is not None:
+            return self.slack_length
+        if self.reference_force is None:
+            return start_length / (1.0 + self.prestrain)
+        f = self.reference_force
+        if self.law == LigamentLaw.QUADRATIC:  # F = K (L - l0)^2
+            return start_length - math.sqrt(f / self.stiffness)
+        k, et = self.stiffness, self.transition_strain  # the inverse of the spring curve
+        eps = math.sqrt(2.0 * et * f / k) if f <= 0.5 * k * et else f / k + 0.5 * et
+        return start_length / (1.0 + eps)
 
     def force(self, length: float, l0: float, rate: float = 0.0) -> float:
         """Tension [N] at ``length`` [m] (and lengthening rate ``rate`` [m/s]) for slack length ``l0`` [m]."""

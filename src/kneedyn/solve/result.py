@@ -11,7 +11,7 @@ import numpy as np
 import pandas as pd
 
 from ..errors import InputError, KneedynError
-from ..model.assembly import Elements, System, gravity_potential, kinetic_energy, strain_energy_history
+from ..model.assembly import Elements, System, damping_dissipation, gravity_potential, kinetic_energy, strain_energy_history
 from .status import Status
 
 METADATA_KEY = "kneedyn"
@@ -38,6 +38,8 @@ def table_layout(el: Elements) -> list[tuple[str, str]]:
     cols += [("KE", "J"), ("U_lig", "J")]
     if any(g != 0.0 for g in el.gravity):
         cols.append(("U_grav", "J"))
+    if any(f.law.rate_dependent for f in el.forces):
+        cols.append(("E_damp", "J"))
     cols += [("W_ext", "J"), ("iterations", "1")]
     return cols
 
@@ -82,6 +84,8 @@ def build_table(el: Elements, S: System, time: np.ndarray, Z, V, LF, LL, LR, IT,
     cols["U_lig"] = strain_energy_history(S, np.ascontiguousarray(LL))
     if S.has_gravity:
         cols["U_grav"] = gravity_potential(S, Z)
+    if S.has_rate:
+        cols["E_damp"] = damping_dissipation(S, cols["time"], LF, LL, LR)
     cols["W_ext"] = W
     cols["iterations"] = IT
     return pd.DataFrame(cols)
