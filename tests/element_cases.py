@@ -31,7 +31,8 @@ def paper_elements(model, law=LigamentLaw.QUADRATIC):
 def with_loads(model):
     el = paper_elements(model)
     extra = (BodyLoad("F_tt", RectangularPulse(25.0, 0.05), BodyLoadKind.FORCE, 0, (0.6, -0.8), (0.01, 0.15)),
-             BodyLoad("M_x", RectangularPulse(3.0, 0.05), BodyLoadKind.MOMENT, 0, (-1.0, 0.0)))
+             BodyLoad("M_x", RectangularPulse(3.0, 0.05), BodyLoadKind.MOMENT, 0, (-1.0, 0.0)),
+             BodyLoad("F_line", RectangularPulse(30.0, 0.05), BodyLoadKind.LINE, 0, point=(0.02, 0.17), femur=(0.08, 0.06)))
     return dataclasses.replace(el, loads=el.loads + extra)
 
 

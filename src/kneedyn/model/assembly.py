@@ -327,19 +327,19 @@ def add_force_elements(S, q, v, cs, Q, K, C, force, length, rate, with_tangent):
 
 
 @jit_inline
-def body_load_loop(S, cs, mags, Q, K, with_tangent):
+def body_load_loop(S, q, cs, mags, Q, K, with_tangent):
     """Every body load at its magnitude ``mags[k]``."""
     kind = S.ld_kind
     body = S.ld_body
     geom = S.ld_geom
     for k in range(kind.shape[0]):
-        add_body_load(kind[k], body[k], geom, k, mags[k], cs, Q, K, with_tangent)
+        add_body_load(kind[k], body[k], geom, k, mags[k], q, cs, Q, K, with_tangent)
 
 
 @jit_inline
-def add_loads(S, cs, mags, Q, K, with_tangent):
+def add_loads(S, q, cs, mags, Q, K, with_tangent):
     """Every body load at its magnitude ``mags[k]``, then gravity at each centre of mass."""
-    body_load_loop(S, cs, mags, Q, K, with_tangent)
+    body_load_loop(S, q, cs, mags, Q, K, with_tangent)
     if S.has_gravity:
         mass = S.mass
         grav = S.grav
@@ -388,7 +388,7 @@ def assemble(S, z, v, acc, mags, R, K, C, Q, cs, force, length, rate):
     body_trig(S, z, cs)
     add_force_elements(S, z, v, cs, Q, K, C, force, length, rate, True)
     add_contacts(S, z, cs, Q, R, K, True)
-    add_loads(S, cs, mags, Q, K, True)
+    add_loads(S, z, cs, mags, Q, K, True)
     mass = S.mass
     for i in range(nq):
         R[i] = mass[i] * acc[i] - Q[i]
@@ -411,7 +411,7 @@ def applied_forces(S, q, v, mags, Q, cs, force, length, rate):
     K = Q.reshape((1, -1))  # not written: no tangent
     body_trig(S, q, cs)
     add_force_elements(S, q, v, cs, Q, K, K, force, length, rate, False)
-    add_loads(S, cs, mags, Q, K, False)
+    add_loads(S, q, cs, mags, Q, K, False)
 
 
 @jit_inline
@@ -459,7 +459,7 @@ def load_forces(S, q, mags, Q, cs):
         Q[i] = 0.0
     K = Q.reshape((1, -1))  # not written: no tangent
     body_trig(S, q, cs)
-    body_load_loop(S, cs, mags, Q, K, False)
+    body_load_loop(S, q, cs, mags, Q, K, False)
 
 
 @jit_inline

@@ -200,6 +200,15 @@ def add_two_point(law, par, m, l0, ba, pax, pay, bb, pbx, pby, q, v, cs, Q, K, C
     F, dF, dFv = law_force(law, par, m, L, Ld, l0)
     if F == 0.0 and dF == 0.0 and dFv == 0.0:
         return F, L, Ld
+    add_tension(F, dF, dFv, ba, bb, rax, ray, rbx, rby, dx, dy, L, v, Q, K, C, with_tangent)
+    return F, L, Ld
+
+
+@jit_inline
+def add_tension(F, dF, dFv, ba, bb, rax, ray, rbx, rby, dx, dy, L, v, Q, K, C, with_tangent):
+    """A tension F [N] between the points of :func:`two_point_geometry`, with dF/dL and dF/dL':
+    its generalized forces into Q, -dQ/dq into K and -dQ/dq' into C (tendon and muscle lines
+    use it with their own F)."""
     ux = dx / L
     uy = dy / L
     fx = F * ux
@@ -215,7 +224,7 @@ def add_two_point(law, par, m, l0, ba, pax, pay, bb, pbx, pby, q, v, cs, Q, K, C
         Q[i + 1] -= fy
         Q[i + 2] -= rbx * fy - rby * fx
     if not with_tangent:
-        return F, L, Ld
+        return
     # df/dd = dF u u^T + F/L (I - u u^T); dd/dq_a = -(e_x, e_y, w x rho_a), dd/dq_b = +(...)
     g = F / L
     sxx = dF * ux * ux + g * (1.0 - ux * ux)
@@ -266,7 +275,6 @@ def add_two_point(law, par, m, l0, ba, pax, pay, bb, pbx, pby, q, v, cs, Q, K, C
                         dLd_dq -= w * (ux * rbx + uy * rby)
                 _add_along(ba, bb, rax, ray, rbx, rby, ux, uy, dFv * ud, C, 3 * bj + j)
                 _add_along(ba, bb, rax, ray, rbx, rby, ux, uy, dFv * dLd_dq, K, 3 * bj + j)
-    return F, L, Ld
 
 
 @jit

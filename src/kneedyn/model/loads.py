@@ -23,6 +23,7 @@ import numpy as np
 from .._jit import jit, jit_inline
 
 from ..errors import InputError
+from .ligaments import add_tension, two_point_geometry
 
 
 class LoadShape(IntEnum):
@@ -51,10 +52,11 @@ class BodyLoadKind(IntEnum):
 
     FORCE = 0  #: magnitude x body-fixed unit direction, through a body-fixed point
     MOMENT = 1  #: magnitude x sign (-1: positive extends, the paper's convention)
+    LINE = 2  #: magnitude pulling a body point toward a femur-fixed point (a tendon or muscle line)
 
 
 #: geometry row of a body load: (direction x', direction y', point x', point y') for a force,
-#: (sign, 0, 0, 0) for a moment
+#: (sign, 0, 0, 0) for a moment, (body point x', y', femur point x, y) for a line
 N_LOAD_GEOM = 4
 
 
@@ -300,9 +302,9 @@ def pulse(shape: str, amplitude: float, duration: float, decay: float = 4.73, st
 
 
 @jit_inline
-def add_body_load(kind, body, geom, k, mag, cs, Q, K, with_tangent):
-    """Add body load ``mag`` [N or N m] on ``body`` to Q, and -dQ/dq to K (``cs[b]``: cos and
-    sin of each body's rotation).
+def add_body_load(kind, body, geom, k, mag, q, cs, Q, K, with_tangent):
+    """Add body load ``mag`` [N or N m] on ``body`` to Q, and -dQ/dq to K (``q``: coordinates,
+    ``cs[b]``: cos and sin of each body's rotation).
 
     FORCE: f = mag T(theta) e' at the body point p' (e' = geom[k, 0:2], p' = geom[k, 2:4]),
     with the moment rho x f, rho = T(theta) p'; MOMENT: mag * geom[k, 0] about z.
@@ -310,6 +312,12 @@ def add_body_load(kind, body, geom, k, mag, cs, Q, K, with_tangent):
     b = 3 * body
     if kind == BodyLoadKind.MOMENT:
         Q[b + 2] += mag * geom[k, 0]
+        return
+    if kind == BodyLoadKind.LINE:
+        if mag != 0.0:
+            rax, ray, rbx, rby, dx, dy, L, _ = two_point_geometry(q, q, cs, body, geom[k, 0], geom[k, 1], -1, geom[k, 2],
+                                                                  geom[k, 3], False)
+            add_tension(mag, 0.0, 0.0, body, -1, rax, ray, rbx, rby, dx, dy, L, q, Q, K, K, with_tangent)
         return
     ca = cs[body, 0]
     sa = cs[body, 1]
@@ -347,7 +355,8 @@ class BodyLoad:
         which extends the knee for positive magnitudes); for a moment, (sign, 0) with sign -1:
         positive extends.
     point : (x', y') [m] point of application of a force in the body frame (default: the
-        centre of mass).
+        centre of mass); for a line, the body point that is pulled.
+    femur : (x, y) [m] for a line: the femur-fixed point the body point is pulled toward.
     """
 
     name: str
@@ -356,6 +365,7 @@ class BodyLoad:
     body: int = 0
     direction: tuple[float, float] = (-1.0, 0.0)
     point: tuple[float, float] = (0.0, 0.0)
+    femur: tuple[float, float] = (0.0, 0.0)
 
     def __post_init__(self) -> None:
         if not isinstance(self.history, Load):
@@ -364,8 +374,10 @@ class BodyLoad:
         object.__setattr__(self, "kind", BodyLoadKind(self.kind))
         d = tuple(float(v) for v in self.direction)
         p = tuple(float(v) for v in self.point)
-        if len(d) != 2 or len(p) != 2 or not all(math.isfinite(v) for v in (*d, *p)):
-            raise InputError(f"loads.{self.name}", "direction and point must be two finite numbers each.")
+        f = tuple(float(v) for v in self.femur)
+        if len(d) != 2 or len(p) != 2 or len(f) != 2 or not all(math.isfinite(v) for v in (*d, *p, *f)):
+            raise InputError(f"loads.{self.name}", "direction, point and femur must be two finite numbers each.")
+        object.__setattr__(self, "femur", f)
         if self.kind == BodyLoadKind.FORCE and abs(math.hypot(*d) - 1.0) > 1e-12:
             n = math.hypot(*d)
             if n == 0.0:
@@ -381,12 +393,16 @@ class BodyLoad:
     def geometry(self) -> np.ndarray:
         if self.kind == BodyLoadKind.MOMENT:
             return np.array([self.direction[0], 0.0, 0.0, 0.0])
+        if self.kind == BodyLoadKind.LINE:
+            return np.array([*self.point, *self.femur])
         return np.array([*self.direction, *self.point])
 
     def describe(self) -> dict:
         out = {"kind": self.kind.name.lower(), "body": self.body, **self.history.describe()}
         if self.kind == BodyLoadKind.FORCE:
             out.update(direction=list(self.direction), point_m=list(self.point))
+        elif self.kind == BodyLoadKind.LINE:
+            out.update(point_m=list(self.point), femur_m=list(self.femur))
         else:
             out.update(sign=self.direction[0])
         return out
