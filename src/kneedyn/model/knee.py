@@ -84,6 +84,7 @@ class KneeModel:
     ligaments: tuple[Ligament, ...]
     start: StartContact
     gravity: tuple[float, float] = (0.0, 0.0)
+    loads: tuple[BodyLoad, ...] = ()
     provenance: dict[str, Any] = field(default_factory=dict, compare=False, repr=False)
     citation: str = field(default="", compare=False, repr=False)
 
@@ -93,6 +94,10 @@ class KneeModel:
         if len(g) != 2 or not all(math.isfinite(v) for v in g):
             raise InputError("gravity.acceleration", f"gravity must be two finite numbers [gx, gy] in m/s^2, got {list(self.gravity)}.")
         object.__setattr__(self, "gravity", g)
+        object.__setattr__(self, "loads", tuple(self.loads))
+        for ld in self.loads:
+            if not isinstance(ld, BodyLoad):
+                raise InputError("loads", f"expected kneedyn.BodyLoad entries, got {type(ld).__name__}.")
         names = [lig.name for lig in self.ligaments]
         if len(set(names)) != len(names):
             raise InputError("ligaments", f"ligament names must be unique, got {names}.")
@@ -145,7 +150,7 @@ class KneeModel:
         return np.array([l.slack_from_start(float(L)) for l, L in zip(self.ligaments, start)])
 
     def elements(self, loads: Sequence[BodyLoad] = ()) -> Elements:
-        """The knee as element tables for the assembly, driven by ``loads``."""
+        """The knee as element tables for the assembly, driven by ``loads`` and the model's own."""
         x0, y0, alpha = self.start_pose()
         l0 = self.slack_lengths() if self.ligaments else np.zeros(0)
         return Elements(
@@ -156,7 +161,7 @@ class KneeModel:
                                   ("N", "xc", "xpc")),),
             forces=tuple(ForceElement(l.name, l.law, tuple(l.law_parameters()), 0, l.tibia, GROUND, l.femur, float(l0[k]))
                          for k, l in enumerate(self.ligaments)),
-            loads=tuple(loads),
+            loads=tuple(loads) + self.loads,
             gravity=self.gravity,
         )
 
@@ -209,5 +214,6 @@ class KneeModel:
             },
             "start": {"femur_x_m": self.start.femur_x, "tibia_x_m": self.start.tibia_x},
             "gravity_m_per_s2": list(self.gravity),
+            "loads": {ld.name: ld.describe() for ld in self.loads},
             "provenance": self.provenance,
         }

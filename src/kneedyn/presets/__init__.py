@@ -1,7 +1,11 @@
 """Presets: TOML model files with the provenance of every value.
 
 A model file has the sections ``[meta]``, ``[tibia]``, ``[femur_profile]``,
-``[tibia_profile]``, ``[start]`` and one ``[ligaments.<NAME>]`` table per ligament (any number).
+``[tibia_profile]``, ``[start]``, one ``[ligaments.<NAME>]`` table per ligament or fibre (any
+number; the keys depend on its ``law``, see :data:`LAW_KEYS`), optionally ``[gravity]
+acceleration = [gx, gy]`` (m/s^2, femur frame) and ``[[loads]]`` entries (``kind = "force" |
+"moment" | "line"``, ``shape = "rect" | "expsine" | "table"``, ...), which a separate loads file
+(:func:`load_loads`) may hold too.
 Each value is either a bare number/array in SI units or a table
 ``{ value = ..., unit = "...", status = "transcribed|reading|reconstructed|assumed|user",
 source = "..." }``; a ``unit``, when given, must be the SI unit the field expects. Unknown keys
@@ -20,6 +24,7 @@ from ..errors import InputError, input_error_from
 from ..tables import read_toml
 from ..model.knee import KneeModel, StartContact, Tibia
 from ..model.ligaments import Ligament, LigamentLaw
+from ..model.loads import SHAPES, BodyLoad, BodyLoadKind, LoadShape, TabulatedLoad, pulse
 from ..model.profiles import PolynomialProfile
 
 StatusWord = Literal["transcribed", "reading", "reconstructed", "assumed", "user"]
@@ -93,12 +98,73 @@ class StartSpec(_Section):
     tibia_x: QFloat
 
 
+#: the keys a ligament table may hold, per law (validated per law, the field named in the error)
+LAW_KEYS: dict[str, tuple[str, ...]] = {
+    LigamentLaw.QUADRATIC.key: ("stiffness", "tibia", "femur", "prestrain", "reference_force", "slack_length", "bundle"),
+    LigamentLaw.BLANKEVOORT1991.key: ("stiffness", "tibia", "femur", "reference_strain", "reference_force", "slack_length",
+                                      "transition_strain", "damping", "bundle"),
+}
+
+
 class LigamentSpec(_Section):
-    law: Literal["quadratic"] = "quadratic"
+    law: Literal[tuple(LAW_KEYS)] = LigamentLaw.QUADRATIC.key  # type: ignore[valid-type]
     stiffness: QFloat
     tibia: QPair
     femur: QPair
-    prestrain: QFloat = QFloat(value=0.0)
+    prestrain: QFloat | None = None
+    reference_strain: QFloat | None = None
+    reference_force: QFloat | None = None
+    slack_length: QFloat | None = None
+    transition_strain: QFloat | None = None
+    damping: QFloat | None = None
+    bundle: str | None = None
+
+    @model_validator(mode="after")
+    def _keys_of_the_law(self) -> "LigamentSpec":
+        allowed = LAW_KEYS[self.law]
+        for key in ("prestrain", "reference_strain", "reference_force", "slack_length", "transition_strain", "damping", "bundle"):
+            if getattr(self, key) is not None and key not in allowed:
+                raise ValueError(f"{key} is not a key of the {self.law} law (its keys: {', '.join(allowed)})")
+        given = [k for k in ("prestrain", "reference_strain", "reference_force", "slack_length") if getattr(self, k) is not None]
+        if len(given) > 1:
+            raise ValueError(f"give one of {', '.join(given)}: each sets the slack length")
+        return self
+
+
+class GravitySpec(_Section):
+    acceleration: QPair
+
+
+class LoadSpec(_Section):
+    """One ``[[loads]]`` entry: a time history applied to the tibia."""
+
+    name: str | None = None
+    kind: Literal[tuple(k.name.lower() for k in BodyLoadKind)] = BodyLoadKind.FORCE.name.lower()  # type: ignore[valid-type]
+    shape: Literal[tuple(k for k in SHAPES if k != LoadShape.NONE.key)] = LoadShape.RECT.key  # type: ignore[valid-type]
+    amplitude: QFloat | None = None
+    duration: QFloat | None = None
+    start: QFloat | None = None
+    decay: float = 4.73
+    file: QStr | None = None
+    direction: QPair | None = None
+    point: QPair | None = None
+    tibia: QPair | None = None
+    femur: QPair | None = None
+
+    @model_validator(mode="after")
+    def _keys_of_the_kind(self) -> "LoadSpec":
+        allowed = {"force": ("direction", "point"), "moment": (), "line": ("tibia", "femur")}[self.kind]
+        for key in ("direction", "point", "tibia", "femur"):
+            if getattr(self, key) is not None and key not in allowed:
+                raise ValueError(f"{key} is not a key of a {self.kind} load")
+        if self.kind == "line" and (self.tibia is None or self.femur is None):
+            raise ValueError("a line load needs tibia = [x', y'] and femur = [x, y] (m)")
+        if self.shape == LoadShape.TABLE.key:
+            if self.file is None or self.amplitude is not None or self.duration is not None:
+                raise ValueError("a table load gives file = \"...\" (time [s], value rows) and no amplitude or duration")
+        elif self.amplitude is None or self.duration is None or self.file is not None:
+            raise ValueError(f"a {self.shape} load needs amplitude and duration (and no file)")
+        return self
 
 
 class ModelSpec(_Section):
@@ -108,6 +174,14 @@ class ModelSpec(_Section):
     tibia_profile: ProfileSpec
     start: StartSpec
     ligaments: dict[str, LigamentSpec]
+    gravity: GravitySpec | None = None
+    loads: list[LoadSpec] = []
+
+
+class LoadsFileSpec(_Section):
+    """A separate loads file: ``[[loads]]`` entries only."""
+
+    loads: list[LoadSpec]
 
 
 #: the SI unit each quantity must be given in
@@ -115,8 +189,11 @@ UNITS: dict[str, str | None] = {
     "tibia.mass": "kg", "tibia.inertia": "kg m^2",
     "femur_profile.coefficients": "m^(1-k)", "femur_profile.domain": "m", "femur_profile.points": None,
     "tibia_profile.coefficients": "m^(1-k)", "tibia_profile.domain": "m", "tibia_profile.points": None,
-    "start.femur_x": "m", "start.tibia_x": "m",
-    "stiffness": "N/m^2", "tibia": "m", "femur": "m", "prestrain": "1",
+    "start.femur_x": "m", "start.tibia_x": "m", "gravity.acceleration": "m/s^2",
+    "stiffness": "N/m^2", "stiffness.blankevoort1991": "N", "tibia": "m", "femur": "m", "prestrain": "1",
+    "reference_strain": "1", "reference_force": "N", "slack_length": "m", "transition_strain": "1", "damping": "N s",
+    "load.amplitude.force": "N", "load.amplitude.line": "N", "load.amplitude.moment": "N m", "load.duration": "s",
+    "load.start": "s", "load.direction": "1", "load.point": "m", "load.tibia": "m", "load.femur": "m", "load.file": None,
 }
 
 
@@ -188,13 +265,76 @@ def model_from_dict(data: dict[str, Any], source: str = "") -> KneeModel:
     ligs = []
     for name, ls in spec.ligaments.items():
         base = f"ligaments.{name}"
+        law = LigamentLaw.from_key(ls.law)
+        stiff_key = "stiffness" if law == LigamentLaw.QUADRATIC else f"stiffness.{law.key}"
+        opt = {}
+        for key, attr in (("prestrain", "prestrain"), ("reference_strain", "prestrain"), ("reference_force", "reference_force"),
+                          ("slack_length", "slack_length"), ("transition_strain", "transition_strain"), ("damping", "damping")):
+            if getattr(ls, key) is not None:
+                opt[attr] = take(f"{base}.{key}", key, getattr(ls, key))
         ligs.append(Ligament(
             name=name,
-            stiffness=take(f"{base}.stiffness", "stiffness", ls.stiffness),
+            stiffness=take(f"{base}.stiffness", stiff_key, ls.stiffness),
             tibia=take(f"{base}.tibia", "tibia", ls.tibia),
             femur=take(f"{base}.femur", "femur", ls.femur),
-            prestrain=take(f"{base}.prestrain", "prestrain", ls.prestrain),
-            law=LigamentLaw[ls.law.upper()],
+            law=law, bundle=ls.bundle, **opt,
         ))
+    gravity = (0.0, 0.0)
+    if spec.gravity is not None:
+        gravity = tuple(take("gravity.acceleration", "gravity.acceleration", spec.gravity.acceleration))
+    loads = tuple(body_loads(spec.loads, take, source))
     return KneeModel(name=spec.meta.name, tibia=tibia, femur_profile=fem, tibia_profile=tib,
-                     ligaments=tuple(ligs), start=start, provenance=prov, citation=spec.meta.citation)
+                     ligaments=tuple(ligs), start=start, gravity=gravity, loads=loads, provenance=prov,
+                     citation=spec.meta.citation)
+
+
+def body_loads(specs: list[LoadSpec], take, source: str) -> list[BodyLoad]:
+    """The :class:`BodyLoad` s of ``[[loads]]`` entries (``take`` records units and provenance)."""
+    out = []
+    for k, ls in enumerate(specs):
+        base = f"loads.{k}"
+        name = ls.name or f"load{k}"
+        if ls.shape == LoadShape.TABLE.key:
+            csv = Path(take(f"{base}.file", "load.file", ls.file))
+            if not csv.is_absolute() and source:
+                csv = Path(source).parent / csv
+            history = TabulatedLoad.from_csv(csv)
+        else:
+            start = take(f"{base}.start", "load.start", ls.start) if ls.start is not None else 0.0
+            try:
+                history = pulse(ls.shape, take(f"{base}.amplitude", f"load.amplitude.{ls.kind}", ls.amplitude),
+                                take(f"{base}.duration", "load.duration", ls.duration), decay=ls.decay, start=start)
+            except InputError as exc:
+                raise InputError(f"{base}.{exc.field.split('.')[-1]}", str(exc).split(": ", 1)[1]) from None
+        kind = BodyLoadKind[ls.kind.upper()]
+        geo: dict[str, Any] = {}
+        if ls.direction is not None:
+            geo["direction"] = tuple(take(f"{base}.direction", "load.direction", ls.direction))
+        if ls.point is not None:
+            geo["point"] = tuple(take(f"{base}.point", "load.point", ls.point))
+        if ls.tibia is not None:
+            geo["point"] = tuple(take(f"{base}.tibia", "load.tibia", ls.tibia))
+        if ls.femur is not None:
+            geo["femur"] = tuple(take(f"{base}.femur", "load.femur", ls.femur))
+        if kind == BodyLoadKind.MOMENT:
+            geo["direction"] = (-1.0, 0.0)  # positive extends
+        try:
+            out.append(BodyLoad(name, history, kind, 0, **geo))
+        except InputError as exc:
+            raise InputError(f"{base}.{exc.field.split('.')[-1]}", str(exc).split(": ", 1)[1]) from None
+    return out
+
+
+def load_loads(path: str | Path) -> list[BodyLoad]:
+    """The loads of a separate loads file (``[[loads]]`` entries, as in a model file)."""
+    data = read_toml(path, "loads")
+    try:
+        spec = LoadsFileSpec.model_validate(data)
+    except ValidationError as exc:
+        raise input_error_from(exc, "loads", quantity_paths=True) from None
+
+    def take(field: str, key: str, q: _Quantity):
+        _check_unit(field, key, q)
+        return q.value
+
+    return body_loads(spec.loads, take, str(path))

@@ -3,7 +3,8 @@
 For each case the Newmark run (the paper's protocol: until -6 deg, the turning point or t_end)
 is compared, on its own time grid, with the minimal-coordinate reference
 (:mod:`kneedyn.solve.reference`); the observed order comes from runs at dt, dt/2 and dt/4; the
-energy error is max |W_ext - KE - U_lig| / max |W_ext| of the Newmark run.
+energy error is max |W_ext - KE - U_lig - U_grav - E_damp| / max |W_ext| of the Newmark run (the
+stored and dissipated energies the model has: gravity and damping when present).
 """
 
 from __future__ import annotations
@@ -36,7 +37,16 @@ class Tolerances:
     force_rel: float = 2e-3  #: max |dF| / peak F, contact and ligament forces
     order_min: float = 1.9
     order_max: float = 2.1
-    energy_rel: float = 1e-4  #: max |W_ext - KE - U_lig| / max |W_ext|
+    energy_rel: float = 1e-4  #: max |W_ext - KE - U_lig - U_grav - E_damp| / max |W_ext|
+
+
+def energy_accounted(t) -> np.ndarray:
+    """KE + U_lig (+ U_grav + E_damp where the model has them) [J], what W_ext must equal."""
+    e = t["KE"] + t["U_lig"]
+    for col in ("U_grav", "E_damp"):
+        if col in t:
+            e = e + t[col]
+    return e.to_numpy()
 
 
 def verify_cases(quick: bool = False) -> list[tuple[str, Load]]:
@@ -87,7 +97,7 @@ def verify_case(model: KneeModel, name: str, load: Load, dt: float = 1e-4, t_end
         "d_Flig_rel": (max(dlig.values()) / peak_lig) if dlig else 0.0,
         "worst_ligament": max(dlig, key=dlig.get)[2:] if dlig else "",
         "order": observed_order(model, load, dt, t_end),
-        "energy_rel": float(np.abs(t["W_ext"] - t["KE"] - t["U_lig"]).max() / w_ext) if w_ext > 0 else 0.0,
+        "energy_rel": float(np.abs(t["W_ext"] - energy_accounted(t)).max() / w_ext) if w_ext > 0 else 0.0,
         "wall_newmark_s": w1 - w0,
         "wall_reference_s": w2 - w1,
     }
