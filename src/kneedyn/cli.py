@@ -113,6 +113,9 @@ def run(
     amplitude: Annotated[float, typer.Option(help="Pulse amplitude A [N]; positive extends.")] = 60.0,
     duration: Annotated[float, typer.Option(help="Pulse duration t0 [s].")] = 0.05,
     pulse_file: Annotated[Optional[Path], typer.Option(help="CSV of (time [s], force [N]) for --pulse table.")] = None,
+    moment_amplitude: Annotated[float, typer.Option(help="Moment amplitude [N m], same shape as the force; positive extends.")] = 0.0,
+    moment_duration: Annotated[Optional[float], typer.Option(help="Moment duration [s] (default: the force's --duration).")] = None,
+    loads_file: Annotated[Optional[Path], typer.Option("--loads", help="TOML file of [[loads]] (force, moment, line) added to the run.")] = None,
     t_end: Annotated[float, typer.Option(help="End time [s].")] = 0.6,
     dt: Annotated[float, typer.Option(help="Time step [s].")] = 1e-4,
     stop_flexion: Annotated[float, typer.Option(help="Stop when flexion reaches this [deg] (-6: 6 deg hyperextension).")] = -6.0,
@@ -127,12 +130,22 @@ def run(
 
     knee = resolve_model(preset, model)
     force = make_load(pulse, amplitude, duration, pulse_file)
+    moment = None
+    if moment_amplitude != 0.0:
+        if pulse.value not in ("rect", "expsine"):
+            raise KneedynError("--moment-amplitude: the moment takes the force's pulse shape, so --pulse must be rect or expsine.")
+        moment = make_load(pulse, moment_amplitude, moment_duration if moment_duration is not None else duration, None)
+    extra = []
+    if loads_file is not None:
+        from .presets import load_loads
+
+        extra = load_loads(loads_file)
     if plot is not None and plot.suffix.lower() not in (".png", ".svg", ".pdf"):
         raise KneedynError(f"--plot: the figure must end in .png, .svg or .pdf, got {plot.name!r}.")
     if out_file is not None and out_file.suffix.lower() not in (".csv", ".parquet", ".pq", ".mot"):
         raise KneedynError(f"--out: the output file must end in .csv, .parquet or .mot (OpenSim), got {out_file.name!r}.")
     try:
-        result = simulate(knee, force=force, t_end=t_end, dt=dt, stop_flexion_deg=stop_flexion,
+        result = simulate(knee, force=force, moment=moment, loads=extra, t_end=t_end, dt=dt, stop_flexion_deg=stop_flexion,
                           stop_at_turning_point=stop_at_turning, unilateral=unilateral)
         failed = None
     except SimulationFailed as exc:

@@ -131,6 +131,7 @@ def simulate_reference(
     *,
     t_end: float = 0.6,
     t_eval: np.ndarray | None = None,
+    loads: tuple = (),
     method: str = "DOP853",
     rtol: float = 1e-11,
     atol: float = 1e-13,
@@ -138,13 +139,15 @@ def simulate_reference(
     """Integrate the minimal-coordinate equations from rest; returns a :class:`Result`.
 
     ``t_eval`` [s] are the output times (default: every 1e-4 s); output comes from the
-    integrator's dense output. The integration restarts at every load breakpoint.
+    integrator's dense output. The integration restarts at every load breakpoint. ``loads``:
+    further body loads, as for :func:`kneedyn.simulate`.
     """
     from .result import Result, build_table
 
     force = force if force is not None else ZeroLoad()
     moment = moment if moment is not None else ZeroLoad()
-    el = model.elements((paper_force(force), paper_moment(moment)))
+    loads = tuple(loads)
+    el = model.elements((paper_force(force), paper_moment(moment), *loads))
     if len(el.bodies) != 1 or len(el.contacts) != 1 or el.contacts[0].law != ContactLaw.RIGID:
         raise InputError("model", "the minimal-coordinate reference covers one body in rigid contact with the femur.")
     from ..model.assembly import build_system
@@ -156,7 +159,7 @@ def simulate_reference(
         t_eval = np.arange(int(round(t_end / 1e-4)) + 1) * 1e-4
     t_eval = np.asarray(t_eval, dtype=float)
     t_end = float(t_eval[-1])
-    cuts = sorted({0.0, t_end, *[b for ld in (force, moment) for b in ld.breakpoints() if 0.0 < b < t_end]})
+    cuts = sorted({0.0, t_end, *[b for ld in el.loads for b in ld.history.breakpoints() if 0.0 < b < t_end]})
     y = np.array([model.start.femur_x, model.start.tibia_x, 0.0, 0.0, 0.0])
     states = np.empty((t_eval.size, 5))
     wall = time.perf_counter()

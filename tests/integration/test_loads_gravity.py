@@ -1,0 +1,73 @@
+"""Gravity, combined force and moment, and loads anywhere: Newmark against the independent
+reference (which shares only the applied-force elements), to the verify tolerance 0.005 deg."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import kneedyn
+from kneedyn.model.loads import BodyLoadKind
+from kneedyn.solve.reference import simulate_reference
+
+LOADS = (
+    kneedyn.BodyLoad("F_tub", kneedyn.RectangularPulse(30.0, 0.05), point=(0.02, 0.17)),
+    kneedyn.BodyLoad("F_line", kneedyn.ExpSinePulse(40.0, 0.1), BodyLoadKind.LINE, point=(0.02, 0.17), femur=(0.08, 0.06)),
+)
+
+
+def _compare(model, t_end=0.25, **kw):
+    res = kneedyn.simulate(model, t_end=t_end, stop_flexion_deg=None, **kw)
+    ref = simulate_reference(model, t_eval=res.table["time"].to_numpy(), **kw)
+    d = np.abs(res.table["flexion"] - ref.table["flexion"]).max()
+    span = np.ptp(res.table["flexion"])
+    return d, span, res
+
+
+@pytest.mark.parametrize("g", [(0.0, -9.81), (-9.81, 0.0), (6.9, -6.9)])
+def test_gravity_without_a_pulse_agrees_with_the_reference(paper_model, g):
+    d, span, res = _compare(paper_model.replace(gravity=g))
+    assert span > 0.5  # gravity moves the knee
+    assert d <= 0.005
+    t = res.table
+    assert np.abs(t["W_ext"]).max() == 0.0  # no external load: gravity is potential energy
+    assert np.abs(t["KE"] + t["U_lig"] + t["U_grav"]).max() <= 1e-4 * np.abs(t["U_grav"]).max()
+
+
+def test_combined_force_and_moment_agree_with_the_reference(paper_model):
+    d, span, res = _compare(paper_model, force=kneedyn.RectangularPulse(60.0, 0.05), moment=kneedyn.RectangularPulse(3.0, 0.05))
+    assert span > 5 and d <= 0.005
+    assert res.table["M_ext"].max() == 3.0
+
+
+def test_loads_anywhere_agree_with_the_reference(paper_model):
+    d, span, res = _compare(paper_model, loads=LOADS)
+    assert span > 1 and d <= 0.005
+    assert {"F_tub", "F_line"} <= set(res.table.columns)
+
+
+def test_damped_blankevoort_preset_agrees_with_the_reference():
+    model = kneedyn.load_preset("moeinzadeh1983-blankevoort")
+    d, span, res = _compare(model, force=kneedyn.ExpSinePulse(60.0, 0.05), t_end=0.3)
+    assert span > 5 and d <= 0.005
+    assert res.table["E_damp"].iloc[-1] > 0.0 and (np.diff(res.table["E_damp"]) >= 0).all()
+
+
+def test_cli_combined_force_and_moment_and_loads_file(tmp_path):
+    from typer.testing import CliRunner
+
+    from kneedyn.cli import app
+
+    loads = tmp_path / "loads.toml"
+    loads.write_text('[[loads]]\nname = "F_line"\nkind = "line"\nshape = "rect"\namplitude = 40.0\nduration = 0.05\n'
+                     'tibia = [0.02, 0.17]\nfemur = [0.08, 0.06]\n')
+    out = tmp_path / "run.parquet"
+    r = CliRunner().invoke(app, ["run", "--moment-amplitude", "3", "--moment-duration", "0.05", "--loads", str(loads),
+                                 "--t-end", "0.2", "--out", str(out)])
+    assert r.exit_code == 0, r.output
+    t = kneedyn.read_result(out).table
+    assert t["M_ext"].max() == 3.0 and t["F_line"].max() == 40.0
+    bad = tmp_path / "bad.toml"
+    bad.write_text('[[loads]]\nkind = "moment"\nshape = "rect"\namplitude = 1.0\nduration = 0.05\npoint = [0, 0]\n')
+    r = CliRunner().invoke(app, ["run", "--loads", str(bad)])
+    assert r.exit_code == 2 and "point is not a key of a moment load" in r.output
