@@ -71,3 +71,24 @@ def test_cli_combined_force_and_moment_and_loads_file(tmp_path):
     bad.write_text('[[loads]]\nkind = "moment"\nshape = "rect"\namplitude = 1.0\nduration = 0.05\npoint = [0, 0]\n')
     r = CliRunner().invoke(app, ["run", "--loads", str(bad)])
     assert r.exit_code == 2 and "point is not a key of a moment load" in r.output
+
+
+def test_fibre_bundle_is_the_sum_of_its_fibres(paper_model):
+    """AC as two fibres (half the stiffness each, attachments 2 mm apart): F_AC = F_ACa + F_ACp."""
+    import dataclasses
+
+    ligs = []
+    for lig in paper_model.ligaments:
+        if lig.name != "AC":
+            ligs.append(lig)
+            continue
+        for suffix, dx in (("a", -0.001), ("p", 0.001)):
+            ligs.append(dataclasses.replace(lig, name=f"AC{suffix}", stiffness=lig.stiffness / 2, bundle="AC",
+                                            tibia=(lig.tibia[0] + dx, lig.tibia[1])))
+    res = kneedyn.simulate(paper_model.replace(ligaments=tuple(ligs)), force=kneedyn.RectangularPulse(60.0, 0.05), t_end=0.2)
+    t = res.table
+    np.testing.assert_allclose(t["F_AC"], t["F_ACa"] + t["F_ACp"], rtol=0, atol=1e-12)
+    assert t["F_AC"].max() > 100.0
+    with pytest.raises(kneedyn.InputError, match="collide"):
+        paper_model.replace(ligaments=tuple(dataclasses.replace(lig, bundle="AC") if lig.name == "PC" else lig
+                                            for lig in paper_model.ligaments))

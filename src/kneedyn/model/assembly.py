@@ -106,6 +106,7 @@ class ForceElement:
     body_b: int
     point_b: tuple[float, float]
     slack_length: float
+    bundle: str | None = None  #: the ligament this fibre belongs to (result column F_<bundle>)
 
 
 @dataclass(frozen=True)
@@ -118,6 +119,14 @@ class Elements:
     forces: tuple[ForceElement, ...]
     loads: tuple[BodyLoad, ...]
     gravity: tuple[float, float] = (0.0, 0.0)
+
+    def bundles(self) -> dict[str, list[int]]:
+        """Bundle name -> indices of its fibres, in order of first appearance."""
+        out: dict[str, list[int]] = {}
+        for k, f in enumerate(self.forces):
+            if f.bundle:
+                out.setdefault(f.bundle, []).append(k)
+        return out
 
     @property
     def n_coordinates(self) -> int:

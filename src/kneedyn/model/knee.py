@@ -101,6 +101,10 @@ class KneeModel:
         names = [lig.name for lig in self.ligaments]
         if len(set(names)) != len(names):
             raise InputError("ligaments", f"ligament names must be unique, got {names}.")
+        for lig in self.ligaments:
+            if lig.bundle in names:
+                raise InputError(f"ligaments.{lig.name}.bundle", f"bundle {lig.bundle!r} is also a ligament's name; the "
+                                 f"columns F_<name> and F_<bundle> would collide.")
         self._check_start()
 
     def replace(self, **changes: Any) -> "KneeModel":
@@ -159,8 +163,8 @@ class KneeModel:
             profiles=(AttachedProfile("femur", GROUND, self.femur_profile), AttachedProfile("tibia", 0, self.tibia_profile)),
             contacts=(ContactPair("tibiofemoral", ContactLaw.RIGID, (0, 1), (self.start.femur_x, self.start.tibia_x),
                                   ("N", "xc", "xpc")),),
-            forces=tuple(ForceElement(l.name, l.law, tuple(l.law_parameters()), 0, l.tibia, GROUND, l.femur, float(l0[k]))
-                         for k, l in enumerate(self.ligaments)),
+            forces=tuple(ForceElement(l.name, l.law, tuple(l.law_parameters()), 0, l.tibia, GROUND, l.femur, float(l0[k]),
+                                      l.bundle) for k, l in enumerate(self.ligaments)),
             loads=tuple(loads) + self.loads,
             gravity=self.gravity,
         )

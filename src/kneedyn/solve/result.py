@@ -35,6 +35,7 @@ def table_layout(el: Elements) -> list[tuple[str, str]]:
     cols += [(ld.name, ld.unit) for ld in el.loads]
     for f in el.forces:
         cols += [(f"F_{f.name}", "N"), (f"L_{f.name}", "m"), (f"dL_{f.name}", "m"), (f"Ldot_{f.name}", "m/s")]
+    cols += [(f"F_{b}", "N") for b in el.bundles()]
     cols += [("KE", "J"), ("U_lig", "J")]
     if any(g != 0.0 for g in el.gravity):
         cols.append(("U_grav", "J"))
@@ -80,6 +81,8 @@ def build_table(el: Elements, S: System, time: np.ndarray, Z, V, LF, LL, LR, IT,
         cols[f"L_{f.name}"] = LL[:, k]
         cols[f"dL_{f.name}"] = LL[:, k] - f.slack_length
         cols[f"Ldot_{f.name}"] = LR[:, k]
+    for b, idx in el.bundles().items():
+        cols[f"F_{b}"] = LF[:, idx].sum(axis=1)
     cols["KE"] = kinetic_energy(S, V)
     cols["U_lig"] = strain_energy_history(S, np.ascontiguousarray(LL))
     if S.has_gravity:
