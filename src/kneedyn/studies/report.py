@@ -111,7 +111,7 @@ def _markdown(model, rows, params, summary, figs) -> str:
               "## Parameters and their provenance", "", "| parameter | value | unit | status | source |", "|---|---|---|---|---|"]
     for p in params:
         lines.append(f"| {p['parameter']} | {_fmt(p['value'])} | {p['unit']} | {p['status']} | {p['source']} |")
-    lines += ["", "## References", "", f"- {PAPER}", "- Model data sheet (`shared/model-data.md`): transcriptions, readings and reconstructions.", ""]
+    lines += ["", "## References", "", f"- {PAPER}", "- kneedyn data sheet (`docs/data-sheet.md` in the kneedyn repository): every value with its status and source.", ""]
     return "\n".join(lines)
 
 
