@@ -101,3 +101,37 @@ def test_verify_fails_on_a_model_that_is_too_stiff_for_the_step(tmp_path):
     res = CliRunner().invoke(app, ["verify", "--quick", "--json", "--model", str(f)])
     assert res.exit_code == 1
     assert not json.loads(res.output)["passed"]
+
+
+def test_blankevoort_spring_closed_form():
+    """The sliding cap on a blankevoort1991 spring (no damping): toe region and linear part.
+
+    M s'' = A - F(s) with F the spring; energy gives A s_max = U(s_max) (a root found by brentq)
+    and the time to it t* = integral ds / sqrt(2 (A s - U(s)) / M) (quadrature), U the spring's
+    closed-form energy: l0 k e^3 / (6 e_t) in the toe, l0 k (e_t^2/6 + (e^2 - e_t^2)/2 - e_t (e - e_t)/2)
+    above it. Newmark at dt = 1e-5 and the reference against both.
+    """
+    from scipy.optimize import brentq
+
+    k, et, l0 = 2000.0, 0.06, D
+
+    def energy(s):
+        e = s / l0
+        return l0 * k * e**3 / (6 * et) if e < et else l0 * k * (et**2 / 6 + 0.5 * (e**2 - et**2) - 0.5 * et * (e - et))
+
+    s_max = brentq(lambda s: A * s - energy(s), 1e-4, 0.5 * l0)
+    t_star, _ = quad(lambda s: 1.0 / math.sqrt(2.0 * (A * s - energy(s)) / M), 0.0, s_max, limit=400,
+                     points=[et * l0])
+    base = sliding_block()
+    lig = kneedyn.Ligament("S", k, tibia=(0.0, 0.0), femur=(-D, H), law=kneedyn.LigamentLaw.BLANKEVOORT1991,
+                           transition_strain=et)
+    model = base.replace(ligaments=(lig,))
+    load = kneedyn.RectangularPulse(A, 1.0)
+    assert s_max / l0 > 2 * et  # the motion crosses into the linear part
+    ref = simulate_reference(model, force=load, t_eval=np.linspace(0.0, 2 * t_star, 40001)).table
+    nm = kneedyn.simulate(model, force=load, t_end=2 * t_star, dt=1e-5).table
+    for t, rel, atol_t in ((ref, 1e-8, 1.5 * 2 * t_star / 40000), (nm, 1e-4, 2e-5)):
+        s = t["dL_S"].to_numpy()
+        i = int(s.argmax())
+        assert s[i] == pytest.approx(s_max, rel=rel)
+        assert t["time"].iloc[i] == pytest.approx(t_star, abs=atol_t)
