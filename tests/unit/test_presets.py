@@ -74,3 +74,48 @@ def test_any_number_of_ligaments(paper_model):
     two = paper_model.replace(ligaments=paper_model.ligaments[2:])
     r = kneedyn.simulate(two, force=kneedyn.RectangularPulse(60.0, 0.05), t_end=0.05)
     assert [c for c in r.table.columns if c.startswith("F_")] == ["F_ext", "F_AC", "F_PC"]
+
+
+@pytest.mark.parametrize("name", ALL_PRESETS)
+def test_every_value_of_every_preset_has_a_status_and_source(name):
+    model = kneedyn.load_preset(name)
+    for path, prov in model.provenance.items():
+        assert prov["status"] in {"transcribed", "reading", "reconstructed", "assumed"}, path
+        assert len(prov["source"]) > 5, path
+
+
+@pytest.mark.parametrize("change,field", [
+    ({"transition_strain": 0.06}, "transition_strain is not a key of the quadratic law"),
+    ({"law": "blankevoort1991", "prestrain": 0.0}, "prestrain is not a key of the blankevoort1991 law"),
+    ({"law": "blankevoort1991", "stiffness": {"value": 5000.0, "unit": "N/m^2"}}, "give the value in N"),
+    ({"law": "blankevoort1991", "stiffness": 5000.0, "reference_strain": 0.0, "slack_length": 0.03}, "give one of"),
+    ({"law": "blankevoort9"}, "ligaments.AC.law"),
+])
+def test_ligament_keys_are_validated_per_law(change, field):
+    d = paper_dict()
+    d["ligaments"]["AC"].pop("prestrain")
+    d["ligaments"]["AC"].update(change)
+    with pytest.raises(InputError, match=field):
+        model_from_dict(d)
+
+
+def test_gravity_and_loads_tables_in_a_model_file():
+    d = paper_dict()
+    d["gravity"] = {"acceleration": {"value": [0.0, -9.81], "unit": "m/s^2", "status": "assumed", "source": "upright"}}
+    d["loads"] = [{"name": "F_line", "kind": "line", "shape": "rect", "amplitude": 20.0, "duration": 0.05,
+                   "tibia": [0.02, 0.17], "femur": [0.08, 0.06]},
+                  {"kind": "moment", "shape": "expsine", "amplitude": 2.0, "duration": 0.1}]
+    model = model_from_dict(d)
+    assert model.gravity == (0.0, -9.81) and [ld.name for ld in model.loads] == ["F_line", "load1"]
+    t = kneedyn.simulate(model, t_end=0.02).table
+    assert {"F_line", "load1", "U_grav"} <= set(t.columns)
+    d["loads"][1]["direction"] = [1.0, 0.0]
+    with pytest.raises(InputError, match="direction is not a key of a moment load"):
+        model_from_dict(d)
+
+
+def test_the_cli_pulse_shapes_are_the_registry():
+    from kneedyn.cli import PulseShape
+    from kneedyn.model.loads import SHAPES
+
+    assert {p.value for p in PulseShape} == set(SHAPES)
