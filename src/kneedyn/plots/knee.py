@@ -12,6 +12,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ..atomic import write_with
+
 from ..model.knee import KneeModel, tibia_to_femur
 from .style import ligament_color, style
 
@@ -139,6 +141,6 @@ def animate(model: KneeModel, table, path: str | Path, fps: int = 20, slow_motio
 
         anim = FuncAnimation(fig, frame, frames=idx, blit=False)
         path = Path(path)
-        anim.save(path, writer=PillowWriter(fps=fps))
+        write_with(path, lambda tmp: anim.save(tmp, writer=PillowWriter(fps=fps)))
         plt.close(fig)
     return path

@@ -47,10 +47,12 @@ def save(fig, stem, formats=("png", "svg")) -> list:
     """Write ``stem.png`` and ``stem.svg`` (reproducibly: no timestamps in the metadata)."""
     from pathlib import Path
 
+    from ..atomic import write_with
+
     paths = []
     for fmt in formats:
         p = Path(f"{stem}.{fmt}")
         meta = {"Software": None} if fmt == "png" else {"Date": None, "Creator": None}
-        fig.savefig(p, format=fmt, bbox_inches="tight", metadata=meta)
+        write_with(p, lambda tmp, fmt=fmt, meta=meta: fig.savefig(tmp, format=fmt, bbox_inches="tight", metadata=meta))
         paths.append(p)
     return paths

@@ -10,6 +10,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from ..atomic import write_text, write_with
 from ..errors import InputError, KneedynError
 from ..model.assembly import Elements, System, damping_dissipation, gravity_potential, kinetic_energy, strain_energy_history
 from .status import Status
@@ -161,12 +162,12 @@ class Result:
                          self.metadata.get("turning_point"))
 
     def save(self, path: str | Path) -> Path:
-        """Write the table and metadata to ``.csv`` (metadata as a JSON comment line) or ``.parquet``."""
+        """Write the table to ``.csv`` (a plain table, with its metadata in ``<name>.json``
+        beside it), ``.parquet`` (metadata in the schema) or ``.mot`` (OpenSim), atomically."""
         path = Path(path)
         suffix = path.suffix.lower()
         if suffix not in (".csv", ".parquet", ".pq", ".mot"):
             raise InputError("--out", f"the output file must end in .csv, .parquet or .mot, got {path.name!r}.")
-        path.parent.mkdir(parents=True, exist_ok=True)
         if suffix == ".mot":
             write_mot(self, path)
         elif suffix == ".csv":
@@ -190,55 +191,86 @@ def write_mot(result: "Result", path: Path) -> Path:
         cols[f"{name}_force"] = t[f"F_{name}"]
     df = pd.DataFrame(cols)
     meta = result.metadata
-    with Path(path).open("w", newline="\n") as fh:
-        fh.write(f"kneedyn_{meta['model']['name']}\n")
-        fh.write("version=1\n")
-        fh.write(f"nRows={len(df)}\n")
-        fh.write(f"nColumns={df.shape[1]}\n")
-        fh.write("inDegrees=yes\n")
-        fh.write(f"kneedyn {meta.get('version', '')}: knee_angle = -flexion (OpenSim's knee flexion about +Z is negative); "
-                 "lengths in m, forces in N, femur frame of Moeinzadeh et al. (1983)\n")
-        fh.write("endheader\n")
-        df.to_csv(fh, sep="\t", index=False, float_format="%.10g", lineterminator="\n")
-    return Path(path)
+
+    def write(tmp: Path) -> None:
+        with tmp.open("w", newline="\n") as fh:
+            fh.write(f"kneedyn_{meta['model']['name']}\n")
+            fh.write("version=1\n")
+            fh.write(f"nRows={len(df)}\n")
+            fh.write(f"nColumns={df.shape[1]}\n")
+            fh.write("inDegrees=yes\n")
+            fh.write(f"kneedyn {meta.get('version', '')}: knee_angle = -flexion (OpenSim's knee flexion about +Z is negative); "
+                     "lengths in m, forces in N, femur frame of Moeinzadeh et al. (1983)\n")
+            fh.write("endheader\n")
+            df.to_csv(fh, sep="\t", index=False, float_format="%.10g", lineterminator="\n")
+
+    return write_with(path, write)
 
 
 def _meta_json(metadata: dict[str, Any]) -> str:
     return json.dumps(metadata, sort_keys=True, default=_json_default)
 
 
+def _with_layout(df: pd.DataFrame, metadata: dict[str, Any]) -> dict[str, Any]:
+    """The metadata plus what a reader checks the table against (rows, columns, last row)."""
+    last = {c: (float(df[c].iloc[-1]) if len(df) and pd.api.types.is_numeric_dtype(df[c]) else None) for c in df.columns[:1]}
+    return {**metadata, "table": {"rows": int(len(df)), "columns": list(map(str, df.columns)), "first_column_last_value": last}}
+
+
+def sidecar(path: str | Path) -> Path:
+    """The JSON file holding a CSV result's metadata: ``run.csv`` -> ``run.json``."""
+    return Path(path).with_suffix(".json")
+
+
 def write_csv(df: pd.DataFrame, path: Path, metadata: dict[str, Any], float_format: str = "%.6g") -> Path:
-    """CSV whose first line is ``# kneedyn: <metadata JSON>`` (``pandas.read_csv(comment="#")`` skips it)."""
-    with Path(path).open("w", newline="") as fh:
-        fh.write(f"# {METADATA_KEY}: {_meta_json(metadata)}\n")
-        df.to_csv(fh, index=False, float_format=float_format)
+    """A plain CSV table (header row first; any tool reads it as it is) and its metadata as JSON
+    beside it (``<name>.json``), both written atomically, the table first."""
+    meta = _with_layout(df, metadata)
+    write_with(path, lambda tmp: df.to_csv(tmp, index=False, float_format=float_format))
+    write_text(sidecar(path), json.dumps(meta, indent=1, sort_keys=True, default=_json_default) + "\n")
     return Path(path)
 
 
 def write_parquet(df: pd.DataFrame, path: Path, metadata: dict[str, Any]) -> Path:
-    """Parquet with the metadata JSON under the schema key ``kneedyn`` (pandas' own key kept)."""
+    """Parquet with the metadata JSON under the schema key ``kneedyn`` (pandas' own key kept), atomically."""
     import pyarrow as pa
     import pyarrow.parquet as pq
 
     tab = pa.Table.from_pandas(df, preserve_index=False)
-    tab = tab.replace_schema_metadata({**(tab.schema.metadata or {}), METADATA_KEY.encode(): _meta_json(metadata).encode()})
-    pq.write_table(tab, path)
-    return Path(path)
+    meta = _with_layout(df, metadata)
+    tab = tab.replace_schema_metadata({**(tab.schema.metadata or {}), METADATA_KEY.encode(): _meta_json(meta).encode()})
+    return write_with(path, lambda tmp: pq.write_table(tab, tmp))
 
 
 def read_metadata(path: str | Path) -> dict[str, Any]:
-    """The metadata of a CSV or Parquet file written by kneedyn."""
+    """The metadata of a CSV (its JSON sidecar, or an older file's first comment line) or Parquet
+    file written by kneedyn."""
     path = Path(path)
+    if not path.is_file():
+        raise InputError(str(path), "the file does not exist." if not path.exists() else "this is a directory, not a file.")
     if path.suffix.lower() == ".csv":
-        with path.open() as fh:
-            first = fh.readline()
+        side = sidecar(path)
+        if side.is_file():
+            try:
+                return json.loads(side.read_text())
+            except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+                raise InputError(str(side), f"the metadata file is not valid JSON ({exc}).") from None
+        try:
+            with path.open() as fh:
+                first = fh.readline()
+        except UnicodeDecodeError:
+            raise InputError(str(path), "not a kneedyn file (not text).") from None
         prefix = f"# {METADATA_KEY}: "
         if not first.startswith(prefix):
-            raise InputError(str(path), "not a kneedyn file (no metadata line).")
+            raise InputError(str(path), f"not a kneedyn result (no metadata: {side.name} is missing).")
         return json.loads(first[len(prefix):])
+    import pyarrow as pa
     import pyarrow.parquet as pq
 
-    raw = (pq.read_schema(path).metadata or {}).get(METADATA_KEY.encode())
+    try:
+        raw = (pq.read_schema(path).metadata or {}).get(METADATA_KEY.encode())
+    except (pa.ArrowInvalid, OSError) as exc:
+        raise InputError(str(path), f"not a readable Parquet file ({exc}).") from None
     if raw is None:
         raise InputError(str(path), "not a kneedyn file (no metadata).")
     return json.loads(raw)
@@ -284,10 +316,32 @@ def _json_default(obj: Any) -> Any:
 
 
 def read_result(path: str | Path) -> Result:
-    """Read a file written by :meth:`Result.save`."""
+    """Read a file written by :meth:`Result.save`; refuse a table that disagrees with its
+    metadata (fewer rows, other columns, another last row: a truncated or edited file)."""
+    import pyarrow as pa
+
     path = Path(path)
     meta = read_metadata(path)
-    table = pd.read_csv(path, comment="#") if path.suffix.lower() == ".csv" else pd.read_parquet(path)
+    if "model" not in meta:
+        raise InputError(str(path), "not a kneedyn run result (its metadata has no model; a sweep part or a report table?).")
+    try:
+        if path.suffix.lower() == ".csv":
+            table = pd.read_csv(path, comment="#")
+        else:
+            table = pd.read_parquet(path)
+    except (pa.ArrowInvalid, OSError, pd.errors.ParserError, UnicodeDecodeError, ValueError) as exc:
+        raise InputError(str(path), f"the table cannot be read ({exc}).") from None
+    layout = meta.get("table")
+    if layout is not None:
+        if len(table) != layout["rows"] or list(table.columns) != layout["columns"]:
+            raise InputError(str(path), f"the table has {len(table)} rows and {table.shape[1]} columns but its metadata records "
+                             f"{layout['rows']} and {len(layout['columns'])}: the file is truncated or was edited.")
+        for col, last in layout.get("first_column_last_value", {}).items():
+            if last is not None and len(table) and abs(float(table[col].iloc[-1]) - last) > 1e-9 * max(1.0, abs(last)):
+                raise InputError(str(path), f"the last row ({col} = {table[col].iloc[-1]}) is not the one recorded ({last}).")
+    bad = [c for c in table.columns if not pd.api.types.is_numeric_dtype(table[c])]
+    if bad:
+        raise InputError(str(path), f"column {bad[0]!r} holds values that are not numbers.")
     return Result(table=table, metadata=meta)
 
 

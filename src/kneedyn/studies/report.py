@@ -12,6 +12,7 @@ import pandas as pd
 
 from .._version import __version__
 from ..model.knee import KneeModel
+from ..atomic import write_text
 from ..solve.result import write_csv
 from .paper import paper_cases, run_cases, statements
 
@@ -83,12 +84,12 @@ def write_paper(model: KneeModel, out_dir: str | Path, progress: Callable[[str],
     summary = case_summary(results)
     params = parameter_rows(model)
     md = _markdown(model, rows, params, summary, figs)
-    (out / "report.md").write_text(md)
-    (out / "report.html").write_text(_html(model, rows, params, summary, figs, out))
+    write_text(out / "report.md", md)
+    write_text(out / "report.html", _html(model, rows, params, summary, figs, out))
     meta = {"version": __version__, "model": model.to_dict(), "cases": {k: v.describe() for k, v in paper_cases().items()},
             "solver": next(iter(results.values())).metadata["solver"],  # the same for every case
             "statements": [{"claim": r.claim, "measured": r.measured, "verdict": r.verdict_text} for r in rows]}
-    (out / "report.json").write_text(json.dumps(meta, indent=2, sort_keys=True))
+    write_text(out / "report.json", json.dumps(meta, indent=2, sort_keys=True))
     write_csv(summary, out / "cases.csv", meta)
     return {"results": results, "statements": rows, "figures": figs, "out": out}
 
