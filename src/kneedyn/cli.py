@@ -16,7 +16,7 @@ from rich.table import Table
 
 from .errors import KneedynError
 
-app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
+app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False, rich_markup_mode=None,
                   help="Dynamic simulation of the human knee (Moeinzadeh, Engin & Akkas 1983).")
 # Wide tables stay readable when piped to a file or a CI log (Rich assumes 80 columns there).
 out = Console(width=None if sys.stdout.isatty() else 160)
@@ -65,6 +65,8 @@ def resolve_model(preset: Optional[str], model_file: Optional[Path]):
 
     if preset and model_file:
         raise KneedynError("--preset and --model exclude each other; give one.")
+    if preset is not None and not preset.strip():
+        raise KneedynError("--preset: the preset name is empty.")
     return load_model(model_file) if model_file else load_preset(preset or "moeinzadeh1983")
 
 
@@ -76,6 +78,8 @@ def make_load(shape: PulseShape, amplitude: float, duration: float, pulse_file: 
         if pulse_file is None:
             raise InputError("--pulse-file", "--pulse table needs --pulse-file with (time, value) rows.")
         return TabulatedLoad.from_csv(pulse_file)
+    if pulse_file is not None:
+        raise InputError("--pulse-file", f"a pulse file is read only with --pulse table (not --pulse {shape.value}).")
     try:
         return pulse(shape.value, amplitude, duration)
     except InputError as exc:

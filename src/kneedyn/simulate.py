@@ -36,9 +36,9 @@ class SolverSettings:
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.dt) and self.dt > 0.0):
-            raise InputError("dt", f"the time step must be > 0 s, got {self.dt}.")
+            raise InputError("dt", f"the time step must be a finite number > 0 s, got {self.dt}.")
         if not (math.isfinite(self.t_end) and self.t_end > 0.0):
-            raise InputError("t_end", f"the end time must be > 0 s, got {self.t_end}.")
+            raise InputError("t_end", f"the end time must be a finite number > 0 s, got {self.t_end}.")
         if self.stop_flexion_deg is not None and not math.isfinite(self.stop_flexion_deg):
             raise InputError("stop_flexion", f"the flexion limit must be a finite angle in degrees, got {self.stop_flexion_deg}.")
         if not (math.isfinite(self.turning_tolerance_deg) and self.turning_tolerance_deg > 0.0):
@@ -47,6 +47,9 @@ class SolverSettings:
             raise InputError("newton", "Newton settings need 0 < rtol < 1 and max_iter >= 1.")
         if self.steps < 1:
             raise InputError("t_end", f"the end time {self.t_end} s is shorter than one time step {self.dt} s.")
+        if abs(self.steps * self.dt - self.t_end) > 1e-9 * self.t_end:
+            raise InputError("t_end", f"the end time {self.t_end:g} s is not a whole number of time steps of {self.dt:g} s "
+                             f"(the last step would end at {self.steps * self.dt:.6g} s); choose t_end = k dt.")
         if self.steps > MAX_STEPS:
             raise InputError("dt", f"t_end / dt = {self.steps:,} steps is more than {MAX_STEPS:,} (the result arrays alone "
                              f"would need about {self.steps * 200 / 2**30:.0f} GB); use a larger dt or a shorter t_end.")
@@ -221,6 +224,8 @@ class RawRun:
 def integrate(model: KneeModel, force: Load | None = None, moment: Load | None = None, *,
               loads: Sequence[BodyLoad] = (), settings: SolverSettings = SolverSettings()) -> RawRun:
     """Run the compiled stepper; :func:`simulate` turns this into a :class:`Result`."""
+    if not isinstance(model, KneeModel):
+        raise InputError("model", f"expected a kneedyn.KneeModel (e.g. kneedyn.load_preset(\"moeinzadeh1983\")), got {type(model).__name__}.")
     force = force if force is not None else ZeroLoad()
     moment = moment if moment is not None else ZeroLoad()
     for name, ld in (("force", force), ("moment", moment)):
@@ -242,6 +247,10 @@ def integrate_elements(el: Elements, *, settings: SolverSettings = SolverSetting
     names = [ld.name for ld in el.loads]
     if len(set(names)) != len(names):
         raise InputError("loads", f"load names must be unique (F_ext and M_ext are the paper's force and moment), got {names}.")
+    flex0 = math.degrees(el.bodies[0].pose[2]) - 180.0
+    if settings.stop_flexion_deg is not None and settings.stop_flexion_deg >= flex0:
+        raise InputError("stop_flexion", f"the flexion limit {settings.stop_flexion_deg:g} deg is not below the starting "
+                         f"flexion {flex0:.2f} deg: the run would stop at once (the limit ends an extension).")
     by_name = {ld.name: ld.history for ld in el.loads}
     force, moment = by_name.get("F_ext", ZeroLoad()), by_name.get("M_ext", ZeroLoad())
     S = build_system(el)

@@ -14,10 +14,14 @@ from .errors import InputError
 def read_toml(path: str | Path, what: str) -> dict[str, Any]:
     """A TOML file as a dict; ``what`` ("model", "study") names it in errors."""
     path = Path(path)
+    if path.is_dir():
+        raise InputError(str(path), f"this is a directory; give the {what} file.")
     if not path.is_file():
         raise InputError(str(path), f"the {what} file does not exist.")
     try:
-        return tomllib.loads(path.read_text())
+        return tomllib.loads(path.read_text(encoding="utf-8"))
+    except UnicodeDecodeError:
+        raise InputError(str(path), f"the {what} file is not UTF-8 text (TOML files are UTF-8).") from None
     except tomllib.TOMLDecodeError as exc:
         raise InputError(str(path), f"not valid TOML ({exc}).") from None
 

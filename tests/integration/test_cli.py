@@ -49,9 +49,9 @@ def test_user_model_file(tmp_path):
 
 @pytest.mark.parametrize("args,needle", [
     (["--preset", "nope"], "unknown preset 'nope'"),
-    (["--duration", "0"], "--duration: the pulse duration must be > 0 s"),
+    (["--duration", "0"], "--duration: the pulse duration must be a finite number > 0 s"),
     (["--pulse", "table"], "--pulse-file"),
-    (["--dt", "-1"], "dt: the time step must be > 0 s"),
+    (["--dt", "-1"], "dt: the time step must be a finite number > 0 s"),
     (["--out", "r.txt"], "must end in .csv, .parquet or .mot"),
 ])
 def test_bad_input_is_one_sentence_and_exit_2(args, needle):

@@ -128,9 +128,10 @@ def test_blankevoort_spring_closed_form():
     model = base.replace(ligaments=(lig,))
     load = kneedyn.RectangularPulse(A, 1.0)
     assert s_max / l0 > 2 * et  # the motion crosses into the linear part
-    ref = simulate_reference(model, force=load, t_eval=np.linspace(0.0, 2 * t_star, 40001)).table
-    nm = kneedyn.simulate(model, force=load, t_end=2 * t_star, dt=1e-5).table
-    for t, rel, atol_t in ((ref, 1e-8, 1.5 * 2 * t_star / 40000), (nm, 1e-4, 2e-5)):
+    t_end = round(2 * t_star / 1e-5) * 1e-5  # a whole number of steps
+    ref = simulate_reference(model, force=load, t_eval=np.linspace(0.0, t_end, 40001)).table
+    nm = kneedyn.simulate(model, force=load, t_end=t_end, dt=1e-5).table
+    for t, rel, atol_t in ((ref, 1e-8, 1.5 * t_end / 40000), (nm, 1e-4, 2e-5)):
         s = t["dL_S"].to_numpy()
         i = int(s.argmax())
         assert s[i] == pytest.approx(s_max, rel=rel)

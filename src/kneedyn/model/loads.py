@@ -179,9 +179,9 @@ def _check_pulse(amplitude: float, duration: float, start: float) -> None:
     if not math.isfinite(amplitude):
         raise InputError("load.amplitude", f"the amplitude must be a finite number, got {amplitude}.")
     if not (math.isfinite(duration) and duration > 0.0):
-        raise InputError("load.duration", f"the pulse duration must be > 0 s, got {duration}.")
+        raise InputError("load.duration", f"the pulse duration must be a finite number > 0 s, got {duration}.")
     if not (math.isfinite(start) and start >= 0.0):
-        raise InputError("load.start", f"the pulse start must be >= 0 s, got {start}.")
+        raise InputError("load.start", f"the pulse start must be a finite number >= 0 s, got {start}.")
 
 
 @dataclass(frozen=True)

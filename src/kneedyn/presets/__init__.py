@@ -262,6 +262,8 @@ def model_from_dict(data: dict[str, Any], source: str = "") -> KneeModel:
     fem = profile("femur_profile", spec.femur_profile)
     tib = profile("tibia_profile", spec.tibia_profile)
     start = StartContact(take("start.femur_x", "start.femur_x", spec.start.femur_x), take("start.tibia_x", "start.tibia_x", spec.start.tibia_x))
+    if not spec.ligaments:
+        raise InputError("ligaments", "the model has no ligaments; give at least one [ligaments.<NAME>] table.")
     ligs = []
     for name, ls in spec.ligaments.items():
         base = f"ligaments.{name}"

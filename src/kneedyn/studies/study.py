@@ -208,8 +208,12 @@ class Study:
             for p, ps in self.spec.parameters.items():
                 if ps.values is None:
                     raise InputError(f"parameters.{p}", "a grid design needs a list of values.")
+                if not ps.values:
+                    raise InputError(f"parameters.{p}.values", "the list of values is empty: the study would have no runs.")
                 axes.append(ps.values)
             return np.array(list(itertools.product(*axes)), dtype=float)
+        if d.n < 1:
+            raise InputError("design.n", f"the base sample size must be >= 1, got {d.n}: the study would have no runs.")
         problem = self.problem()
         if d.method == "sobol":
             from SALib.sample import sobol

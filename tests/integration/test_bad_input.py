@@ -1,0 +1,65 @@
+"""Bad or edge input: one plain sentence naming the field, exit code 2, no traceback (issue 13)."""
+
+from __future__ import annotations
+
+import pytest
+from typer.testing import CliRunner
+
+import kneedyn
+from kneedyn.cli import app
+
+
+@pytest.mark.parametrize("args,field", [
+    (["run", "--stop-flexion", "100"], "stop_flexion"),
+    (["run", "--dt", "0.03", "--t-end", "0.1"], "t_end"),
+    (["run", "--dt", "inf"], "finite"),
+    (["run", "--preset", ""], "--preset"),
+    (["run", "--pulse", "rect", "--pulse-file", "x.csv"], "--pulse-file"),
+    (["run", "--model", "."], "directory"),
+])
+def test_cli_refuses_with_one_sentence(args, field):
+    r = CliRunner().invoke(app, args)
+    assert r.exit_code == 2, r.output
+    assert field in r.output and "Traceback" not in r.output
+
+
+def test_a_latin1_or_binary_model_file(tmp_path):
+    for data in ("name = \"caf\xe9\"\n".encode("latin-1"), bytes(range(256))):
+        f = tmp_path / "m.toml"
+        f.write_bytes(data)
+        r = CliRunner().invoke(app, ["run", "--model", str(f)])
+        assert r.exit_code == 2 and "UTF-8" in r.output, r.output
+
+
+def test_an_empty_ligaments_table(tmp_path):
+    import tomllib
+
+    from kneedyn.presets import model_from_dict, preset_path
+
+    d = tomllib.loads(preset_path("moeinzadeh1983").read_text())
+    d["ligaments"] = {}
+    with pytest.raises(kneedyn.InputError, match="no ligaments"):
+        model_from_dict(d)
+
+
+def test_python_api_names_the_argument():
+    with pytest.raises(kneedyn.InputError, match="model"):
+        kneedyn.simulate(None)
+    with pytest.raises(kneedyn.InputError, match="force"):
+        kneedyn.simulate(kneedyn.load_preset("moeinzadeh1983"), force="rect")
+
+
+def test_help_keeps_the_units():
+    r = CliRunner().invoke(app, ["run", "--help"])
+    assert "[s]" in r.output and "[N]" in r.output
+
+
+@pytest.mark.parametrize("design,params,field", [
+    ({"method": "grid"}, {"tibia.mass": {"values": []}}, "parameters.tibia.mass.values"),
+    ({"method": "sobol", "n": 0}, {"tibia.mass": {"bounds": [2.0, 2.4]}}, "design.n"),
+])
+def test_a_study_without_runs_is_refused(design, params, field):
+    from kneedyn.studies.study import Study
+
+    with pytest.raises(kneedyn.InputError, match=field):
+        Study.from_dict({"study": {"name": "empty"}, "design": design, "parameters": params})
