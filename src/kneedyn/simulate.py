@@ -11,7 +11,7 @@ import numpy as np
 
 from ._version import __version__
 from .errors import InputError
-from .model.assembly import Elements, System, build_system, external_work
+from .model.assembly import Elements, System, Unknown, build_system, external_work
 from .model.knee import KneeModel
 from .model.loads import BodyLoad, Load, ZeroLoad, paper_force, paper_moment
 from .solve.newmark import NewtonSettings, newmark_run
@@ -272,7 +272,7 @@ def integrate_elements(el: Elements, *, settings: SolverSettings = SolverSetting
     code, last, fail_step, info, turn_row = newmark_run(
         S, z0, float(dt), nsteps, 2, alpha_stop, bool(settings.stop_at_turning_point),
         math.radians(settings.turning_tolerance_deg), bool(settings.unilateral),
-        float(newton.rtol), newton.atol(S.kind), int(newton.max_iter), Z, V, A, LF, LL, LR, IT, LD, WE,
+        float(newton.rtol), newton_floors(newton, S, z0, dt), int(newton.max_iter), Z, V, A, LF, LL, LR, IT, LD, WE,
     )
     wall = time.perf_counter() - t_wall
     status = Status(code)
@@ -283,20 +283,40 @@ def integrate_elements(el: Elements, *, settings: SolverSettings = SolverSetting
                   wall, Z[:rows], V[:rows], LF[:rows], LL[:rows], LR[:rows], IT[:rows], LD[:rows], WE[:rows])
 
 
+def newton_floors(newton: NewtonSettings, S: System, z0: np.ndarray, dt: float) -> np.ndarray:
+    """The Newton floor of each unknown: the configured one, or, for the multipliers (contact
+    forces), the round-off of the inertia term if that is larger.
+
+    M q'' is evaluated as M 4/dt^2 (q - q_n) - ...: its round-off in the translational rows,
+    about eps 4/dt^2 M |x|, is the smallest change of a contact force a Newton increment can
+    resolve. It grows as 1/dt^2: 16 eps (a margin over the accumulated round-off) gives 6e-7 N
+    at the paper's dt = 1e-4 s, below its 1e-6 N floor (results unchanged), and 7e-4 N at
+    dt = 3e-6 s, where the fixed floor never converged (the paper case failed at step 392).
+    """
+    atol = newton.atol(S.kind)
+    position = S.kind[: S.nq] == int(Unknown.LENGTH)  # the translations carry the contact force
+    scale = max(float(np.abs(z0[: S.nq][position]).max()), 1e-3)
+    roundoff = 16.0 * np.finfo(float).eps * 4.0 / dt**2 * float(S.mass[: S.nq][position].max()) * scale
+    force = S.kind == int(Unknown.FORCE)
+    atol[force] = np.maximum(atol[force], roundoff)
+    return atol
+
+
 def _message(status: Status, t_last: float, flex_last: float, n_rows: int, fail_step: int, dt: float, info: float,
              stop_flexion: float | None) -> str:
     base = DESCRIPTION[status]
+    d = max(4, math.ceil(-math.log10(dt) - 1e-9))  # enough digits to locate the step
     if status == Status.END_TIME:
-        return f"The run {base} at t = {t_last:.4f} s."
+        return f"The run {base} at t = {t_last:.{d}f} s."
     if status == Status.FLEXION_LIMIT:
-        return f"The run {base} of {stop_flexion:g} deg at t = {t_last:.4f} s."
+        return f"The run {base} of {stop_flexion:g} deg at t = {t_last:.{d}f} s."
     if status == Status.TURNING_POINT:
-        return f"The run {base} at t = {t_last:.4f} s, flexion {flex_last:.2f} deg."
+        return f"The run {base} at t = {t_last:.{d}f} s, flexion {flex_last:.2f} deg."
     t_fail = fail_step * dt
     if status == Status.NEWTON_FAILED:
-        return (f"Newton-Raphson did not converge at step {fail_step} (t = {t_fail:.4f} s), "
+        return (f"Newton-Raphson did not converge at step {fail_step} (t = {t_fail:.{d}f} s), "
                 f"largest residual {info:.3g}; the {n_rows} rows before it are kept.")
     if status == Status.CONTACT_TENSION:
-        return (f"The contact would have to pull at step {fail_step} (t = {t_fail:.4f} s, N = {info:.3g} N) and "
+        return (f"The contact would have to pull at step {fail_step} (t = {t_fail:.{d}f} s, N = {info:.3g} N) and "
                 f"unilateral contact was requested; the {n_rows} rows before it are kept.")
-    return f"The run stopped at step {fail_step} (t = {t_fail:.4f} s): {base}; the {n_rows} rows before it are kept."
+    return f"The run stopped at step {fail_step} (t = {t_fail:.{d}f} s): {base}; the {n_rows} rows before it are kept."

@@ -63,3 +63,15 @@ def test_a_study_without_runs_is_refused(design, params, field):
 
     with pytest.raises(kneedyn.InputError, match=field):
         Study.from_dict({"study": {"name": "empty"}, "design": design, "parameters": params})
+
+
+@pytest.mark.parametrize("dt", [3e-6, 1e-6])
+def test_small_steps_converge_and_messages_locate_the_step(paper_model, dt):
+    """The paper case at dt far below the paper's: the Newton floor of the contact force follows
+    the round-off of the inertia term (it failed at step 392 for dt = 3e-6 with a fixed floor)."""
+    res = kneedyn.simulate(paper_model, force=kneedyn.RectangularPulse(60.0, 0.05), t_end=round(0.004 / dt) * dt, dt=dt)
+    assert res.status == kneedyn.Status.END_TIME
+    import re
+
+    shown = float(re.search(r"t = ([0-9.]+) s", res.message).group(1))
+    assert abs(shown - res.table["time"].iloc[-1]) < dt / 2  # the message tells this step from its neighbours
