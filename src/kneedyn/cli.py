@@ -297,6 +297,11 @@ def sweep(
     from .studies.study import Study
     from .studies.sweep import run_sweep
 
+    if scheduler is not None:
+        import re
+
+        if not re.fullmatch(r"(tcp|tls|inproc|ws|wss)://[^\s:/]+:\d{1,5}", scheduler):
+            raise KneedynError(f"--scheduler: {scheduler!r} is not a Dask scheduler address; give tcp://host:port.")
     study = Study.from_file(study_file)
     target = out_dir or Path(f"sweep-{study.spec.study.name}")
     started = time.perf_counter()
@@ -333,13 +338,16 @@ def sensitivity(
     from .solve.result import write_csv
     from .studies.sensitivity import analyze, plot_indices, study_metadata
 
+    chart_path = plot or sweep_dir / "sensitivity.png"
+    if chart_path.suffix.lower() not in (".png", ".svg", ".pdf"):
+        raise KneedynError(f"--plot: the chart must end in .png, .svg or .pdf, got {chart_path.name!r}.")
     table, notes = analyze(sweep_dir)
     if table.empty:
         for n in notes:
             out.print(f"[yellow]note:[/] {escape(n)}")
         fail("no output could be analysed.", code=1)
     write_csv(table, sweep_dir / "sensitivity.csv", {"sweep": study_metadata(sweep_dir), "analysis": "SALib"})
-    chart = plot_indices(table, plot or sweep_dir / "sensitivity.png")
+    chart = plot_indices(table, chart_path)
     tab = Table(title=f"Sensitivity indices: {sweep_dir}")
     for col in table.columns:
         tab.add_column(escape(col), justify="right" if col not in ("output", "parameter") else "left")
@@ -373,6 +381,8 @@ def animate(
         raise KneedynError(f"--out: the animation is written as .gif, got {out_file.name!r}.")
     if fps < 1 or not slow_motion > 0:
         raise KneedynError("--fps must be >= 1 and --slow-motion > 0.")
+    if snapshot is not None and snapshot.suffix.lower() not in (".png", ".svg", ".pdf"):
+        raise KneedynError(f"--snapshot: the picture must end in .png, .svg or .pdf, got {snapshot.name!r}.")
     res = read_result(result_file)
     model = KneeModel.from_dict(res.metadata["model"])
     t = res.table
@@ -381,7 +391,7 @@ def animate(
     if snapshot is not None:
         rows = [0, len(t) // 2, len(t) - 1]
         fig = snapshots(model, t, rows, [f"t = {t['time'].iloc[k]:.3f} s" for k in rows])
-        save(fig, snapshot.with_suffix(""), formats=(snapshot.suffix.lstrip(".") or "png",))
+        save(fig, snapshot.with_suffix(""), formats=(snapshot.suffix.lstrip(".").lower(),))
         out.print(f"wrote {snapshot}")
 
 

@@ -75,3 +75,29 @@ def test_small_steps_converge_and_messages_locate_the_step(paper_model, dt):
 
     shown = float(re.search(r"t = ([0-9.]+) s", res.message).group(1))
     assert abs(shown - res.table["time"].iloc[-1]) < dt / 2  # the message tells this step from its neighbours
+
+
+def test_sweep_scheduler_address_and_output_formats(tmp_path):
+    r = CliRunner().invoke(app, ["sweep", "examples/sobol_attachments.toml", "--scheduler", "notaurl"])
+    assert r.exit_code == 2 and "--scheduler" in r.output and "Traceback" not in r.output
+    r = CliRunner().invoke(app, ["sensitivity", str(tmp_path), "--plot", str(tmp_path / "s.xyz")])
+    assert r.exit_code == 2 and "--plot" in r.output
+    res = kneedyn.simulate(kneedyn.load_preset("moeinzadeh1983"), force=kneedyn.RectangularPulse(60.0, 0.05), t_end=0.02)
+    res.save(tmp_path / "run.parquet")
+    r = CliRunner().invoke(app, ["animate", str(tmp_path / "run.parquet"), "--out", str(tmp_path / "k.gif"),
+                                 "--snapshot", str(tmp_path / "snap.xyz")])
+    assert r.exit_code == 2 and "--snapshot" in r.output and not (tmp_path / "k.gif").exists()
+
+
+def test_a_truncated_sweep_part_is_named(tmp_path):
+    import pandas as pd
+
+    from kneedyn.studies.sweep import read_runs
+
+    (tmp_path / "runs").mkdir()
+    good = tmp_path / "runs" / "part-000000.parquet"
+    pd.DataFrame({"run_id": [0, 1], "y": [1.0, 2.0]}).to_parquet(good)
+    bad = tmp_path / "runs" / "part-000001.parquet"
+    bad.write_bytes(good.read_bytes()[:40])
+    with pytest.raises(kneedyn.InputError, match="part-000001.parquet"):
+        read_runs(tmp_path)

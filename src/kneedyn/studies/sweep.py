@@ -125,7 +125,15 @@ def read_runs(out_dir: str | Path, columns: list[str] | None = None) -> pd.DataF
     if not parts:
         return pd.DataFrame()
     cols = None if columns is None else ["run_id", *[c for c in columns if c != "run_id"]]
-    frames = [pd.read_parquet(p, columns=cols) for p in parts]
+    import pyarrow as pa
+
+    frames = []
+    for p in parts:
+        try:
+            frames.append(pd.read_parquet(p, columns=cols))
+        except (pa.ArrowInvalid, OSError) as exc:
+            raise InputError(str(p), f"this part of the sweep cannot be read ({exc}); delete it and run again with --resume "
+                             "(its runs are computed again).") from None
     return pd.concat(frames, ignore_index=True).sort_values("run_id", ignore_index=True)
 
 
