@@ -161,6 +161,12 @@ def test_newton_failure_is_typed_and_keeps_rows(paper_model):
     assert r.status is Status.NEWTON_FAILED
     assert "did not converge at step" in r.message and "residual" in r.message
     assert len(r.table) >= 1
+    # the reported residual is that of the last iterate: with one iteration allowed it is the
+    # residual after one Newton update, far below the predictor's but not zero
+    import re
+
+    reported = float(re.search(r"largest residual ([0-9.eE+-]+)", r.message).group(1))
+    assert 0.0 < reported < 1.0
 
 
 def test_same_inputs_same_bytes(paper_model, tmp_path):

@@ -212,6 +212,8 @@ def newton_solve(S, z, xn, vn, an, h, mags, rtol, atol, max_iter, res, jac, dz, 
             z[i] += dz[i]
         if done:
             return 0, it, 0.0
+    # the residual at the last iterate (the elimination overwrote the one in res)
+    newmark_system_once(S, z, xn, vn, an, c0, c1, h, mags, res, jac, v, acc, Q, C, cs, force, length, rate)
     rnorm = 0.0
     for i in range(n):
         rnorm = max(rnorm, abs(res[i]))
@@ -455,6 +457,8 @@ def _run(S, W, dt, nsteps, i_angle, alpha_stop, stop_turning, turn_tol, unilater
                 converged = True
                 break
         if not converged:
+            # the residual at the last iterate (the elimination overwrote the one in res)
+            newmark_system_once(S, z, xn, vn, an, c0, c1, h, mags, res, jac, wv, wacc, wQ, wC, cs, force, length, rate)
             rnorm = 0.0
             for i in range(n):
                 rnorm = max(rnorm, abs(res[i]))
