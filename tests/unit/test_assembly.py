@@ -177,5 +177,6 @@ def test_elements_are_plain_data(paper_model):
     """The element tables describe themselves (what result files record)."""
     d = with_loads(paper_model).describe()
     assert d["bodies"] == ["tibia"] and d["contacts"] == {"tibiofemoral": "rigid"}
-    assert set(d["force_elements"]) == {"MC", "LC", "AC", "PC"} and set(d["loads"]) == {"F_ext", "M_ext", "F_tt", "M_x", "F_line"}
+    assert set(d["force_elements"]) == {"MC", "LC", "AC", "PC"}
+    assert d["loads"] == {"F_ext": "force", "M_ext": "moment", "F_tt": "force", "M_x": "moment", "F_line": "line"}
     assert isinstance(paper_elements(paper_model), Elements)

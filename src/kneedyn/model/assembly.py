@@ -151,7 +151,7 @@ class Elements:
             "bodies": [b.name for b in self.bodies],
             "contacts": {c.name: c.law.key for c in self.contacts},
             "force_elements": {f.name: f.law.key for f in self.forces},
-            "loads": {ld.name: ld.describe() for ld in self.loads},
+            "loads": {ld.name: ld.kind.name.lower() for ld in self.loads},  # the histories: metadata["loads"]
             "gravity_m_per_s2": list(self.gravity),
         }
 
