@@ -33,7 +33,7 @@ def main() -> None:
     args = ap.parse_args()
     damped = kneedyn.load_preset("moeinzadeh1983-blankevoort")
     undamped = damped.replace(ligaments=tuple(dataclasses.replace(l, damping=0.0) for l in damped.ligaments))
-    runs = {"damped (0.003 s x k)": run(damped), "undamped": run(undamped)}
+    runs = {"damped (c = 3 ms x k)": run(damped), "undamped": run(undamped)}
     for name, (r, amp) in runs.items():
         s, tp = r.summary(), r.metadata["turning_point"]
         print(f"{name:22s} rocking p-p x'c {amp * 1e3:6.3f} mm; turns at {tp['time']:.4f} s, {tp['flexion']:.2f} deg; "

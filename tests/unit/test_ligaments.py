@@ -69,14 +69,16 @@ def test_blankevoort_energy_is_the_integral_and_the_curve_is_c1():
     assert above - below == pytest.approx(5000.0 * 2e-9, rel=1e-3)  # slope k on both sides: no kink
 
 
-def test_blankevoort_damping_is_phased_in_by_the_cubic_smooth_step():
-    """c e' (3 s^2 - 2 s^3), s = e / 0.01, only while lengthening; dF/dL' = c w / l0."""
+def test_blankevoort_damping_is_phased_in_by_the_quintic_smooth_step():
+    """c e' (10 s^3 - 15 s^4 + 6 s^5), s = e / 0.01, only while lengthening; dF/dL' = c w / l0."""
     lig, l0, rate = blank(damping=10.0), 0.03, 0.003  # e' = 0.1 1/s
     par = lig.law_parameters()[None, :]
     spring = blank().force(l0 * 1.005, l0)
     F, dF, dFv = law_force(lig.law, par, 0, l0 * 1.005, rate, l0)  # s = 0.5: w = 0.5
     assert F - spring == pytest.approx(10.0 * 0.1 * 0.5, rel=1e-12)
     assert dFv == pytest.approx(10.0 * 0.5 / l0, rel=1e-12)
+    F = law_force(lig.law, par, 0, l0 * 1.0025, rate, l0)[0]  # s = 0.25: w = 0.103515625
+    assert F - blank().force(l0 * 1.0025, l0) == pytest.approx(10.0 * 0.1 * 0.103515625, rel=1e-9)
     assert law_force(lig.law, par, 0, l0 * 1.02, rate, l0)[0] - blank().force(l0 * 1.02, l0) == pytest.approx(1.0)
     assert law_force(lig.law, par, 0, l0 * 1.02, -rate, l0)[0] == blank().force(l0 * 1.02, l0)  # shortening: no damping
     assert law_force(lig.law, par, 0, l0 * 0.99, rate, l0)[0] == 0.0  # slack: nothing

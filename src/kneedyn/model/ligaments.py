@@ -54,7 +54,7 @@ class LigamentLaw(IntEnum):
 
 N_LAW_PARAMS = 4
 #: strain [-] over which the damping of ``blankevoort1991`` is phased in (OpenSim's
-#: Blankevoort1991Ligament uses the same 0.01 for its damping transition)
+#: Blankevoort1991Ligament uses the same 0.01 and the same quintic smooth step)
 DAMPING_PHASE_IN = 0.01
 
 
@@ -81,13 +81,14 @@ def law_force(law, par, m, length, rate, l0):
             dfs = k
         erate = rate / l0
         if c > 0.0 and erate > 0.0:
-            # damping phased in over 0 < eps < DAMPING_PHASE_IN by the cubic smooth step 3s^2 - 2s^3
+            # damping phased in over 0 < eps < DAMPING_PHASE_IN by the quintic smooth step
+            # 10 s^3 - 15 s^4 + 6 s^5 (OpenSim's Blankevoort1991Ligament uses the same)
             s = eps / DAMPING_PHASE_IN
             w = 1.0
             dw = 0.0
             if s < 1.0:
-                w = s * s * (3.0 - 2.0 * s)
-                dw = 6.0 * s * (1.0 - s) / DAMPING_PHASE_IN
+                w = s * s * s * (10.0 + s * (6.0 * s - 15.0))
+                dw = 30.0 * s * s * (1.0 - s) * (1.0 - s) / DAMPING_PHASE_IN
             return fs + c * erate * w, (dfs + c * erate * dw) / l0, c * w / l0
         return fs, dfs / l0, 0.0
     return np.nan, np.nan, np.nan
