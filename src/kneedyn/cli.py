@@ -56,6 +56,9 @@ def input_errors(command):
             return command(*args, **kwargs)
         except KneedynError as exc:
             fail(str(exc))
+        except OSError as exc:  # a directory that cannot be made, a file that cannot be read
+            where = exc.filename if exc.filename is not None else "a file"
+            fail(f"{where}: {exc.strerror or exc}.")
 
     return wrapper
 

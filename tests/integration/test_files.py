@@ -83,3 +83,11 @@ def test_reading_a_file_that_is_not_a_run_result(tmp_path):
         kneedyn.read_result(f)
     with pytest.raises(kneedyn.InputError, match="directory"):
         kneedyn.read_result(tmp_path)
+
+
+def test_paper_into_a_path_under_a_file_is_one_sentence(tmp_path):
+    blocker = tmp_path / "a-file"
+    blocker.write_text("")
+    r = CliRunner().invoke(app, ["paper", "--out", str(blocker / "paper-out")])
+    assert r.exit_code == 2, r.output
+    assert "Traceback" not in r.output and "a-file" in r.output
