@@ -56,7 +56,20 @@ value = 50.0
     res = CliRunner().invoke(app, ["calibrate", str(f), "--json"])
     assert res.exit_code == 0, res.output
     out = json.loads(res.output)
-    assert 0.02 <= out["parameters"]["tibia.inertia"]["fitted"] <= 0.06
+    # the fit improves on its start, and its reported output is what the fitted model gives
+    import dataclasses
+
+    import kneedyn
+
+    base = kneedyn.load_preset("moeinzadeh1983")
+
+    def end_flexion(inertia):
+        m = base.replace(tibia=dataclasses.replace(base.tibia, inertia=inertia))
+        return kneedyn.simulate(m, force=kneedyn.RectangularPulse(60.0, 0.05), t_end=0.05).summary()["end_flexion"]
+
+    par, target = out["parameters"]["tibia.inertia"], out["targets"][0]
+    assert abs(target["fitted"] - 50.0) <= abs(end_flexion(par["start"]) - 50.0)
+    assert target["fitted"] == pytest.approx(end_flexion(par["fitted"]), rel=1e-12)
     bad = tmp_path / "bad.toml"
     bad.write_text(f.read_text().replace("n_starts", "n_startz"))
     res = CliRunner().invoke(app, ["calibrate", str(bad)])

@@ -86,7 +86,12 @@ def test_failed_run_keeps_rows_and_exits_1(tmp_path):
     assert res.exit_code == 1
     assert "would have to pull" in res.output and "Traceback" not in res.output
     r = kneedyn.read_result(out)
-    assert r.metadata["status"] == "CONTACT_TENSION" and len(r.table) == 358
+    assert r.metadata["status"] == "CONTACT_TENSION"
+    # the kept rows are those before the first step whose contact force is negative, found here
+    # by the bilateral run of the same case
+    bilateral = kneedyn.simulate(kneedyn.load_preset("moeinzadeh1983"), force=kneedyn.RectangularPulse(60.0, 0.05)).table
+    first_negative = int((bilateral["N"] < 0).to_numpy().argmax())
+    assert first_negative > 0 and len(r.table) == first_negative and (r.table["N"] >= 0).all()
 
 
 def test_installed_entry_point_no_traceback():
@@ -128,7 +133,11 @@ def test_opensim_mot_export(tmp_path):
     rows = lines[end + 2:]
     assert int(header["nRows"]) == len(rows) == 501
     first = dict(zip(cols, map(float, rows[0].split("\t"))))
-    assert first["knee_angle"] == pytest.approx(-54.787805, abs=1e-5)  # flexion 54.79 deg, sign flipped
+    assert round(-first["knee_angle"], 2) == 54.79  # the paper's printed starting flexion (p. 258), sign flipped
+    import math
+
+    alpha = kneedyn.load_preset("moeinzadeh1983").start_pose()[2]
+    assert first["knee_angle"] == pytest.approx(180.0 - math.degrees(alpha), abs=1e-7)  # written with 10 digits
     assert any("knee_angle = -flexion" in l for l in lines[:end])
 
 

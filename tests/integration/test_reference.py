@@ -49,7 +49,7 @@ def test_quadratic_spring_closed_form(solver):
         tol_s, tol_t = 1e-6, 2e-5  # O(dt^2) at dt = 1e-5, and the grid spacing for the time
     s = t["dL_S"].to_numpy()
     k = int(s.argmax())
-    assert s[k] == pytest.approx(s_max, rel=tol_s if solver == "reference" else 1e-4)
+    assert s[k] == pytest.approx(s_max, rel=tol_s)  # Newmark: measured 4.5e-8 at dt = 1e-5 (3.4e-7 at 2e-5)
     assert t["time"].iloc[k] == pytest.approx(t_star, abs=tol_t)
     assert np.abs(t["flexion"]).max() < 1e-9
     assert np.abs(t["N"]).max() < 1e-6
