@@ -238,7 +238,9 @@ def paper(
         color = {True: "green", False: "red", None: "white"}[r.verdict]
         tab.add_row(f"[{color}]{r.verdict_text}[/]", escape(r.claim))
     out.print(tab)
-    out.print(f"{sum(1 for r in rows if r.verdict)} of {len(rows)} statements reproduced; "
+    from .studies.paper import tally
+
+    out.print(f"{tally(rows)}; "
               f"figures and report.md / report.html in {out_dir}")
 
 

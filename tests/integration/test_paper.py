@@ -84,6 +84,6 @@ def test_paper_command_writes_everything(tmp_path):
 
     res = CliRunner().invoke(app, ["paper", "--out", str(tmp_path)])
     assert res.exit_code == 0, res.output
-    assert "statements reproduced" in res.output
+    assert "predictions reproduced" in res.output and "1 of 1 calibration targets met" in res.output
     for f in ("report.md", "report.html", "report.json", "cases.csv", *(f"{n}.{e}" for n in EXPECTED_PANELS for e in ("png", "svg"))):
         assert (tmp_path / f).is_file(), f

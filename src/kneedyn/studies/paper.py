@@ -42,6 +42,7 @@ class Statement:
     measured: str
     verdict: bool | None  #: None: no verdict possible (information only)
     note: str = ""
+    calibrated: bool = False  #: a value of the model was chosen to meet it: a target, not a prediction
 
     def __post_init__(self) -> None:
         if self.verdict is not None:
@@ -49,7 +50,19 @@ class Statement:
 
     @property
     def verdict_text(self) -> str:
+        if self.calibrated:
+            return {True: "met (calibration target)", False: "missed (calibration target)", None: "information"}[self.verdict]
         return {True: "reproduced", False: "not reproduced", None: "information"}[self.verdict]
+
+
+def tally(rows: list["Statement"]) -> str:
+    """'k of n predictions reproduced; m of c calibration targets met' (targets are not predictions)."""
+    pred = [r for r in rows if not r.calibrated and r.verdict is not None]
+    cal = [r for r in rows if r.calibrated]
+    text = f"{sum(1 for r in pred if r.verdict)} of {len(pred)} predictions reproduced"
+    if cal:
+        text += f"; {sum(1 for r in cal if r.verdict)} of {len(cal)} calibration targets met (the tibial mass was chosen for them)"
+    return text
 
 
 def extension_phase(t: pd.DataFrame) -> pd.DataFrame:
@@ -199,5 +212,6 @@ def statements(model: KneeModel, results: dict[str, Result]) -> list[Statement]:
                               f"turning point at t = {got_t:.4f} s, flexion {tp['flexion']:.2f} deg" if tp else "no turning point",
                               bool(abs(got_t - printed) <= 0.0015),
                               "" if abs(got_t - printed) <= 0.0015 else
-                              f"differs by {abs(got_t - printed) * 1e3:.0f} ms; the tibial mass and inertia are reconstructed (data sheet)"))
+                              f"differs by {abs(got_t - printed) * 1e3:.0f} ms; the tibial mass and inertia are reconstructed (data sheet)",
+                              calibrated=cid == case_id(RECT, 60.0, 0.05)))  # the mass was chosen to give 0.232 s
     return rows

@@ -14,7 +14,7 @@ from .._version import __version__
 from ..model.knee import KneeModel
 from ..atomic import write_text
 from ..solve.result import write_csv
-from .paper import paper_cases, run_cases, statements
+from .paper import paper_cases, run_cases, statements, tally
 
 PAPER = ("Moeinzadeh MH, Engin AE, Akkas N (1983). Two-dimensional dynamic modelling of human knee joint. "
          "J Biomech 16(4):253-264.")
@@ -103,8 +103,7 @@ def _markdown(model, rows, params, summary, figs) -> str:
     for r in rows:
         note = f" {r.note}" if r.note else ""
         lines.append(f"| {r.claim} | {r.where} | {r.measured}{note} | **{r.verdict_text}** |")
-    n_ok = sum(1 for r in rows if r.verdict)
-    lines += ["", f"{n_ok} of {len(rows)} statements reproduced.", "", "## Figures", ""]
+    lines += ["", f"{tally(rows)}.", "", "## Figures", ""]
     for name in figs:
         lines.append(f"![{name}]({name}.png)")
         lines.append("")
