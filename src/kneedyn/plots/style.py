@@ -34,8 +34,9 @@ def ligament_color(name: str, k: int = 0) -> str:
 
 @contextmanager
 def style():
-    import matplotlib
+    from ..extras import require
 
+    matplotlib = require("matplotlib")
     matplotlib.use("Agg", force=False)
     import matplotlib.pyplot as plt
 

@@ -47,6 +47,9 @@ def analyze(out_dir: str | Path) -> tuple[pd.DataFrame, list[str]]:
             notes.append(f"{col}: left out, constant over the design ({y[0]:.6g})")
             continue
         if method == "sobol":
+            from ..extras import require
+
+            require("SALib")
             from SALib.analyze import sobol
 
             res = sobol.analyze(problem, y, calc_second_order=d["calc_second_order"], seed=d["seed"])
@@ -54,6 +57,9 @@ def analyze(out_dir: str | Path) -> tuple[pd.DataFrame, list[str]]:
                 rows.append({"output": col, "parameter": p, "S1": res["S1"][k], "S1_conf": res["S1_conf"][k],
                              "ST": res["ST"][k], "ST_conf": res["ST_conf"][k]})
         else:
+            from ..extras import require
+
+            require("SALib")
             from SALib.analyze import morris
 
             res = morris.analyze(problem, X, y, num_levels=d["levels"], seed=d["seed"])

@@ -203,6 +203,10 @@ class Study:
 
     def _design(self) -> np.ndarray:
         d = self.spec.design
+        if d.method != "grid":
+            from ..extras import require
+
+            require("SALib")
         if d.method == "grid":
             axes = []
             for p, ps in self.spec.parameters.items():

@@ -179,6 +179,9 @@ def run_sweep(
     :class:`dask.distributed.LocalCluster` of ``workers`` processes (default: all cores) is
     started and closed. ``progress(done, failed, total)`` is called after every chunk.
     """
+    from ..extras import require
+
+    require("distributed")
     from dask.distributed import Client, LocalCluster, as_completed
 
     if workers is not None and workers < 1:
