@@ -4,7 +4,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 TSTAMP := $(VENV)/.installed-test
 
-.PHONY: demo test install bench paper clean
+.PHONY: demo test install bench paper clean fuzz
 
 $(BIN)/python:
 	$(PY) -m venv $(VENV)
@@ -29,6 +29,10 @@ demo: $(STAMP)
 test: $(TSTAMP)
 	$(BIN)/ruff check src tests benchmarks
 	$(BIN)/python -m pytest -q
+
+## fuzz: the fuzz test with a larger profile (300 cases per kind of input, about 10 min)
+fuzz: $(TSTAMP)
+	KNEEDYN_FUZZ_EXAMPLES=300 $(BIN)/python -m pytest -q -s tests/integration/test_fuzz.py
 
 ## bench: this checkout and the baseline commit (BASE, installed in .bench/) side by side in one run
 BASE ?= 3d082f175c4195a5551dcfb9e01a53c27833e614
