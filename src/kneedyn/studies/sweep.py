@@ -224,9 +224,12 @@ def run_sweep(
         fp = study.fingerprint()
         pending = iter(todo)
         keys: dict[str, int] = {}
+        ids_of = dict(todo)
+        attempts: dict[int, int] = {}
 
         def submit(k: int, ids: np.ndarray):
-            fut = client.submit(run_chunk, rs_future, ids, study.design[ids], key=f"kneedyn-{fp}-chunk-{k}",
+            attempts[k] = attempts.get(k, 0) + 1
+            fut = client.submit(run_chunk, rs_future, ids, study.design[ids], key=f"kneedyn-{fp}-chunk-{k}-{attempts[k]}",
                                 retries=3, pure=False)
             keys[fut.key] = k
             return fut
@@ -240,6 +243,14 @@ def run_sweep(
         ac = as_completed(first, with_results=True)
         for fut, frame in ac:
             k = keys.pop(fut.key)
+            if not isinstance(frame, pd.DataFrame):
+                # the chunk's future was cancelled (e.g. its worker died while the scheduler
+                # rescheduled it): submit it again, a few times at most
+                if attempts[k] >= 5:
+                    raise KneedynError(f"chunk {k} of the sweep failed {attempts[k]} times ({frame!r}); the finished "
+                                       "chunks are kept: continue with --resume.")
+                ac.add(submit(k, ids_of[k]))
+                continue
             path = out / "runs" / f"part-{k:06d}.parquet"
             tmp = path.with_suffix(".tmp")
             write_parquet(frame, tmp, {**part_meta, "chunk": k})
