@@ -128,10 +128,6 @@ class Elements:
                 out.setdefault(f.bundle, []).append(k)
         return out
 
-    @property
-    def n_coordinates(self) -> int:
-        return 3 * len(self.bodies)
-
     def unknown_kinds(self) -> np.ndarray:
         kinds = [Unknown.LENGTH, Unknown.LENGTH, Unknown.ANGLE] * len(self.bodies)
         for c in self.contacts:

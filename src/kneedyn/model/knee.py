@@ -24,7 +24,7 @@ import numpy as np
 from ..errors import InputError
 from .assembly import AttachedProfile, Body, ContactPair, Elements, ForceElement, GROUND, System, build_system
 from .contact import ContactLaw, contact_pose
-from .ligaments import Ligament, LigamentLaw, attachment_geometry
+from .ligaments import Ligament, LigamentLaw, two_point_geometry
 from .loads import BodyLoad
 from .profiles import PolynomialProfile
 
@@ -145,8 +145,9 @@ class KneeModel:
 
     def ligament_lengths(self, x0: float, y0: float, alpha: float) -> np.ndarray:
         """Current length [m] of each ligament at pose (x0 [m], y0 [m], alpha [rad])."""
-        ca, sa = math.cos(alpha), math.sin(alpha)
-        return np.array([attachment_geometry(np.asarray(l.tibia), np.asarray(l.femur), x0, y0, ca, sa)[4] for l in self.ligaments])
+        q = np.array([x0, y0, alpha], dtype=np.float64)
+        cs = np.array([[math.cos(alpha), math.sin(alpha)]])
+        return np.array([two_point_geometry(q, q, cs, 0, *l.tibia, GROUND, *l.femur, False)[6] for l in self.ligaments])
 
     def slack_lengths(self) -> np.ndarray:
         """l0 [m] of each ligament: from its reference strain, reference force or given slack length."""

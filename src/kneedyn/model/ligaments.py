@@ -278,20 +278,6 @@ def add_tension(F, dF, dFv, ba, bb, rax, ray, rbx, rby, dx, dy, L, v, Q, K, C, w
                 _add_along(ba, bb, rax, ray, rbx, rby, ux, uy, dFv * dLd_dq, K, 3 * bj + j)
 
 
-@jit
-def attachment_geometry(tib, fem, x0, y0, ca, sa):
-    """Tibial lever arm rho = T(a) p' [m], ligament vector d = femur - tibia point [m], length L.
-
-    ``ca``, ``sa`` are cos and sin of the tibial rotation alpha (a one-body view of
-    :func:`two_point_geometry`, for plain-data helpers).
-    """
-    rx = ca * tib[0] - sa * tib[1]
-    ry = sa * tib[0] + ca * tib[1]
-    dx = fem[0] - x0 - rx
-    dy = fem[1] - y0 - ry
-    return rx, ry, dx, dy, math.sqrt(dx * dx + dy * dy)
-
-
 @dataclass(frozen=True)
 class Ligament:
     """One ligament, or one fibre of a ligament bundle.
