@@ -226,11 +226,17 @@ def add_tension(F, dF, dFv, ba, bb, rax, ray, rbx, rby, dx, dy, L, v, Q, K, C, w
         Q[i + 2] -= rbx * fy - rby * fx
     if not with_tangent:
         return
-    # df/dd = dF u u^T + F/L (I - u u^T); dd/dq_a = -(e_x, e_y, w x rho_a), dd/dq_b = +(...)
+    # df/dd = dF u u^T + F/L (I - u u^T); dd/dq_a = -(e_x, e_y, w x rho_a), dd/dq_b = +(...).
+    # With a rate law F also depends on L' = u . d': dL'/dq'_j = u . dd/dq_j (into C), and
+    # dL'/dq_j = (du/dq_j) . d' + u . dd'/dq_j with du/dq_j = (I - u u^T) dd/dq_j / L (into K).
     g = F / L
     sxx = dF * ux * ux + g * (1.0 - ux * ux)
     syy = dF * uy * uy + g * (1.0 - uy * uy)
     sxy = (dF - g) * ux * uy
+    vdx = 0.0
+    vdy = 0.0
+    if dFv != 0.0:
+        vdx, vdy = relative_velocity(v, ba, bb, rax, ray, rbx, rby)
     for side in range(2):
         bj = ba if side == 0 else bb
         if bj < 0:
@@ -256,16 +262,7 @@ def add_tension(F, dF, dFv, ba, bb, rax, ray, rbx, rby, dx, dy, L, v, Q, K, C, w
                 if side == 1 and j == 2:
                     dmz += -rby * fy - rbx * fx
                 K[i + 2, col] += dmz
-    if dFv != 0.0:
-        # F depends on L' = u . d': dL'/dq'_j = u . dd/dq_j (into C), and
-        # dL'/dq_j = (du/dq_j) . d' + u . dd'/dq_j with du/dq_j = (I - u u^T) dd/dq_j / L (into K)
-        vdx, vdy = relative_velocity(v, ba, bb, rax, ray, rbx, rby)
-        for side in range(2):
-            bj = ba if side == 0 else bb
-            if bj < 0:
-                continue
-            for j in range(3):
-                ddx, ddy = _dd_dq(side, j, rax, ray, rbx, rby)
+            if dFv != 0.0:
                 ud = ux * ddx + uy * ddy
                 dLd_dq = ((ddx - ux * ud) * vdx + (ddy - uy * ud) * vdy) / L
                 if j == 2:  # d(w x rho)/d theta = -w rho, with the sign of the side
@@ -274,8 +271,8 @@ def add_tension(F, dF, dFv, ba, bb, rax, ray, rbx, rby, dx, dy, L, v, Q, K, C, w
                         dLd_dq += w * (ux * rax + uy * ray)
                     else:
                         dLd_dq -= w * (ux * rbx + uy * rby)
-                _add_along(ba, bb, rax, ray, rbx, rby, ux, uy, dFv * ud, C, 3 * bj + j)
-                _add_along(ba, bb, rax, ray, rbx, rby, ux, uy, dFv * dLd_dq, K, 3 * bj + j)
+                _add_along(ba, bb, rax, ray, rbx, rby, ux, uy, dFv * ud, C, col)
+                _add_along(ba, bb, rax, ray, rbx, rby, ux, uy, dFv * dLd_dq, K, col)
 
 
 @dataclass(frozen=True)
