@@ -219,7 +219,7 @@ def run_sweep(
         except OSError as exc:
             raise InputError("--scheduler", f"cannot reach the Dask scheduler at {scheduler} ({exc}).") from None
     try:
-        rs_future = client.scatter(rs, broadcast=True, hash=False)
+        shipped = [client.scatter(rs, broadcast=True, hash=False)]  # [0]: the RunSpec on the workers
         part_meta = json.loads((out / "study.json").read_text())  # model, solver, version in every part
         fp = study.fingerprint()
         pending = iter(todo)
@@ -229,7 +229,7 @@ def run_sweep(
 
         def submit(k: int, ids: np.ndarray):
             attempts[k] = attempts.get(k, 0) + 1
-            fut = client.submit(run_chunk, rs_future, ids, study.design[ids], key=f"kneedyn-{fp}-chunk-{k}-{attempts[k]}",
+            fut = client.submit(run_chunk, shipped[0], ids, study.design[ids], key=f"kneedyn-{fp}-chunk-{k}-{attempts[k]}",
                                 retries=3, pure=False)
             keys[fut.key] = k
             return fut
@@ -244,11 +244,13 @@ def run_sweep(
         for fut, frame in ac:
             k = keys.pop(fut.key)
             if not isinstance(frame, pd.DataFrame):
-                # the chunk's future was cancelled (e.g. its worker died while the scheduler
-                # rescheduled it): submit it again, a few times at most
+                # the chunk's future was cancelled: a killed worker can take the scattered
+                # RunSpec with it, and every task that needs it is then cancelled too. Ship the
+                # RunSpec again and submit the chunk again, a few times at most.
                 if attempts[k] >= 5:
                     raise KneedynError(f"chunk {k} of the sweep failed {attempts[k]} times ({frame!r}); the finished "
                                        "chunks are kept: continue with --resume.")
+                shipped[0] = client.scatter(rs, broadcast=True, hash=False)
                 ac.add(submit(k, ids_of[k]))
                 continue
             path = out / "runs" / f"part-{k:06d}.parquet"
