@@ -40,6 +40,7 @@ def _root(
 
 #: the CLI's pulse shapes: the keys of the load-shape registry (``none``: no force)
 PulseShape = Enum("PulseShape", {k.upper(): k for k in ("rect", "expsine", "table", "none")}, type=str)
+Outside = Enum("Outside", {k.upper(): k for k in ("zero", "hold")}, type=str)
 
 
 def fail(message: str, code: int = 2) -> None:
@@ -73,14 +74,14 @@ def resolve_model(preset: Optional[str], model_file: Optional[Path]):
     return load_model(model_file) if model_file else load_preset(preset or "moeinzadeh1983")
 
 
-def make_load(shape: PulseShape, amplitude: float, duration: float, pulse_file: Optional[Path]):
+def make_load(shape: PulseShape, amplitude: float, duration: float, pulse_file: Optional[Path], outside: str = "zero"):
     from .errors import InputError
     from .model.loads import LoadShape, TabulatedLoad, pulse
 
     if shape.value == LoadShape.TABLE.key:
         if pulse_file is None:
             raise InputError("--pulse-file", "--pulse table needs --pulse-file with (time, value) rows.")
-        return TabulatedLoad.from_csv(pulse_file)
+        return TabulatedLoad.from_csv(pulse_file, outside=outside)
     if pulse_file is not None:
         raise InputError("--pulse-file", f"a pulse file is read only with --pulse table (not --pulse {shape.value}).")
     try:
@@ -119,7 +120,9 @@ def run(
     pulse: Annotated[PulseShape, typer.Option(help="Force pulse shape.")] = PulseShape.RECT,
     amplitude: Annotated[float, typer.Option(help="Pulse amplitude A [N]; positive extends.")] = 60.0,
     duration: Annotated[float, typer.Option(help="Pulse duration t0 [s].")] = 0.05,
-    pulse_file: Annotated[Optional[Path], typer.Option(help="CSV of (time [s], force [N]) for --pulse table.")] = None,
+    pulse_file: Annotated[Optional[Path], typer.Option(help="CSV of (time [s], force [N]) for --pulse table; linear between rows.")] = None,
+    pulse_outside: Annotated[Optional[Outside], typer.Option(help="The --pulse-file force before its first and after its last row: zero (a pulse; "
+                                                        "a non-zero end value is a jump) or hold (the end values hold).")] = None,
     moment_amplitude: Annotated[float, typer.Option(help="Moment amplitude [N m], same shape as the force; positive extends.")] = 0.0,
     moment_duration: Annotated[Optional[float], typer.Option(help="Moment duration [s] (default: the force's --duration).")] = None,
     loads_file: Annotated[Optional[Path], typer.Option("--loads", help="TOML file of [[loads]] (force, moment, line) added to the run.")] = None,
@@ -136,7 +139,9 @@ def run(
     from .solve.result import SimulationFailed
 
     knee = resolve_model(preset, model)
-    force = make_load(pulse, amplitude, duration, pulse_file)
+    if pulse_outside is not None and pulse.value != "table":
+        raise KneedynError("--pulse-outside: only a --pulse table load has an outside; drop it or use --pulse table.")
+    force = make_load(pulse, amplitude, duration, pulse_file, pulse_outside.value if pulse_outside else "zero")
     moment = None
     if moment_amplitude != 0.0:
         if pulse.value not in ("rect", "expsine"):
@@ -172,6 +177,8 @@ def run(
         out.print(f"[yellow]note:[/] the bilateral contact carried tension (N < 0) for {ct['steps']} steps "
                   f"between t = {ct['first_time_s']:.4f} and {ct['last_time_s']:.4f} s, most negative N = {ct['min_N']:.3g} N; "
                   "use --unilateral to make this an error.", highlight=False)
+    for w in result.metadata.get("warnings", []):
+        err.print(f"[yellow]warning:[/] {escape(w)}", highlight=False)
     if failed is not None:
         fail(result.message, code=1)
     if result.status.at_model_limit:

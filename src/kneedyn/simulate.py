@@ -11,7 +11,7 @@ import numpy as np
 
 from ._version import __version__
 from .errors import InputError
-from .model.assembly import Elements, System, Unknown, build_system, external_work
+from .model.assembly import Elements, System, Unknown, assemble_once, build_system, external_work
 from .model.knee import KneeModel
 from .model.loads import BodyLoad, Load, ZeroLoad, paper_force, paper_moment
 from .solve.newmark import NewtonSettings, newmark_run
@@ -160,6 +160,8 @@ def simulate(
     turning = raw.turning()
     if turning:
         meta["turning_point"] = turning
+    meta["stiffness"] = stiffness = raw.stiffness_check()
+    meta["warnings"] = [stiffness["warning"]] if stiffness["warning"] else []
     meta["message"] = raw.message
     result = Result(table=table, metadata=meta, wall_time=raw.wall)
     if throw and raw.status.is_error:
@@ -214,6 +216,30 @@ class RawRun:
         nq = self.system.nq
         work = external_work(self.system, np.ascontiguousarray(self.Z[:, :nq]), np.ascontiguousarray(self.LD), self.WE)
         return build_table(self.elements, self.system, self.time, self.Z, self.V, self.LF, self.LL, self.LR, self.IT, self.LD, work)
+
+    def stiffness_check(self) -> dict[str, Any]:
+        """The highest natural frequency met in the run against the step (:func:`highest_frequency`).
+
+        Evaluated at the start and at each force element's peak tension, where the tangent
+        stiffness of the tension-stiffening laws is largest; a warning sentence when
+        omega_max dt exceeds :data:`OMEGA_DT_LIMIT`.
+        """
+        dt = self.settings["dt_s"]
+        rows = {0, *(int(np.argmax(self.LF[:, k])) for k in range(self.LF.shape[1]))}
+        best, at = 0.0, 0
+        for r in sorted(rows):
+            w = highest_frequency(self.system, self.Z[r], self.V[r], self.LD[r])
+            if w > best:
+                best, at = w, r
+        wdt = best * dt
+        out: dict[str, Any] = {"omega_max_rad_s": best, "at_s": at * dt, "omega_max_dt": wdt, "limit_omega_dt": OMEGA_DT_LIMIT,
+                               "period_error_estimate": wdt * wdt / 12.0, "warning": ""}
+        if wdt > OMEGA_DT_LIMIT:
+            out["warning"] = (f"the stiffest mode (omega = {best:.4g} rad/s at t = {at * dt:.4g} s) has omega dt = {wdt:.3g} > "
+                              f"{OMEGA_DT_LIMIT:g}: its period is resolved by {2 * math.pi / wdt:.1f} steps (error about "
+                              f"{100 * wdt * wdt / 12:.2g} %); the results may miss the documented accuracy: reduce dt "
+                              f"below {OMEGA_DT_LIMIT / best:.3g} s.")
+        return out
 
     def summary(self) -> dict[str, Any]:
         """The scalar outputs (:func:`kneedyn.solve.result.summarize`) without building the table."""
@@ -281,6 +307,37 @@ def integrate_elements(el: Elements, *, settings: SolverSettings = SolverSetting
     message = _message(status, last * dt, flex_last, rows, fail_step, dt, info, stop_flexion_deg)
     return RawRun(el, S, force, moment, settings.describe(), tuple(el.bodies[0].pose), status, rows, int(turn_row), message,
                   wall, Z[:rows], V[:rows], LF[:rows], LL[:rows], LR[:rows], IT[:rows], LD[:rows], WE[:rows])
+
+
+#: the largest omega_max dt the documented accuracy allows: 31 steps per period of the stiffest
+#: mode, where the average-acceleration rule's period error (omega dt)^2 / 12 is 0.33 % (the paper
+#: case runs at 0.038)
+OMEGA_DT_LIMIT = 0.2
+
+
+def highest_frequency(S: System, z: np.ndarray, v: np.ndarray, mags: np.ndarray) -> float:
+    """The highest natural frequency [rad/s] of the model linearized at state (z, v) under body
+    load magnitudes ``mags`` (a follower force's stiffness enters).
+
+    The finite eigenvalues of K x = omega^2 B x, with K = dR/dz the assembly's tangent (its
+    multipliers' geometric stiffness included) and B the mass matrix bordered by zeros for the
+    multipliers and contact abscissae: the constrained system's vibration modes, exact at an
+    equilibrium (tested against the minimal-coordinate reference there) and an estimate away
+    from it. Damping is left out (undamped frequencies).
+    """
+    import scipy.linalg
+
+    n, nq, nf = z.shape[0], S.nq, S.fe_law.shape[0]
+    R, K, C, Q = np.zeros(n), np.zeros((n, n)), np.zeros((nq, nq)), np.zeros(nq)
+    f, L, Ld = np.zeros(nf), np.zeros(nf), np.zeros(nf)
+    assemble_once(S, np.ascontiguousarray(z, dtype=np.float64), np.ascontiguousarray(v, dtype=np.float64), np.zeros(nq),
+                  np.ascontiguousarray(mags, dtype=np.float64), R, K, C, Q, np.zeros((nq // 3, 2)), f, L, Ld)
+    B = np.zeros((n, n))
+    B[np.arange(nq), np.arange(nq)] = S.mass[:nq]
+    with np.errstate(all="ignore"):
+        w2 = scipy.linalg.eigvals(K, B)
+    w2 = w2[np.isfinite(w2)]
+    return float(np.sqrt(np.abs(w2)).max()) if w2.size else 0.0
 
 
 def newton_floors(newton: NewtonSettings, S: System, z0: np.ndarray, dt: float) -> np.ndarray:

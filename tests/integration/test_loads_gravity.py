@@ -46,6 +46,22 @@ def test_loads_anywhere_agree_with_the_reference(paper_model):
     assert {"F_tub", "F_line"} <= set(res.table.columns)
 
 
+@pytest.mark.parametrize("outside", ["zero", "hold"])
+def test_a_load_table_with_non_zero_ends_agrees_with_the_reference(paper_model, outside):
+    """A table that starts at 20 N at t = 0.01 s and ends at 40 N at 0.04 s: with ``outside =
+    "zero"`` both ends are jumps the stepper must land on (the last step's impulse is otherwise
+    wrong by O(dt)); with ``"hold"`` the 40 N stays."""
+    table = kneedyn.TabulatedLoad((0.01, 0.025, 0.04), (20.0, 80.0, 40.0), outside=outside)
+    d, span, res = _compare(paper_model, force=table, t_end=0.15)
+    assert span > 2 and d <= 0.005
+    f = res.table.set_index("time")["F_ext"]
+    # on a jump the column shows the mean of the one-sided limits, as for a rectangular pulse
+    assert f.loc[0.005] == (0.0 if outside == "zero" else 20.0) and f.loc[0.0325] == pytest.approx(60.0)
+    assert f.loc[0.01] == (10.0 if outside == "zero" else 20.0)
+    assert f.loc[0.1] == (0.0 if outside == "zero" else 40.0)
+    assert res.metadata["loads"]["force"]["outside"] == outside
+
+
 def test_damped_blankevoort_preset_agrees_with_the_reference():
     model = kneedyn.load_preset("moeinzadeh1983-blankevoort")
     d, span, res = _compare(model, force=kneedyn.ExpSinePulse(60.0, 0.05), t_end=0.3)

@@ -218,3 +218,30 @@ def test_contact_tension_failures_are_recorded_with_their_reason(tmp_path, clust
     assert stats.failed_runs == 2 and (runs["status"] == "CONTACT_TENSION").all()
     assert runs["error"].str.contains("would have to pull").all()
     assert runs["peak_F_AC"].notna().all()  # the summaries up to the failure are kept
+
+
+def test_ctrl_c_in_a_sweep_exits_130_quietly_and_keeps_the_finished_chunks(tmp_path):
+    """Ctrl-C in a terminal sends SIGINT to the whole process group: the client must stop
+    with exit 130 and one sentence, the workers must not print tracebacks or warnings, and the
+    parts written so far must be complete (a resume then finishes the study)."""
+    import subprocess
+    import sys
+    import time
+
+    text = (EXAMPLES / "sobol_attachments.toml").read_text().replace("n = 256 ", "n = 2048 ")
+    f = tmp_path / "study.toml"
+    f.write_text(text)
+    out = tmp_path / "sweep"
+    proc = subprocess.Popen([sys.executable, "-m", "kneedyn.cli", "sweep", str(f), "--out", str(out), "--workers", "2"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    deadline = time.monotonic() + 300
+    while len(list((out / "runs").glob("part-*.parquet"))) < 3 and time.monotonic() < deadline and proc.poll() is None:
+        time.sleep(0.2)
+    assert proc.poll() is None, "the sweep ended before it could be interrupted"
+    os.killpg(proc.pid, signal.SIGINT)
+    stdout, stderr = proc.communicate(timeout=120)
+    assert proc.returncode == 130, stderr
+    assert "Traceback" not in stderr and "WARNING" not in stderr and "KeyboardInterrupt" not in stderr, stderr
+    assert "interrupted" in stderr and "--resume" in stderr
+    runs = read_runs(out)  # every part that exists reads back whole
+    assert 0 < len(runs) < 20480 and runs["run_id"].is_unique

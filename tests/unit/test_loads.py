@@ -24,14 +24,18 @@ def test_expsine_pulse_eq25():
     assert p(0.2) == 0.0
 
 
-def test_table_interpolates_linearly_and_holds_ends(tmp_path):
+def test_table_interpolates_linearly_and_is_zero_or_holds_outside(tmp_path):
     f = tmp_path / "pulse.csv"
     f.write_text("time_s,force_N\n0,0\n0.01,50\n0.03,10\n")
     p = kneedyn.TabulatedLoad.from_csv(f)
     assert p(0.005) == pytest.approx(25.0)
     assert p(0.02) == pytest.approx(30.0)
-    assert p(1.0) == 10.0
+    assert p(1.0) == 0.0 and p(0.03) == 5.0  # zero outside: the jump at the end takes the mean of its limits
     np.testing.assert_allclose(p(np.array([0.0, 0.01])), [0.0, 50.0])
+    h = kneedyn.TabulatedLoad.from_csv(f, outside="hold")
+    assert h(1.0) == 10.0 and h(0.03) == 10.0
+    with pytest.raises(InputError, match="outside"):
+        kneedyn.TabulatedLoad((0.0, 1.0), (1.0, 1.0), outside="keep")
 
 
 @pytest.mark.parametrize("text,match", [

@@ -448,9 +448,12 @@ def next_load_jump(S, t0, eps):
     """The first time after ``t0`` [s] where some body load jumps, or inf."""
     shape = S.ld_shape
     par = S.ld_par
+    tt = S.ld_tt
+    tv = S.ld_tv
+    off = S.ld_toff
     tj = np.inf
     for k in range(shape.shape[0]):
-        t = next_jump(shape[k], par, k, t0, np.inf, eps)
+        t = next_jump(shape[k], par, k, tt, tv, off[k], off[k + 1], t0, np.inf, eps)
         if t >= 0.0 and t < tj:
             tj = t
     return tj

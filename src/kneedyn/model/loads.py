@@ -89,10 +89,20 @@ def load_value(kind, par, k, tt, tv, o0, o1, t):
             return par[k, 0] * math.exp(-par[k, 2] * s * s) * math.sin(math.pi * s)
         return 0.0
     if kind == LoadShape.TABLE:
-        if t <= tt[o0]:
-            return tv[o0]
-        if t >= tt[o1 - 1]:
-            return tv[o1 - 1]
+        # par[k, 0] = 1: the end values hold outside the table; 0: the value is zero there, so a
+        # non-zero end value is a jump, taken at the mean of its one-sided limits as above
+        hold = par[k, 0] != 0.0
+        ta = tt[o0]
+        tb = tt[o1 - 1]
+        eps = 1e-9 * (tb - ta)
+        if t < ta - eps:
+            return tv[o0] if hold else 0.0
+        if t > tb + eps:
+            return tv[o1 - 1] if hold else 0.0
+        if abs(t - ta) <= eps:
+            return tv[o0] if hold or ta == 0.0 else 0.5 * tv[o0]
+        if abs(t - tb) <= eps:
+            return tv[o1 - 1] if hold else 0.5 * tv[o1 - 1]
         lo = o0
         hi = o1 - 1
         while hi - lo > 1:
@@ -107,13 +117,18 @@ def load_value(kind, par, k, tt, tv, o0, o1, t):
 
 
 @jit
-def next_jump(kind, par, k, t0, t1, eps):
-    """The first time in (t0 + eps, t1 - eps) where history ``k`` jumps, or -1.0 (rectangular
-    pulses jump at their start, when it is > 0, and at their end; the others are continuous)."""
-    if kind != LoadShape.RECT:
+def next_jump(kind, par, k, tt, tv, o0, o1, t0, t1, eps):
+    """The first time in (t0 + eps, t1 - eps) where history ``k`` jumps, or -1.0: a rectangular
+    pulse at its start, when it is > 0, and at its end; a table that is zero outside its points
+    at a non-zero first value (time > 0) and last value; the other shapes are continuous."""
+    if kind == LoadShape.RECT:
+        ta = par[k, 3]
+        tb = par[k, 3] + par[k, 1]
+    elif kind == LoadShape.TABLE and par[k, 0] == 0.0:
+        ta = tt[o0] if tv[o0] != 0.0 else -1.0
+        tb = tt[o1 - 1] if tv[o1 - 1] != 0.0 else -1.0
+    else:
         return -1.0
-    ta = par[k, 3]
-    tb = par[k, 3] + par[k, 1]
     if ta > t0 + eps and ta < t1 - eps and ta > 0.0:
         return ta
     if tb > t0 + eps and tb < t1 - eps and tb > 0.0:
@@ -123,7 +138,8 @@ def next_jump(kind, par, k, t0, t1, eps):
 
 @jit
 def load_limits(kind, par, k, tt, tv, o0, o1, t):
-    """(left, right) limits of history ``k`` at ``t``: they differ only at a rectangular pulse's jump."""
+    """(left, right) limits of history ``k`` at ``t``: they differ only at a jump (see
+    :func:`next_jump`)."""
     if kind == LoadShape.RECT:
         eps = 1e-9 * par[k, 1]
         s = t - par[k, 3]
@@ -131,11 +147,20 @@ def load_limits(kind, par, k, tt, tv, o0, o1, t):
             return par[k, 0], 0.0
         if abs(s) <= eps and par[k, 3] > 0.0:
             return 0.0, par[k, 0]
+    if kind == LoadShape.TABLE and par[k, 0] == 0.0:
+        eps = 1e-9 * (tt[o1 - 1] - tt[o0])
+        if abs(t - tt[o1 - 1]) <= eps:
+            return tv[o1 - 1], 0.0
+        if abs(t - tt[o0]) <= eps and tt[o0] > 0.0:
+            return 0.0, tv[o0]
     v = load_value(kind, par, k, tt, tv, o0, o1, t)
     return v, v
 
 
 _EMPTY = np.zeros(1)
+
+#: what a load table is outside its points
+OUTSIDE = ("zero", "hold")
 
 
 class Load:
@@ -238,11 +263,17 @@ class ExpSinePulse(Load):
 
 @dataclass(frozen=True)
 class TabulatedLoad(Load):
-    """Piecewise-linear load through (t [s], value) points; the end values hold outside them."""
+    """Piecewise-linear load through (t [s], value) points.
+
+    ``outside`` says what the load is before the first and after the last point: ``"zero"``
+    (the default: a table describes a pulse, and a non-zero end value is a jump, which the
+    stepper lands on) or ``"hold"`` (the end values hold forever).
+    """
 
     times: tuple[float, ...]
     values: tuple[float, ...]
     source: str = field(default="", compare=False)
+    outside: str = "zero"
     kind = LoadShape.TABLE
 
     def __post_init__(self) -> None:
@@ -255,16 +286,22 @@ class TabulatedLoad(Load):
             raise InputError(where, "every time and value in the load table must be a finite number.")
         if np.any(np.diff(t) <= 0.0):
             raise InputError(where, "the times in the load table must be strictly increasing.")
+        if self.outside not in OUTSIDE:
+            raise InputError(f"{where}: outside", f"the value outside a load table is one of {', '.join(OUTSIDE)}, "
+                             f"got {self.outside!r}.")
         object.__setattr__(self, "times", tuple(t.tolist()))
         object.__setattr__(self, "values", tuple(v.tolist()))
 
     @classmethod
-    def from_csv(cls, path: str | Path) -> "TabulatedLoad":
+    def from_csv(cls, path: str | Path, outside: str = "zero") -> "TabulatedLoad":
         """Read a two-column CSV (time [s], value [N or N m]); a header row is allowed."""
         from ..tables import read_two_columns
 
         arr = read_two_columns(path, "(time, value)")
-        return cls(tuple(arr[:, 0]), tuple(arr[:, 1]), source=str(path))
+        return cls(tuple(arr[:, 0]), tuple(arr[:, 1]), source=str(path), outside=outside)
+
+    def params(self) -> np.ndarray:
+        return np.array([1.0 if self.outside == "hold" else 0.0, 0.0, 0.0, 0.0])
 
     def table(self) -> tuple[np.ndarray, np.ndarray]:
         return np.asarray(self.times), np.asarray(self.values)
@@ -273,7 +310,8 @@ class TabulatedLoad(Load):
         return tuple(self.times)
 
     def describe(self) -> dict:
-        return {"shape": LoadShape.TABLE.key, "source": self.source, "times": list(self.times), "values": list(self.values)}
+        return {"shape": LoadShape.TABLE.key, "source": self.source, "outside": self.outside, "times": list(self.times),
+                "values": list(self.values)}
 
 
 #: the registry of load shapes: key -> class (``none`` is :class:`ZeroLoad`)

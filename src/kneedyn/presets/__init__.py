@@ -146,6 +146,7 @@ class LoadSpec(_Section):
     start: QFloat | None = None
     decay: float = 4.73
     file: QStr | None = None
+    outside: Literal["zero", "hold"] | None = None
     direction: QPair | None = None
     point: QPair | None = None
     tibia: QPair | None = None
@@ -162,8 +163,8 @@ class LoadSpec(_Section):
         if self.shape == LoadShape.TABLE.key:
             if self.file is None or self.amplitude is not None or self.duration is not None:
                 raise ValueError("a table load gives file = \"...\" (time [s], value rows) and no amplitude or duration")
-        elif self.amplitude is None or self.duration is None or self.file is not None:
-            raise ValueError(f"a {self.shape} load needs amplitude and duration (and no file)")
+        elif self.amplitude is None or self.duration is None or self.file is not None or self.outside is not None:
+            raise ValueError(f"a {self.shape} load needs amplitude and duration (and no file or outside)")
         return self
 
 
@@ -300,7 +301,7 @@ def body_loads(specs: list[LoadSpec], take, source: str) -> list[BodyLoad]:
             csv = Path(take(f"{base}.file", "load.file", ls.file))
             if not csv.is_absolute() and source:
                 csv = Path(source).parent / csv
-            history = TabulatedLoad.from_csv(csv)
+            history = TabulatedLoad.from_csv(csv, outside=ls.outside or "zero")
         else:
             start = take(f"{base}.start", "load.start", ls.start) if ls.start is not None else 0.0
             try:

@@ -15,9 +15,13 @@ A sweep writes into one directory:
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import json
+import logging
 import os
+import signal
+import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -163,6 +167,33 @@ def _prepare_dir(study: Study, out: Path, resume: bool) -> None:
     os.replace(tmp, meta_path)
 
 
+@contextlib.contextmanager
+def _sigint_ignored():
+    """SIGINT ignored while worker processes start: a Python process that starts with SIGINT
+    ignored keeps it so, so Ctrl-C in the terminal (sent to the whole process group) reaches
+    the client, which shuts the cluster down, instead of raising KeyboardInterrupt tracebacks in
+    every worker. Outside the main thread (where signals cannot be set) nothing changes."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, old)
+
+
+@contextlib.contextmanager
+def _quiet(logger: str):
+    log = logging.getLogger(logger)
+    level = log.level
+    log.setLevel(logging.CRITICAL)
+    try:
+        yield
+    finally:
+        log.setLevel(level)
+
+
 def run_sweep(
     study: Study,
     out_dir: str | Path,
@@ -210,8 +241,11 @@ def run_sweep(
         return SweepStats(n, 0, skipped, failed, 0.0)
     cluster = None
     if scheduler is None:
-        cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1, processes=True,
-                               dashboard_address=None, host="127.0.0.1")
+        # The worker processes inherit the ignored SIGINT: Ctrl-C reaches the client alone. Their
+        # warnings (a task cancelled as the cluster closes) are silenced; errors still show.
+        with _sigint_ignored():
+            cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1, processes=True,
+                                   dashboard_address=None, host="127.0.0.1", silence_logs=logging.ERROR)
         client = Client(cluster)
     else:
         try:
@@ -268,7 +302,15 @@ def run_sweep(
                 ac.add(submit(*nxt))
             if progress is not None:
                 progress(skipped + computed, failed, n)
-    finally:
+    except KeyboardInterrupt:
+        # Ctrl-C: the chunks in flight are dropped (their parts were never written). Close
+        # without the scheduler's and nannies' warnings about the tasks and processes it ends.
+        with _quiet("distributed"):
+            if cluster is not None:  # the workers first, so that no task is cancelled under them
+                cluster.close(timeout=10)
+            client.close()
+        raise
+    else:
         client.close()
         if cluster is not None:
             cluster.close()
