@@ -33,6 +33,8 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
         raise WriteError(f"{path}: cannot write here ({exc.strerror or exc}).") from None
     tmp_path = Path(tmp)
     try:
+        # mkstemp makes the file private (0600); give it what a plain open() would
+        os.chmod(tmp_path, 0o666 & ~_umask())
         yield tmp_path
         with open(tmp_path, "rb+") as fh:  # the writer closed it; make its bytes durable
             fh.flush()
@@ -44,6 +46,12 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
     except BaseException:
         tmp_path.unlink(missing_ok=True)
         raise
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
 
 
 def write_text(path: str | Path, text: str) -> Path:

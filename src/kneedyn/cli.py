@@ -407,6 +407,56 @@ def animate(
         out.print(f"wrote {snapshot}")
 
 
+@app.command("export-opensim")
+@input_errors
+def export_opensim(
+    preset: Annotated[Optional[str], typer.Option(help="Preset name (default: the motion's model, else moeinzadeh1983).")] = None,
+    model: Annotated[Optional[Path], typer.Option("--model", help="A model TOML file in the preset format.")] = None,
+    out_file: Annotated[Path, typer.Option("--out", help="The OpenSim model (.osim); the profile meshes (.obj) go beside it.")] = Path("knee.osim"),
+    motion: Annotated[Optional[Path], typer.Option(help="A kneedyn result (.csv or .parquet) to export as a motion; "
+                                                        "the model's coordinates are then prescribed by it.")] = None,
+    motion_out: Annotated[Optional[Path], typer.Option(help="The motion file (.mot; default: --out with .mot).")] = None,
+) -> None:
+    """Write the knee as an OpenSim 4 model (and a kneedyn run as a motion that plays in it)."""
+    from .model.knee import KneeModel
+    from .solve.result import read_result
+
+    from .extras import require
+
+    osim = require("opensim")
+    osim.Logger.removeFileSink()  # no opensim.log in the working directory
+    osim.Logger.setLevelString("warn")
+    if out_file.suffix.lower() != ".osim":
+        raise KneedynError(f"--out: the OpenSim model must end in .osim, got {out_file.name!r}.")
+    if motion_out is not None and motion is None:
+        raise KneedynError("--motion-out: give --motion RESULT, the run to write as a motion.")
+    if motion_out is not None and motion_out.suffix.lower() != ".mot":
+        raise KneedynError(f"--motion-out: the motion must end in .mot, got {motion_out.name!r}.")
+    result = None
+    if motion is not None:
+        if not motion.is_file():
+            raise KneedynError(f"--motion: {motion} is not a file.")
+        result = read_result(motion)
+        ran = KneeModel.from_dict(result.metadata["model"])
+    if preset is None and model is None and result is not None:
+        knee = ran
+    else:
+        knee = resolve_model(preset, model)
+        if result is not None and knee.to_dict() != ran.to_dict():
+            raise KneedynError(f"--motion: {motion} was computed with another model ({ran.name!r}, other parameters); "
+                               "drop --preset/--model to export the motion's own model.")
+    from .osim_export import export
+
+    t0 = time.perf_counter()
+    written = export(knee.elements(), knee.name, out_file, result, motion_out)
+    wall = time.perf_counter() - t0
+    out.print(f"wrote {written['model']} and {len(written['meshes'])} profile meshes", highlight=False)
+    if "motion" in written:
+        out.print(f"wrote {written['motion']} ({written['rows']} rows; coordinates alpha [deg], x0, y0 [m]); "
+                  f"the model's coordinates are prescribed by it", highlight=False, markup=False)
+    out.print(f"export took {wall:.2f} s", highlight=False)
+
+
 @app.command()
 @input_errors
 def calibrate(

@@ -128,7 +128,7 @@ def test_opensim_mot_export(tmp_path):
     header = dict(l.split("=", 1) for l in lines[1:end] if "=" in l and " " not in l)
     assert header["inDegrees"] == "yes" and header["version"] == "1"
     cols = lines[end + 1].split("\t")
-    assert cols[0] == "time" and "knee_angle" in cols and "AC_force" in cols
+    assert cols[:4] == ["time", "alpha", "x0", "y0"] and "knee_angle" in cols and "AC_force" in cols
     assert int(header["nColumns"]) == len(cols)
     rows = lines[end + 2:]
     assert int(header["nRows"]) == len(rows) == 501
@@ -138,6 +138,7 @@ def test_opensim_mot_export(tmp_path):
 
     alpha = kneedyn.load_preset("moeinzadeh1983").start_pose()[2]
     assert first["knee_angle"] == pytest.approx(180.0 - math.degrees(alpha), abs=1e-7)  # written with 10 digits
+    assert first["alpha"] == pytest.approx(math.degrees(alpha), abs=1e-7)  # the exported model's coordinate
     assert any("knee_angle = -flexion" in l for l in lines[:end])
 
 

@@ -30,3 +30,12 @@ def test_a_command_that_needs_an_extra_names_it(tmp_path):
     r = _run(code)
     assert r.returncode == 2, r.stderr
     assert "kneedyn[plot]" in r.stderr + r.stdout and "Traceback" not in r.stderr
+
+
+def test_export_opensim_without_opensim_names_its_extra(tmp_path):
+    code = ("from kneedyn.cli import main\nimport sys\n"
+            f"sys.argv = ['kneedyn', 'export-opensim', '--out', r'{tmp_path / 'k.osim'}']\nmain()\n")
+    r = _run(code)
+    assert r.returncode == 2, r.stderr
+    assert "kneedyn[opensim]" in r.stderr + r.stdout and "Traceback" not in r.stderr
+    assert not (tmp_path / "k.osim").exists()

@@ -1,12 +1,15 @@
-"""OpenSim as an independent check of the ligament geometry and of the blankevoort1991 law.
+"""OpenSim as an independent check: the exported model (``kneedyn export-opensim``) replays
+kneedyn runs, and OpenSim's own force elements give back kneedyn's ligament lengths,
+lengthening speeds and forces.
 
-OpenSim 4.6's ``Blankevoort1991Ligament`` is a separate, widely used implementation of the same
-law. Each kneedyn ligament becomes one on a two-point path between the tibia (a body on a
-``PlanarJoint`` whose coordinates rz, tx, ty are kneedyn's alpha, x0, y0: the tibial centre of
-mass in the femur frame) and the ground (the femur). At 50 states (poses around the paper's
-start, random velocities) lengths, lengthening speeds and tensions are compared with
-kneedyn's element outputs. Conventions: OpenSim's ``damping_coefficient`` is kneedyn's c [N s
-per unit strain]; both phase the damping in with the same quintic step over 0 < strain < 0.01.
+OpenSim 4.6's ``Blankevoort1991Ligament`` is a separate, widely used implementation of the
+``blankevoort1991`` law; the paper's quadratic law is exported as an
+``ExpressionBasedPointToPointForce`` whose expression OpenSim parses and evaluates itself (Lepton).
+The geometry (path points on a body on a ``PlanarJoint``, whose coordinates rz, tx, ty are
+kneedyn's alpha, x0, y0) is OpenSim's. Conventions, named: OpenSim's ``damping_coefficient`` is
+kneedyn's c [N s per unit strain], and both phase the damping in with the same quintic step over
+0 < strain < 0.01 (kneedyn took the step from OpenSim's documentation); the quadratic force's
+OpenSim sign is tension positive, checked below by the acceleration it gives.
 """
 
 from __future__ import annotations
@@ -17,81 +20,144 @@ import numpy as np
 import pytest
 
 import kneedyn
-from kneedyn.model.assembly import build_system, element_state
 from kneedyn.model.ligaments import LigamentLaw
 
 osim = pytest.importorskip("opensim")
+from kneedyn.osim_export import build_model, export  # noqa: E402
+
+CASES = {  # preset: the run replayed (the tendon laws differ; both cases load the ligaments)
+    "moeinzadeh1983": (kneedyn.RectangularPulse(60.0, 0.05), 0.5),
+    "moeinzadeh1983-blankevoort": (kneedyn.ExpSinePulse(60.0, 0.05), 0.5),
+}
 
 
-def _opensim_knee(model: kneedyn.KneeModel, l0: np.ndarray):
-    m = osim.Model()
-    m.setGravity(osim.Vec3(0, 0, 0))
-    tib = osim.Body("tibia", model.tibia.mass, osim.Vec3(0), osim.Inertia(1.0, 1.0, model.tibia.inertia))
-    m.addBody(tib)
-    joint = osim.PlanarJoint("knee", m.getGround(), osim.Vec3(0), osim.Vec3(0), tib, osim.Vec3(0), osim.Vec3(0))
-    m.addJoint(joint)
-    ligs = []
-    for k, lig in enumerate(model.ligaments):
-        o = osim.Blankevoort1991Ligament()
-        o.setName(lig.name)
-        path = o.updGeometryPath()
-        path.appendNewPathPoint(f"{lig.name}_tibia", tib, osim.Vec3(*lig.tibia, 0.0))
-        path.appendNewPathPoint(f"{lig.name}_femur", m.getGround(), osim.Vec3(*lig.femur, 0.0))
-        o.set_linear_stiffness(lig.stiffness)
-        o.set_transition_strain(lig.transition_strain)
-        o.set_damping_coefficient(lig.damping)
-        o.set_slack_length(float(l0[k]))
-        m.addForce(o)
-        ligs.append(o)
-    state = m.initSystem()
-    return m, state, [joint.get_coordinates(i) for i in range(3)], ligs
-
-
-@pytest.mark.parametrize("preset", ["moeinzadeh1983-blankevoort", "moeinzadeh1983"])
-def test_ligament_lengths_speeds_and_forces_match_opensim(preset, rng):
+@pytest.fixture(scope="module", params=sorted(CASES))
+def exported(request, tmp_path_factory):
+    preset = request.param
     model = kneedyn.load_preset(preset)
-    el = model.elements()
-    S = build_system(el)
-    l0 = np.array([f.slack_length for f in el.forces])
-    m, state, coords, ligs = _opensim_knee(model, l0 * 0.97)  # taut: 3 % shorter slack lengths
-    if preset == "moeinzadeh1983":  # the quadratic law: compare the path geometry only
-        check_force = False
-    else:
-        check_force = True
-        S = S._replace(fe_l0=l0 * 0.97)
-    x0, y0, a0 = el.bodies[0].pose
-    n = len(ligs)
+    force, t_end = CASES[preset]
+    res = kneedyn.simulate(model, force, t_end=t_end, stop_flexion_deg=None)
+    d = tmp_path_factory.mktemp(preset)
+    res.save(d / "run.parquet")
+    written = export(model.elements(), model.name, d / "knee.osim", kneedyn.read_result(d / "run.parquet"))
+    return preset, model, res, written
+
+
+def _force_of(f):
+    lig = osim.Blankevoort1991Ligament.safeDownCast(f)
+    if lig is not None:
+        return lig.getTotalForce, lig.getLength, lig.getLengtheningSpeed, lig
+    e = osim.ExpressionBasedPointToPointForce.safeDownCast(f)
+    return e.getForceMagnitude, None, None, e
+
+
+def test_replayed_states_match_kneedyn_lengths_speeds_and_forces(exported):
+    """At 60 states of the run (every row/60), set the exported model's coordinates and speeds
+    from kneedyn's columns, realize, and compare: lengths and speeds <= 1e-9 relative, forces
+    <= 1e-6 relative (of max(|F|, 1 N): a slack ligament's zero is compared absolutely)."""
+    preset, model, res, written = exported
+    m = osim.Model(written["model"])
+    state = m.initSystem()
+    cs = m.getCoordinateSet()
+    t = res.table
+    rows = np.linspace(0, len(t) - 1, 60).astype(int)
     worst = {"L": 0.0, "Ld": 0.0, "F": 0.0}
-    damped = 0
-    for _ in range(50):
-        q = np.array([x0, y0, a0]) + rng.normal(size=3) * np.array([3e-3, 3e-3, 0.15])
-        v = rng.normal(size=3) * np.array([0.3, 0.3, 3.0])
-        for c, val in zip(coords, (q[2], q[0], q[1])):
-            c.setValue(state, float(val))
-        for c, val in zip(coords, (v[2], v[0], v[1])):
-            c.setSpeedValue(state, float(val))
+    taut = damped = 0
+    for r in rows:
+        row = t.iloc[r]
+        for name, q, u in (("alpha", math.radians(row["alpha"]), math.radians(row["flexion_rate"])),
+                           ("x0", row["x0"], row["vx0"]), ("y0", row["y0"], row["vy0"])):
+            cs.get(name).setValue(state, float(q), False)
+            cs.get(name).setSpeedValue(state, float(u))
         m.realizeDynamics(state)
-        F, L, Ld = np.zeros(n), np.zeros(n), np.zeros(n)
-        element_state(S, q, v, np.zeros((1, 2)), F, L, Ld)
-        for k, o in enumerate(ligs):
-            worst["L"] = max(worst["L"], abs(L[k] - o.getLength(state)) / o.getLength(state))
-            worst["Ld"] = max(worst["Ld"], abs(Ld[k] - o.getLengtheningSpeed(state)) / max(abs(o.getLengtheningSpeed(state)), 1e-3))
-            if check_force:
-                ref = o.getTotalForce(state)
-                worst["F"] = max(worst["F"], abs(F[k] - ref) / max(abs(ref), 1e-6))
-                damped += o.getDampingForce(state) > 0.0
-    assert worst["L"] <= 1e-9 and worst["Ld"] <= 1e-9, worst
-    if check_force:
-        assert worst["F"] <= 1e-6, worst
-        assert damped >= 10  # the states exercise the damping, not only the spring
-    print(f"{preset}: worst relative differences {worst}, damped states {damped}")
-    assert model.ligaments[0].law == (LigamentLaw.BLANKEVOORT1991 if check_force else LigamentLaw.QUADRATIC)
+        for lig in model.ligaments:
+            force, length, speed, obj = _force_of(m.getForceSet().get(lig.name))
+            F = force(state)
+            worst["F"] = max(worst["F"], abs(F - row[f"F_{lig.name}"]) / max(abs(row[f"F_{lig.name}"]), 1.0))
+            taut += row[f"F_{lig.name}"] > 1.0
+            if length is not None:
+                worst["L"] = max(worst["L"], abs(length(state) - row[f"L_{lig.name}"]) / row[f"L_{lig.name}"])
+                worst["Ld"] = max(worst["Ld"], abs(speed(state) - row[f"Ldot_{lig.name}"]) / max(abs(speed(state)), 1e-3))
+                damped += obj.getDampingForce(state) > 0.0
+    print(f"{preset}: worst relative differences {worst}; taut {taut}, damped {damped} of {len(rows) * 4}")
+    assert taut >= 40  # the states load the ligaments, not only their slack zero
+    assert worst["F"] <= 1e-6, worst
+    if model.ligaments[0].law == LigamentLaw.BLANKEVOORT1991:
+        assert worst["L"] <= 1e-9 and worst["Ld"] <= 1e-9, worst
+        assert damped >= 10  # the damping is exercised, not only the spring
 
 
-def test_opensim_mass_properties_of_the_tibia():
+def test_the_quadratic_force_pulls_the_tibia_toward_the_femur():
+    """Tension is positive in OpenSim's point-to-point expression force: alone, a stretched AC
+    accelerates the tibia's attachment toward its femoral attachment."""
     model = kneedyn.load_preset("moeinzadeh1983")
-    m, state, _, _ = _opensim_knee(model, np.ones(4))
+    ac = [lig for lig in model.ligaments if lig.name == "AC"][0]
+    solo = model.replace(ligaments=(ac,))
+    el = solo.elements()
+    el = el.__class__(**{**el.__dict__, "forces": (el.forces[0].__class__(**{**el.forces[0].__dict__,
+                                                                             "slack_length": 0.9 * el.forces[0].slack_length}),)})
+    m = build_model(el, "solo")
+    state = m.initSystem()
+    m.realizeAcceleration(state)
+    tib = m.getBodySet().get("tibia")
+    acc = tib.getLinearAccelerationInGround(state)
+    x0, y0, a = el.bodies[0].pose
+    p = np.array([x0, y0]) + np.array([[math.cos(a), -math.sin(a)], [math.sin(a), math.cos(a)]]) @ np.array(ac.tibia)
+    toward = np.array(ac.femur) - p
+    assert np.dot([acc.get(0), acc.get(1)], toward) > 0.0
+
+
+def test_exported_files_load_and_the_motion_plays(exported):
+    preset, model, res, written = exported
+    m = osim.Model(written["model"])
+    m.initSystem()
     body = m.getBodySet().get("tibia")
     assert body.getMass() == pytest.approx(model.tibia.mass, rel=1e-15)
     assert body.getInertia().getMoments().get(2) == pytest.approx(model.tibia.inertia, rel=1e-15)
-    assert math.isfinite(m.calcMassCenterPosition(state).get(0))
+    assert [m.getCoordinateSet().get(i).getName() for i in range(3)] == ["alpha", "x0", "y0"]
+    assert math.degrees(m.getCoordinateSet().get("alpha").getDefaultValue()) == pytest.approx(model.start_pose()[2] * 180 / math.pi)
+    assert m.getGravity().get(1) == 0.0  # the paper's knee has no gravity
+    assert all(m.getForceSet().get(lig.name) is not None for lig in model.ligaments)
+    assert m.getBodySet().get("tibia").getPropertyByName("attached_geometry").size() == 1
+    ts = osim.TimeSeriesTable(written["motion"])
+    assert ts.getNumRows() == len(res.table) and list(ts.getColumnLabels()) == ["alpha", "x0", "y0"]
+    assert ts.getTableMetaDataString("inDegrees") == "yes"
+    col = ts.getDependentColumn("alpha").to_numpy()
+    np.testing.assert_allclose(col, res.table["alpha"], rtol=1e-12)
+    # the coordinates are prescribed by the motion: OpenSim's spline through it gives it back at
+    # its rows, to the 6 significant digits OpenSim writes array properties with (the .mot above
+    # is exact)
+    t = res.table["time"].to_numpy()
+    for name, column, scale in (("alpha", "alpha", math.pi / 180), ("x0", "x0", 1.0), ("y0", "y0", 1.0)):
+        c = m.getCoordinateSet().get(name)
+        assert c.getDefaultIsPrescribed()
+        f = c.getPrescribedFunction()
+        for k in (0, len(t) // 3, len(t) - 1):
+            arg = osim.Vector(1, float(t[k]))
+            assert f.calcValue(arg) == pytest.approx(res.table[column].iloc[k] * scale, rel=5e-6, abs=1e-9)
+    for mesh in written["meshes"]:
+        text = open(mesh).read()
+        assert text.count("\nv ") == 2 * 121 and text.count("\nf ") == 120
+
+
+def test_cli_export_and_its_errors(tmp_path, exported):
+    from typer.testing import CliRunner
+
+    from kneedyn.cli import app
+
+    preset, model, res, written = exported
+    run = tmp_path / "run.parquet"
+    res.save(run)
+    r = CliRunner().invoke(app, ["export-opensim", "--motion", str(run), "--out", str(tmp_path / "k.osim")])
+    assert r.exit_code == 0, r.output
+    assert (tmp_path / "k.osim").is_file() and (tmp_path / "k.mot").is_file() and "alpha [deg]" in r.output
+    other = "moeinzadeh1983" if preset != "moeinzadeh1983" else "moeinzadeh1983-blankevoort"
+    r = CliRunner().invoke(app, ["export-opensim", "--preset", other, "--motion", str(run), "--out", str(tmp_path / "x.osim")])
+    assert r.exit_code == 2 and "another model" in r.output and not (tmp_path / "x.osim").exists()
+    r = CliRunner().invoke(app, ["export-opensim", "--out", str(tmp_path / "k.xml")])
+    assert r.exit_code == 2 and ".osim" in r.output
+    # `kneedyn run --out run.mot` plays in the exported model too: its first columns are its coordinates
+    mot = tmp_path / "run.mot"
+    res.save(mot)
+    ts = osim.TimeSeriesTable(str(mot))
+    assert list(ts.getColumnLabels())[:3] == ["alpha", "x0", "y0"] and ts.getNumRows() == len(res.table)

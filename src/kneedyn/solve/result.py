@@ -180,12 +180,14 @@ class Result:
 def write_mot(result: "Result", path: Path) -> Path:
     """OpenSim motion file (``.mot``): tab-separated, ``time`` first, angles in degrees.
 
-    OpenSim's knee flexion about +Z is negative, so ``knee_angle`` = -flexion; the header says
-    so. Also: tibial centre of mass ``tibia_tx``, ``tibia_ty`` [m] in the femur frame, contact
-    points [m], the contact force and each ligament force [N].
+    First the coordinates of the model ``kneedyn export-opensim`` writes (``alpha`` [deg], the
+    tibial rotation, and ``x0``, ``y0`` [m], its centre of mass in the femur frame), so that
+    model plays the file; then ``knee_angle`` = -flexion (OpenSim's knee flexion about +Z is
+    negative; the header says so), the contact points [m], the contact force and each ligament
+    force [N].
     """
     t = result.table
-    cols = {"time": t["time"], "knee_angle": -t["flexion"], "tibia_tx": t["x0"], "tibia_ty": t["y0"],
+    cols = {"time": t["time"], "alpha": t["alpha"], "x0": t["x0"], "y0": t["y0"], "knee_angle": -t["flexion"],
             "contact_xc": t["xc"], "contact_xpc": t["xpc"], "contact_force": t["N"]}
     for name in result.ligament_names:
         cols[f"{name}_force"] = t[f"F_{name}"]
@@ -199,7 +201,8 @@ def write_mot(result: "Result", path: Path) -> Path:
             fh.write(f"nRows={len(df)}\n")
             fh.write(f"nColumns={df.shape[1]}\n")
             fh.write("inDegrees=yes\n")
-            fh.write(f"kneedyn {meta.get('version', '')}: knee_angle = -flexion (OpenSim's knee flexion about +Z is negative); "
+            fh.write(f"kneedyn {meta.get('version', '')}: alpha, x0, y0 are the coordinates of kneedyn export-opensim's model; "
+                     "knee_angle = -flexion (OpenSim's knee flexion about +Z is negative); "
                      "lengths in m, forces in N, femur frame of Moeinzadeh et al. (1983)\n")
             fh.write("endheader\n")
             df.to_csv(fh, sep="\t", index=False, float_format="%.10g", lineterminator="\n")
