@@ -1,8 +1,8 @@
 """kneedyn benchmark: prints figures, asserts nothing.
 
     make bench                                    # this checkout and the baseline commit, side by side
-    .venv/bin/python benchmarks/run.py            # kernel, reference, 1,000-run sweep
-    .venv/bin/python benchmarks/run.py --runs 10000
+    .venv/bin/python benchmarks/run.py            # kernel, reference, 2,000- and 10,000-run sweeps (threads, processes)
+    .venv/bin/python benchmarks/run.py --runs 2000 --modes threads
     .venv/bin/python benchmarks/run.py --baseline OTHER/bin/python   # + the kernel of another install
 
 0. with ``--baseline PYTHON``: the kernel timing (:mod:`benchmarks.kernel`) run alternately by
@@ -75,7 +75,9 @@ def side_by_side(baseline: str, label: str, rounds: int) -> dict:
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--runs", type=int, default=1000, help="runs in the sweep (a multiple of 10)")
+    ap.add_argument("--runs", type=int, nargs="+", default=[2000, 10000], help="runs in each sweep (multiples of 10)")
+    ap.add_argument("--modes", nargs="+", default=["threads", "processes"], choices=["threads", "processes"],
+                    help="local worker kinds to time")
     ap.add_argument("--workers", type=int, default=os.cpu_count())
     ap.add_argument("--json", type=Path, default=None, help="also write the figures here")
     ap.add_argument("--baseline", default=None, help="python of a baseline installation: its kernel is timed side by side")
@@ -112,17 +114,48 @@ def main() -> None:
     print(f"  speed ratio reference/kernel   {r_med / k_med:6.1f}x   (reference/simulate {r_med / s_med:.1f}x); "
           f"max |d flexion| = {dflex:.2e} deg")
 
+    for runs in args.runs:
+        for mode in args.modes:
+            figures.setdefault("sweeps", []).append(sweep_figures(runs, mode, args.workers))
+    print(f"kneedyn {kneedyn.__version__}, Python {sys.version.split()[0]}, {os.cpu_count()} cores")
+    if args.json:
+        args.json.write_text(json.dumps(figures, indent=2))
+
+
+def study_kernel_ms(text: str, sample: int = 200) -> float:
+    """The mean single-run kernel time [ms] of the study's own runs (a sample of its design),
+    one after the other in this process: the work a sweep has to do, without any overhead."""
+    from kneedyn.studies.parameters import with_value
+    from kneedyn.studies.study import Study, pulse_from
+
+    study = Study.from_dict(tomllib.loads(text))
+    rows = np.linspace(0, study.n_runs - 1, min(sample, study.n_runs)).astype(int)
+    walls = []
+    for i in rows:
+        model, load = study.model, dict(study.load)
+        for path, v in zip(study.names, study.design[i]):
+            model, load = with_value(model, load, path, v)
+        walls.append(integrate(model, pulse_from(load), settings=study.spec.solver).wall)
+    return float(np.mean(walls)) * 1e3
+
+
+def sweep_figures(n_runs_asked: int, mode: str, workers: int) -> dict:
+    """``kneedyn sweep`` of the shipped Sobol study with about ``n_runs_asked`` runs, in its own
+    process (start-up included), with thread or process workers."""
     text = (ROOT / "examples" / "sobol_attachments.toml").read_text()
-    n_base = max(1, args.runs // 10)
+    n_base = max(1, n_runs_asked // 10)
     text = text.replace("n = 256 ", f"n = {n_base} ")
     assert tomllib.loads(text)["design"]["n"] == n_base
+    kernel_ms = study_kernel_ms(text)
     with tempfile.TemporaryDirectory() as tmp:
         f = Path(tmp) / "study.toml"
         f.write_text(text)
         out = Path(tmp) / "out"
         # the sweep runs as the user runs it, `kneedyn sweep`, in its own process: its resident
         # memory (the client's, without the worker processes) is sampled every 0.2 s
-        cmd = [sys.executable, "-W", "ignore", "-m", "kneedyn.cli", "sweep", str(f), "--out", str(out), "--workers", str(args.workers)]
+        cmd = [sys.executable, "-W", "ignore", "-m", "kneedyn.cli", "sweep", str(f), "--out", str(out), "--workers", str(workers)]
+        if mode == "processes":
+            cmd.append("--processes")
         t = time.perf_counter()
         proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         ps = psutil.Process(proc.pid)
@@ -136,17 +169,18 @@ def main() -> None:
         wall = time.perf_counter() - t
         runs = read_runs(out)
     n_runs = len(runs)
-    figures.update({
-        "sweep_runs": n_runs, "sweep_failed": int((~runs["ok"]).sum()) if n_runs else None, "sweep_workers": args.workers,
-        "sweep_wall_s": wall, "sweep_runs_per_s": n_runs / wall, "sweep_ms_per_run_wall": wall / max(n_runs, 1) * 1e3,
-        "client_peak_rss_mb": peak, "sweep_exit_code": proc.returncode,
-    })
-    print(f"sweep (kneedyn sweep, {args.workers} worker processes): {n_runs} runs, {figures['sweep_failed']} failed, "
-          f"{wall:.1f} s wall including start-up: {n_runs / wall:.1f} runs/s, {wall / max(n_runs, 1) * 1e3:.1f} ms per run")
+    efficiency = n_runs * kernel_ms * 1e-3 / (wall * workers)
+    fig = {
+        "sweep_mode": mode, "sweep_runs": n_runs, "sweep_failed": int((~runs["ok"]).sum()) if n_runs else None,
+        "sweep_workers": workers, "sweep_wall_s": wall, "sweep_runs_per_s": n_runs / wall,
+        "sweep_ms_per_run_wall": wall / max(n_runs, 1) * 1e3, "study_kernel_ms_per_run": kernel_ms,
+        "sweep_efficiency": efficiency, "client_peak_rss_mb": peak, "sweep_exit_code": proc.returncode,
+    }
+    print(f"sweep (kneedyn sweep, {workers} worker {mode}): {n_runs} runs, {fig['sweep_failed']} failed, "
+          f"{wall:.2f} s wall including start-up: {n_runs / wall:.1f} runs/s; the study's kernel {kernel_ms:.2f} ms per run: "
+          f"efficiency {efficiency:.2f} (runs x kernel time / (wall x workers))")
     print(f"  client peak resident memory {peak:.0f} MB (summaries kept; no series written)")
-    print(f"kneedyn {kneedyn.__version__}, Python {sys.version.split()[0]}, {os.cpu_count()} cores")
-    if args.json:
-        args.json.write_text(json.dumps(figures, indent=2))
+    return fig
 
 
 if __name__ == "__main__":

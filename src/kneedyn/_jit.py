@@ -3,6 +3,8 @@
 ``cache=True`` keeps compiled code between processes; ``error_model="numpy"`` lets a division
 by zero give inf/nan (caught by the solvers' finiteness checks) instead of raising, which keeps
 the hot loop free of Python exception checks. No ``fastmath``: results stay bit-reproducible.
+``nogil=True``: the compiled solvers release the GIL, so a sweep's runs execute in parallel on
+the threads of one process (a threaded Dask worker) as well as on worker processes.
 
 Numba checks a cached function against its own source file only, while the kernel inlines
 functions from several files: after an edit to, say, the ligament law, the stepper's cached
@@ -46,7 +48,7 @@ def _guard_cache() -> None:
 
 _guard_cache()
 
-jit = njit(cache=True, error_model="numpy")
+jit = njit(cache=True, error_model="numpy", nogil=True)
 
 #: for small helpers of the hot loop: inlined into their caller at Numba's IR level
-jit_inline = njit(cache=True, error_model="numpy", inline="always")
+jit_inline = njit(cache=True, error_model="numpy", inline="always", nogil=True)

@@ -298,7 +298,8 @@ def fit_profile_cmd(
 @input_errors
 def sweep(
     study_file: Annotated[Path, typer.Argument(help="Study TOML (parameters, design, outputs).")],
-    workers: Annotated[Optional[int], typer.Option(help="Local worker processes (default: all cores).")] = None,
+    workers: Annotated[Optional[int], typer.Option(help="Local workers: threads of one Dask worker (default: all cores).")] = None,
+    processes: Annotated[bool, typer.Option(help="Local workers as separate processes instead of threads.")] = False,
     scheduler: Annotated[Optional[str], typer.Option(help="An existing Dask scheduler, tcp://host:port.")] = None,
     out_dir: Annotated[Optional[Path], typer.Option("--out", help="Result directory (default: sweep-<name>).")] = None,
     resume: Annotated[bool, typer.Option(help="Continue a stopped sweep; computes only the missing runs.")] = False,
@@ -332,7 +333,8 @@ def sweep(
             bar.update(task, completed=done, failed=failed, rate=rate)
 
         try:
-            stats = run_sweep(study, target, workers=workers, scheduler=scheduler, resume=resume, progress=update)
+            stats = run_sweep(study, target, workers=workers, scheduler=scheduler, resume=resume, progress=update,
+                              processes=processes)
         except KeyboardInterrupt:
             bar.stop()
             fail(f"interrupted; the chunks finished so far are kept in {target}/runs: continue with --resume.", code=130)

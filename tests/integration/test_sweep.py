@@ -245,3 +245,13 @@ def test_ctrl_c_in_a_sweep_exits_130_quietly_and_keeps_the_finished_chunks(tmp_p
     assert "interrupted" in stderr and "--resume" in stderr
     runs = read_runs(out)  # every part that exists reads back whole
     assert 0 < len(runs) < 20480 and runs["run_id"].is_unique
+
+
+def test_threaded_local_sweep_equals_the_process_cluster_bit_for_bit(tmp_path, cluster):
+    """The default local cluster runs the compiled (nogil) solver on threads of this process;
+    the rows must be those of worker processes, bit for bit."""
+    study = grid_study()
+    run_sweep(study, tmp_path / "threads", workers=2)
+    run_sweep(study, tmp_path / "processes", scheduler=cluster.scheduler_address)
+    a, b = read_runs(tmp_path / "threads"), read_runs(tmp_path / "processes")
+    assert len(a) == 12 and a.equals(b)

@@ -44,7 +44,7 @@ from ..errors import InputError, input_error_from
 from ..simulate import SolverSettings, integrate
 from ..solve.result import known_outputs
 from ..tables import read_toml
-from .parameters import base_value, with_value
+from .parameters import base_value, with_values
 from .study import LoadSection, ModelRef, pulse_from
 
 
@@ -119,9 +119,7 @@ def calibrate(spec: CalibrationSpec, base_dir: Path = Path(".")) -> dict[str, An
     history: list[dict[str, Any]] = []
 
     def outputs(x: np.ndarray) -> list[float]:
-        m = model
-        for n, v in zip(names, x):
-            m, _ = with_value(m, empty, n, v)
+        m, _ = with_values(model, empty, names, x)
         vals = []
         for t in spec.targets:
             raw = integrate(m, pulse_from(t.load.model_dump()), settings=spec.solver)

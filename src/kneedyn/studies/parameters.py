@@ -43,33 +43,50 @@ def base_value(model: KneeModel, load: dict[str, Any], path: str) -> float:
 
 def with_value(model: KneeModel, load: dict[str, Any], path: str, value: float) -> tuple[KneeModel, dict[str, Any]]:
     """(model, load) with ``path`` set to ``value``; checks the path like :func:`base_value`."""
-    base_value(model, load, path)  # validates the path
-    value = float(value)
-    head, *rest = path.split(".")
-    if head == "load":
-        return model, {**load, rest[0]: value}
-    if head == "tibia":
-        return model.replace(tibia=dataclasses.replace(model.tibia, **{rest[0]: value})), load
-    if head == "start":
-        return model.replace(start=dataclasses.replace(model.start, **{rest[0]: value})), load
-    if head in ("femur_profile", "tibia_profile"):
-        prof = getattr(model, head)
-        k = int(rest[0][1:])
-        coeffs = list(prof.coefficients) + [0.0] * max(0, k + 1 - len(prof.coefficients))
-        coeffs[k] = value
-        return model.replace(**{head: dataclasses.replace(prof, coefficients=tuple(coeffs))}), load
-    name, fld = rest
-    ligs = []
-    for lig in model.ligaments:
-        if lig.name == name:
-            if fld in ("stiffness", "prestrain"):
-                lig = dataclasses.replace(lig, **{fld: value})
-            else:
-                which = "tibia" if fld.startswith("tibia") else "femur"
-                x, y = getattr(lig, which)
-                lig = dataclasses.replace(lig, **{which: (value, y) if fld.endswith("_x") else (x, value)})
-        ligs.append(lig)
-    return model.replace(ligaments=tuple(ligs)), load
+    return with_values(model, load, (path,), (value,))
+
+
+def with_values(model: KneeModel, load: dict[str, Any], paths, values) -> tuple[KneeModel, dict[str, Any]]:
+    """(model, load) with every ``paths[i]`` set to ``values[i]``, in one new model (a sweep's
+    run changes several values: the model is built and checked once, not once per value)."""
+    load = dict(load)
+    parts: dict[str, dict[str, Any]] = {}  # tibia / start: field -> value
+    coeffs: dict[str, list[float]] = {}
+    ligs: dict[str, dict[str, Any]] = {}
+    for path, value in zip(paths, values):
+        base_value(model, load, path)  # validates the path
+        value = float(value)
+        head, *rest = path.split(".")
+        if head == "load":
+            load[rest[0]] = value
+        elif head in ("tibia", "start"):
+            parts.setdefault(head, {})[rest[0]] = value
+        elif head in ("femur_profile", "tibia_profile"):
+            c = coeffs.setdefault(head, list(getattr(model, head).coefficients))
+            k = int(rest[0][1:])
+            c.extend([0.0] * max(0, k + 1 - len(c)))
+            c[k] = value
+        else:
+            ligs.setdefault(rest[0], {})[rest[1]] = value
+    if not (parts or coeffs or ligs):
+        return model, load
+    changes: dict[str, Any] = {head: dataclasses.replace(getattr(model, head), **f) for head, f in parts.items()}
+    for head, c in coeffs.items():
+        changes[head] = dataclasses.replace(getattr(model, head), coefficients=tuple(c))
+    if ligs:
+        out = []
+        for lig in model.ligaments:
+            f = ligs.get(lig.name)
+            if f:
+                kw = {k: f[k] for k in ("stiffness", "prestrain") if k in f}
+                for which in ("tibia", "femur"):
+                    x, y = getattr(lig, which)
+                    if f"{which}_x" in f or f"{which}_y" in f:
+                        kw[which] = (f.get(f"{which}_x", x), f.get(f"{which}_y", y))
+                lig = dataclasses.replace(lig, **kw)
+            out.append(lig)
+        changes["ligaments"] = tuple(out)
+    return model.replace(**changes), load
 
 
 _FIELD_UNITS = {"stiffness": "N/m^2", "prestrain": "1", "tibia_x": "m", "tibia_y": "m", "femur_x": "m", "femur_y": "m",

@@ -49,7 +49,7 @@ from ..model.knee import KneeModel
 from ..model.loads import SHAPES, LoadShape, pulse
 from ..simulate import SolverSettings
 from ..solve.result import known_outputs
-from .parameters import base_value, with_value
+from .parameters import base_value, with_values
 
 #: the pulse shapes a study's [load] table may name (the registry's keys)
 PULSE_SHAPES = tuple(k for k in SHAPES if k not in (LoadShape.NONE.key, LoadShape.TABLE.key))
@@ -254,7 +254,4 @@ class Study:
 
     def case(self, values: np.ndarray) -> tuple[KneeModel, dict[str, Any]]:
         """Model and load spec for one design row."""
-        model, load = self.model, dict(self.load)
-        for path, v in zip(self.names, values):
-            model, load = with_value(model, load, path, v)
-        return model, load
+        return with_values(self.model, self.load, self.names, values)

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import itertools
 import json
 import logging
 import os
@@ -58,7 +59,7 @@ class RunSpec:
 def evaluate_run(rs: RunSpec, run_id: int, values: np.ndarray) -> dict[str, Any]:
     """One run's row; failures become a row with ``ok = False`` and the reason."""
     from ..simulate import integrate, simulate
-    from .parameters import with_value
+    from .parameters import with_values
 
     row: dict[str, Any] = {"run_id": int(run_id), **{n: float(v) for n, v in zip(rs.names, values)}}
     if rs.evaluator == "ishigami":
@@ -67,9 +68,7 @@ def evaluate_run(rs: RunSpec, run_id: int, values: np.ndarray) -> dict[str, Any]
         row.update(y=float(Ishigami.evaluate(np.asarray(values, dtype=float)[None, :])[0]), status="END_TIME", ok=True, error="")
         return row
     try:
-        model, load = rs.model, dict(rs.load)
-        for path, v in zip(rs.names, values):
-            model, load = with_value(model, load, path, v)
+        model, load = with_values(rs.model, rs.load, rs.names, values)
         pulse = pulse_from(load)
         if rs.series_dir is not None:
             keywords = {f.name: getattr(rs.solver, f.name) for f in dataclasses.fields(rs.solver)}
@@ -203,12 +202,16 @@ def run_sweep(
     resume: bool = False,
     progress: Callable[[int, int, int], None] | None = None,
     connect_timeout: float = 10.0,
+    processes: bool = False,
 ) -> SweepStats:
     """Run every missing chunk of ``study`` on Dask and stream the rows into ``out_dir``.
 
-    ``scheduler``: address of an existing Dask scheduler (``tcp://host:port``); otherwise a
-    :class:`dask.distributed.LocalCluster` of ``workers`` processes (default: all cores) is
-    started and closed. ``progress(done, failed, total)`` is called after every chunk.
+    ``scheduler``: address of an existing Dask scheduler (``tcp://host:port``: a cluster of any
+    size). Otherwise a :class:`dask.distributed.LocalCluster` on this machine is started and
+    closed: by default one worker with ``workers`` threads (default: all cores) in this process,
+    which the compiled solvers (``nogil``) keep busy in parallel without the start-up of worker
+    processes; ``processes=True``: ``workers`` single-threaded worker processes instead.
+    ``progress(done, failed, total)`` is called after every chunk.
     """
     from ..extras import require
 
@@ -243,9 +246,14 @@ def run_sweep(
     if scheduler is None:
         # The worker processes inherit the ignored SIGINT: Ctrl-C reaches the client alone. Their
         # warnings (a task cancelled as the cluster closes) are silenced; errors still show.
+        nw = workers or os.cpu_count() or 1
         with _sigint_ignored():
-            cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1, processes=True,
-                                   dashboard_address=None, host="127.0.0.1", silence_logs=logging.ERROR)
+            if processes:
+                cluster = LocalCluster(n_workers=nw, threads_per_worker=1, processes=True, dashboard_address=None,
+                                       host="127.0.0.1", silence_logs=logging.ERROR)
+            else:
+                cluster = LocalCluster(n_workers=1, threads_per_worker=nw, processes=False, dashboard_address=None,
+                                       silence_logs=logging.ERROR)
         client = Client(cluster)
     else:
         try:
@@ -272,8 +280,11 @@ def run_sweep(
         # and the others then load the cache instead of compiling it again. After it, a
         # bounded window of chunks stays in flight, so the client's memory does not grow with
         # the size of the sweep.
+        # Threads of this process share its compiled code: all of the window starts at once.
         window = 4 * max(1, sum(client.nthreads().values()))
         first = [submit(*next(pending))]
+        if scheduler is None and not processes:
+            first += [submit(*c) for c in itertools.islice(pending, window - 1)]
         ac = as_completed(first, with_results=True)
         for fut, frame in ac:
             k = keys.pop(fut.key)
