@@ -229,7 +229,7 @@ class RawRun:
         best, at = 0.0, 0
         for r in sorted(rows):
             w = highest_frequency(self.system, self.Z[r], self.V[r], self.LD[r])
-            if w > best:
+            if w > best:  # a NaN (an unevaluable state) never wins
                 best, at = w, r
         wdt = best * dt
         out: dict[str, Any] = {"omega_max_rad_s": best, "at_s": at * dt, "omega_max_dt": wdt, "limit_omega_dt": OMEGA_DT_LIMIT,
@@ -334,8 +334,13 @@ def highest_frequency(S: System, z: np.ndarray, v: np.ndarray, mags: np.ndarray)
                   np.ascontiguousarray(mags, dtype=np.float64), R, K, C, Q, np.zeros((nq // 3, 2)), f, L, Ld)
     B = np.zeros((n, n))
     B[np.arange(nq), np.arange(nq)] = S.mass[:nq]
-    with np.errstate(all="ignore"):
-        w2 = scipy.linalg.eigvals(K, B)
+    if not np.all(np.isfinite(K)):
+        return float("nan")
+    try:
+        with np.errstate(all="ignore"):
+            w2 = scipy.linalg.eigvals(K, B)
+    except (np.linalg.LinAlgError, ValueError):  # the check is advice: it never stops a result
+        return float("nan")
     w2 = w2[np.isfinite(w2)]
     return float(np.sqrt(np.abs(w2)).max()) if w2.size else 0.0
 
