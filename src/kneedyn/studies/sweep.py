@@ -193,6 +193,21 @@ def _quiet(logger: str):
         log.setLevel(level)
 
 
+def _close(client, cluster, interrupted: bool) -> None:
+    """Close the client and the local cluster. After Ctrl-C the chunks in flight are dropped
+    (their parts were never written): the workers go first, so that no task is cancelled under
+    them, and without the scheduler's and nannies' warnings about what that ends."""
+    if not interrupted:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+        return
+    with _quiet("distributed"):
+        if cluster is not None:
+            cluster.close(timeout=10)
+        client.close()
+
+
 def run_sweep(
     study: Study,
     out_dir: str | Path,
@@ -260,6 +275,7 @@ def run_sweep(
             client = Client(scheduler, timeout=f"{connect_timeout}s")
         except OSError as exc:
             raise InputError("--scheduler", f"cannot reach the Dask scheduler at {scheduler} ({exc}).") from None
+    interrupted = False
     try:
         shipped = [client.scatter(rs, broadcast=True, hash=False)]  # [0]: the RunSpec on the workers
         part_meta = json.loads((out / "study.json").read_text())  # model, solver, version in every part
@@ -314,15 +330,8 @@ def run_sweep(
             if progress is not None:
                 progress(skipped + computed, failed, n)
     except KeyboardInterrupt:
-        # Ctrl-C: the chunks in flight are dropped (their parts were never written). Close
-        # without the scheduler's and nannies' warnings about the tasks and processes it ends.
-        with _quiet("distributed"):
-            if cluster is not None:  # the workers first, so that no task is cancelled under them
-                cluster.close(timeout=10)
-            client.close()
+        interrupted = True
         raise
-    else:
-        client.close()
-        if cluster is not None:
-            cluster.close()
+    finally:
+        _close(client, cluster, interrupted)
     return SweepStats(n, computed, skipped, failed, time.perf_counter() - t0)
