@@ -135,11 +135,12 @@ def run(
     plot: Annotated[Optional[Path], typer.Option(help="Draw flexion, forces and contact points (.png, .svg or .pdf).")] = None,
 ) -> None:
     """Simulate one load case and print a summary."""
+    from .model.loads import LoadShape
     from .simulate import simulate
     from .solve.result import SimulationFailed
 
     knee = resolve_model(preset, model)
-    if pulse_outside is not None and pulse.value != "table":
+    if pulse_outside is not None and pulse.value != LoadShape.TABLE.key:
         raise KneedynError("--pulse-outside: only a --pulse table load has an outside; drop it or use --pulse table.")
     force = make_load(pulse, amplitude, duration, pulse_file, pulse_outside.value if pulse_outside else "zero")
     moment = None
@@ -420,10 +421,9 @@ def export_opensim(
     motion_out: Annotated[Optional[Path], typer.Option(help="The motion file (.mot; default: --out with .mot).")] = None,
 ) -> None:
     """Write the knee as an OpenSim 4 model (and a kneedyn run as a motion that plays in it)."""
+    from .extras import require
     from .model.knee import KneeModel
     from .solve.result import read_result
-
-    from .extras import require
 
     osim = require("opensim")
     osim.Logger.removeFileSink()  # no opensim.log in the working directory

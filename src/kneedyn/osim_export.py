@@ -74,6 +74,11 @@ def profile_mesh_obj(profile, samples: int = RIBBON_POINTS, width: float = RIBBO
     return "\n".join(lines) + "\n"
 
 
+def mesh_file(prefix: str, profile_name: str) -> str:
+    """The file name of a profile's mesh, beside the model."""
+    return f"{prefix}{profile_name}_profile.obj"
+
+
 def _expression_quadratic(k: float, l0: float) -> str:
     # Lepton: step(x) = 1 for x >= 0; the (d - l0)^2 factor is zero at the switch anyway
     return f"{k!r}*step(d-{l0!r})*(d-{l0!r})^2"
@@ -135,7 +140,7 @@ def build_model(el: Elements, name: str, mesh_dir: Path | None = None, mesh_pref
         m.addForce(o)
     if mesh_dir is not None:
         for p in el.profiles:
-            fname = f"{mesh_prefix}{p.name}_profile.obj"
+            fname = mesh_file(mesh_prefix, p.name)
             write_text(Path(mesh_dir) / fname, profile_mesh_obj(p.profile))
             mesh = osim.Mesh(fname)
             mesh.setName(f"{p.name}_profile")
@@ -199,7 +204,7 @@ def export(el: Elements, name: str, out: Path, result=None, motion_out: Path | N
         model = build_model(el, name, out.parent, mesh_prefix=f"{out.stem}_")
     finally:
         osim.Logger.setLevelString(level)
-    written: dict[str, Any] = {"model": str(out), "meshes": [str(out.parent / f"{out.stem}_{p.name}_profile.obj")
+    written: dict[str, Any] = {"model": str(out), "meshes": [str(out.parent / mesh_file(f"{out.stem}_", p.name))
                                                              for p in el.profiles]}
     if result is not None:
         prescribe(model, el, result.table)

@@ -15,6 +15,7 @@ from kneedyn.cli import app
     (["run", "--dt", "inf"], "finite"),
     (["run", "--preset", ""], "--preset"),
     (["run", "--pulse", "rect", "--pulse-file", "x.csv"], "--pulse-file"),
+    (["run", "--pulse-outside", "hold"], "--pulse-outside"),
     (["run", "--model", "."], "directory"),
 ])
 def test_cli_refuses_with_one_sentence(args, field):
