@@ -60,5 +60,20 @@ def distance(pose_a, pa, pose_b, pb):
     return float(np.linalg.norm(world(pose_a, pa) - world(pose_b, pb)))
 
 
-CASES = {"paper": paper_elements, "loads": with_loads, "gravity": with_gravity, "two-bodies": two_bodies}
+def hertz_contact(model):
+    """The paper's knee with a compliant Hertz contact (K = 1e9 N/m^1.5): the profiles overlap
+    by about 0.1 mm under the pulse."""
+    from kneedyn.model.contact import ContactLaw, TibiofemoralContact
+
+    m = model.replace(contact=TibiofemoralContact(ContactLaw.HERTZ, 1e9, 1.5))
+    return paper_elements(m)
+
+
+#: the end [s] of the window where a case's motion is smooth enough for the order test: the Hertz
+#: contact lets go at t = 0.0368 s and meets again (an impact, where the force's derivatives
+#: jump and no fixed-step method keeps its order); the others are smooth to 0.08 s
+ORDER_WINDOW = {"contact-hertz": 0.032}
+
+CASES = {"paper": paper_elements, "loads": with_loads, "gravity": with_gravity, "two-bodies": two_bodies,
+         "contact-hertz": hertz_contact}
 CASES.update({f"law-{law.key}": (lambda m, law=law: paper_elements(m, law)) for law in LigamentLaw})

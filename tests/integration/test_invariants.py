@@ -16,7 +16,7 @@ import pytest
 
 from kneedyn.model.loads import ZeroLoad
 from kneedyn.simulate import SolverSettings, integrate_elements
-from tests.element_cases import CASES
+from tests.element_cases import CASES, ORDER_WINDOW
 
 
 def _run(el, dt=1e-4, t_end=0.12):
@@ -27,10 +27,11 @@ def _run(el, dt=1e-4, t_end=0.12):
 
 @pytest.mark.parametrize("case", sorted(CASES))
 def test_energy_balance(paper_model, case):
-    """W_ext = KE + U_lig + U_grav + E_damp along the run, to 1e-4 of the largest energy involved;
+    """W_ext = KE + U_lig + U_grav + E_damp + U_contact along the run, to 1e-4 of the largest energy involved;
     the dissipated energy never decreases."""
     t = _run(CASES[case](paper_model)).table()
     stored = t["KE"] + t["U_lig"] + (t["U_grav"] if "U_grav" in t else 0.0) + (t["E_damp"] if "E_damp" in t else 0.0)
+    stored = stored + (t["U_contact"] if "U_contact" in t else 0.0)
     if "E_damp" in t:
         assert (np.diff(t["E_damp"]) >= 0.0).all() and t["E_damp"].iloc[-1] > 0.0
     scale = max(np.abs(t["W_ext"]).max(), np.abs(stored).max())
@@ -40,9 +41,10 @@ def test_energy_balance(paper_model, case):
 
 @pytest.mark.parametrize("case", sorted(CASES))
 def test_observed_order_is_two(paper_model, case):
-    """log2 of the ratio of successive flexion differences at dt, dt/2, dt/4 (at common times)."""
+    """log2 of the ratio of successive flexion differences at dt, dt/2, dt/4 (at common times),
+    over the smooth part of the run (:data:`ORDER_WINDOW`)."""
     el = CASES[case](paper_model)
-    runs = [_run(el, dt=4e-4 / 2**k, t_end=0.08) for k in range(3)]
+    runs = [_run(el, dt=4e-4 / 2**k, t_end=ORDER_WINDOW.get(case, 0.08)) for k in range(3)]
     a0 = runs[0].Z[:, 2]
     a1 = runs[1].Z[::2, 2]
     a2 = runs[2].Z[::4, 2]

@@ -141,7 +141,13 @@ def test_initial_state_satisfies_motion_and_constraint_acceleration(paper_model,
     rm = _residual(S, z - h * direction, np.zeros(nq), acc, mags, el)[0][nq:]
     dphi = (rp - rm) / (2 * h)
     scale = np.abs(K[nq:, :] * direction).max(axis=1)
-    np.testing.assert_allclose(dphi / scale, 0.0, atol=1e-6)  # round-off of the difference; a wrong z'' gives O(1)
+    # a compliant law's force row N - F(delta) is no constraint (F is not twice differentiable
+    # at the untouched start, delta = 0): the start gives N = F(0) = 0 there, checked above
+    rows = np.ones(n - nq, dtype=bool)
+    for law, iz in zip(S.ct_law, S.ct_z):
+        if ContactLaw(law).compliant:
+            rows[iz + 1 - nq] = False
+    np.testing.assert_allclose(dphi[rows] / scale[rows], 0.0, atol=1e-6)  # round-off of the difference; a wrong z'' gives O(1)
     assert np.abs(acc).max() > 0.0
 
 

@@ -34,7 +34,7 @@ from numba.extending import intrinsic
 
 from .._jit import jit, jit_inline
 from ..errors import InputError
-from .contact import ContactLaw, add_rigid_contact
+from .contact import ContactLaw, add_hertz_contact, add_rigid_contact, contact_gap, hertz_energy
 from .ligaments import N_LAW_PARAMS, LigamentLaw, add_two_point, law_energy, law_force, two_point_geometry
 from .loads import N_LOAD_GEOM, BodyLoad, LoadShape, add_body_load, load_limits, load_value, next_jump
 from .profiles import PolynomialProfile
@@ -367,6 +367,9 @@ def add_contacts(S, z, cs, Q, R, K, with_tangent):
         pj = prof[k, 1]
         if law[k] == ContactLaw.RIGID:
             add_rigid_contact(c, pi, nc[pi], pj, nc[pj], body[k], iz[k], z, cs, Q, R, K, with_tangent)
+        elif law[k] == ContactLaw.HERTZ:
+            add_hertz_contact(c, pi, nc[pi], pj, nc[pj], body[k], iz[k], z, cs, Q, R, K, S.ct_par[k, 0], S.ct_par[k, 1],
+                              with_tangent)
 
 
 @jit_inline
@@ -518,6 +521,31 @@ def strain_energy_history(S, lengths):
             u += law_energy(law[m], par, m, lengths[k, m], l0[m])
         out[k] = u
     return out
+
+
+@jit
+def contact_histories(S, Z):
+    """Each contact pair's gap [m] (> 0 apart; 0 for the rigid law, whose points coincide) and
+    the energy [J] stored by the compliant ones, summed, for each row of unknowns Z (n, unknowns)."""
+    S = borrowed(S)  # the caller holds S
+    nc = S.ct_law.shape[0]
+    gap = np.zeros((Z.shape[0], nc))
+    energy = np.zeros(Z.shape[0])
+    c = S.prof_c
+    for k in range(Z.shape[0]):
+        for m in range(nc):
+            if S.ct_law[m] == ContactLaw.RIGID:
+                continue
+            pf = S.ct_prof[m, 0]
+            pt = S.ct_prof[m, 1]
+            b = 3 * S.ct_body[m]
+            iz = S.ct_z[m]
+            g = contact_gap(c, pf, S.prof_n[pf], pt, S.prof_n[pt], Z[k, b], Z[k, b + 1], Z[k, b + 2], Z[k, iz + 1],
+                            Z[k, iz + 2])
+            gap[k, m] = g
+            if S.ct_law[m] == ContactLaw.HERTZ:
+                energy[k] += hertz_energy(S.ct_par[m, 0], S.ct_par[m, 1], -g)
+    return gap, energy
 
 
 @jit

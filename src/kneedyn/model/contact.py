@@ -7,15 +7,24 @@ parallel (eq. 9-10); the contact force N acts along the normal of profile ``i`` 
 constraint's multiplier. Its unknowns are (N, x_c, x'_c) and its equations three constraint
 rows, written by :func:`add_rigid_contact` at the indices the assembly gives it.
 
-A new law (compliant, unilateral) is a member of :class:`ContactLaw` and a branch in
-:func:`kneedyn.model.assembly.assemble` that calls its function here; a compliant law adds
-forces and no unknowns.
+A compliant law (``hertz``) keeps the same unknowns with other meanings: (x_c, x'_c) are the
+closest points of the two profiles (tangents parallel, and the separation d = r_j(x'_c) -
+r_i(x_c) along the normal: d . (1, f1'(x_c)) = 0), the gap is g = d . n (> 0 apart, < 0
+overlapping), and N is the law's force of the penetration delta = -g, written as the row
+N - F(delta) = 0. N acts along n as in the rigid law (at the converged state d is parallel to n,
+so applying N at either contact point gives the same moment). The rows are the rigid law's,
+recombined (:func:`add_hertz_contact`).
+
+A new law is a member of :class:`ContactLaw` and a branch in
+:func:`kneedyn.model.assembly.add_contacts` that calls its function here.
 """
 
 from __future__ import annotations
 
 import math
 from enum import IntEnum
+
+from dataclasses import dataclass
 
 from .._jit import jit, jit_inline
 from ..errors import InputError
@@ -26,6 +35,7 @@ class ContactLaw(IntEnum):
     """The contact laws (the registry)."""
 
     RIGID = 0  #: bilateral rigid frictionless contact (Moeinzadeh et al. 1983, eq. 7, 9-10, 16)
+    HERTZ = 1  #: compliant, unilateral: N = K delta^e for a penetration delta > 0, else 0
 
     @property
     def key(self) -> str:
@@ -33,8 +43,13 @@ class ContactLaw(IntEnum):
 
     @property
     def unknowns(self) -> int:
-        """Algebraic unknowns the law adds to the system (multiplier and contact abscissae)."""
-        return 3 if self == ContactLaw.RIGID else 0
+        """Algebraic unknowns the law adds to the system (contact force and contact abscissae)."""
+        return 3
+
+    @property
+    def compliant(self) -> bool:
+        """The bodies may separate and overlap: the force follows from the gap, not a constraint."""
+        return self != ContactLaw.RIGID
 
     @classmethod
     def from_key(cls, key: str) -> "ContactLaw":
@@ -125,3 +140,93 @@ def add_rigid_contact(c, pf, nf, pt, nt, bj, iz, z, cs, Q, R, K, with_tangent):
     K[r + 2, b + 2] = ca * (1.0 + s1 * s2) - sa * (s2 - s1)
     K[r + 2, iz + 1] = k1 * (sa * s2 - ca)
     K[r + 2, iz + 2] = k2 * (ca + sa * s1)
+
+
+@jit_inline
+def hertz_force(k, e, delta):
+    """N = k delta^e for a penetration delta > 0 [m], else 0; and dN/d delta."""
+    if delta <= 0.0:
+        return 0.0, 0.0
+    f = k * delta**e
+    return f, e * f / delta
+
+
+@jit_inline
+def hertz_energy(k, e, delta):
+    """The energy [J] stored at penetration delta: k delta^(e+1) / (e+1)."""
+    if delta <= 0.0:
+        return 0.0
+    return k * delta ** (e + 1.0) / (e + 1.0)
+
+
+@jit_inline
+def add_hertz_contact(c, pf, nf, pt, nt, bj, iz, z, cs, Q, R, K, k_h, e_h, with_tangent):
+    """The compliant contact (module docstring): the rigid law's force and rows, with its two
+    compatibility rows (d_x, d_y) recombined into the closest-point row d_x + f1' d_y and the
+    force row N - F(delta), delta = -(n . d); returns delta."""
+    add_rigid_contact(c, pf, nf, pt, nt, bj, iz, z, cs, Q, R, K, with_tangent)
+    xc = z[iz + 1]
+    _, s1, k1, _ = poly_eval(c, pf, nf, xc)
+    nx, ny, dnx, dny = femoral_normal(c, pf, nf, xc)
+    dx = R[iz]
+    dy = R[iz + 1]
+    delta = -(nx * dx + ny * dy)
+    f, df = hertz_force(k_h, e_h, delta)
+    R[iz] = dx + s1 * dy
+    R[iz + 1] = z[iz] - f
+    if not with_tangent:
+        return delta
+    for j in range(z.shape[0]):
+        kx = K[iz, j]
+        ky = K[iz + 1, j]
+        K[iz, j] = kx + s1 * ky
+        K[iz + 1, j] = df * (nx * kx + ny * ky)
+    K[iz, iz + 1] += k1 * dy
+    K[iz + 1, iz + 1] += df * (dx * dnx + dy * dny)
+    K[iz + 1, iz] += 1.0
+    return delta
+
+
+@jit
+def contact_gap(c, pf, nf, pt, nt, x0, y0, a, xc, xpc):
+    """The gap g = n . (r_j(x'_c) - r_i(x_c)) [m] of a pair at a pose: > 0 apart, < 0 overlapping."""
+    f1, _, _, _ = poly_eval(c, pf, nf, xc)
+    f2, _, _, _ = poly_eval(c, pt, nt, xpc)
+    nx, ny, _, _ = femoral_normal(c, pf, nf, xc)
+    ca = math.cos(a)
+    sa = math.sin(a)
+    return nx * (x0 + ca * xpc - sa * f2 - xc) + ny * (y0 + sa * xpc + ca * f2 - f1)
+
+
+@dataclass(frozen=True)
+class TibiofemoralContact:
+    """The knee's contact law and its parameters: ``rigid`` (the paper's) or ``hertz`` with
+    ``stiffness`` K [N/m^e] and ``exponent`` e (>= 1; 1.5 by default, Hertz's point contact)."""
+
+    law: ContactLaw = ContactLaw.RIGID
+    stiffness: float | None = None
+    exponent: float = 1.5
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "law", ContactLaw(self.law))
+        if self.law == ContactLaw.RIGID:
+            if self.stiffness is not None:
+                raise InputError("contact.stiffness", "the rigid contact has no stiffness; give law = \"hertz\" or drop it.")
+            return
+        k = self.stiffness
+        if k is None or not (isinstance(k, (int, float)) and math.isfinite(k) and k > 0.0):
+            raise InputError("contact.stiffness", f"a {self.law.key} contact needs a stiffness > 0 (N/m^exponent), got {k}.")
+        e = self.exponent
+        if not (isinstance(e, (int, float)) and math.isfinite(e) and e >= 1.0):
+            raise InputError("contact.exponent", f"the exponent must be a number >= 1 (1.5: Hertz), got {e}.")
+        object.__setattr__(self, "stiffness", float(k))
+        object.__setattr__(self, "exponent", float(e))
+
+    def params(self) -> tuple[float, ...]:
+        return () if self.law == ContactLaw.RIGID else (self.stiffness, self.exponent)
+
+    def describe(self) -> dict:
+        if self.law == ContactLaw.RIGID:
+            return {"law": self.law.key}
+        return {"law": self.law.key, "stiffness": self.stiffness, "stiffness_unit": f"N/m^{self.exponent:g}",
+                "exponent": self.exponent}

@@ -23,7 +23,7 @@ import numpy as np
 
 from ..errors import InputError
 from .assembly import AttachedProfile, Body, ContactPair, Elements, ForceElement, GROUND, System, build_system
-from .contact import ContactLaw, contact_pose
+from .contact import ContactLaw, TibiofemoralContact, contact_pose
 from .ligaments import Ligament, LigamentLaw, two_point_geometry
 from .loads import BodyLoad
 from .profiles import PolynomialProfile
@@ -85,6 +85,7 @@ class KneeModel:
     start: StartContact
     gravity: tuple[float, float] = (0.0, 0.0)
     loads: tuple[BodyLoad, ...] = ()
+    contact: TibiofemoralContact = TibiofemoralContact()
     provenance: dict[str, Any] = field(default_factory=dict, compare=False, repr=False)
     citation: str = field(default="", compare=False, repr=False)
 
@@ -162,8 +163,8 @@ class KneeModel:
             bodies=(Body("tibia", self.tibia.mass, self.tibia.inertia, (x0, y0, alpha), ("x0", "y0", "alpha"),
                          ("vx0", "vy0", "flexion_rate"), flexion=True),),
             profiles=(AttachedProfile("femur", GROUND, self.femur_profile), AttachedProfile("tibia", 0, self.tibia_profile)),
-            contacts=(ContactPair("tibiofemoral", ContactLaw.RIGID, (0, 1), (self.start.femur_x, self.start.tibia_x),
-                                  ("N", "xc", "xpc")),),
+            contacts=(ContactPair("tibiofemoral", self.contact.law, (0, 1), (self.start.femur_x, self.start.tibia_x),
+                                  ("N", "xc", "xpc"), self.contact.params()),),
             forces=tuple(ForceElement(l.name, l.law, tuple(l.law_parameters()), 0, l.tibia, GROUND, l.femur, float(l0[k]),
                                       l.bundle) for k, l in enumerate(self.ligaments)),
             loads=tuple(loads) + self.loads,
@@ -195,6 +196,7 @@ class KneeModel:
                 ligaments=ligs,
                 start=StartContact(d["start"]["femur_x_m"], d["start"]["tibia_x_m"]),
                 gravity=tuple(d.get("gravity_m_per_s2", (0.0, 0.0))),
+                contact=_contact_from(d.get("contact", {"law": "rigid"})),
                 provenance=d.get("provenance", {}),
             )
         except (KeyError, TypeError) as exc:
@@ -220,5 +222,13 @@ class KneeModel:
             "start": {"femur_x_m": self.start.femur_x, "tibia_x_m": self.start.tibia_x},
             "gravity_m_per_s2": list(self.gravity),
             "loads": {ld.name: ld.describe() for ld in self.loads},
+            **({"contact": self.contact.describe()} if self.contact.law != ContactLaw.RIGID else {}),
             "provenance": self.provenance,
         }
+
+
+def _contact_from(d: dict[str, Any]) -> TibiofemoralContact:
+    law = ContactLaw.from_key(d["law"])
+    if law == ContactLaw.RIGID:
+        return TibiofemoralContact()
+    return TibiofemoralContact(law, d["stiffness"], d.get("exponent", 1.5))

@@ -22,6 +22,7 @@ from pydantic import BaseModel, ConfigDict, ValidationError, conlist, model_vali
 
 from ..errors import InputError, input_error_from
 from ..tables import read_toml
+from ..model.contact import ContactLaw, TibiofemoralContact
 from ..model.knee import KneeModel, StartContact, Tibia
 from ..model.ligaments import Ligament, LigamentLaw
 from ..model.loads import SHAPES, BodyLoad, BodyLoadKind, LoadShape, TabulatedLoad, pulse
@@ -135,6 +136,14 @@ class GravitySpec(_Section):
     acceleration: QPair
 
 
+class ContactSpec(_Section):
+    """``[contact]``: the tibiofemoral contact law (``rigid``, the paper's, by default)."""
+
+    law: Literal[tuple(m.key for m in ContactLaw)] = ContactLaw.RIGID.key  # type: ignore[valid-type]
+    stiffness: QFloat | None = None
+    exponent: float = 1.5
+
+
 class LoadSpec(_Section):
     """One ``[[loads]]`` entry: a time history applied to the tibia."""
 
@@ -176,6 +185,7 @@ class ModelSpec(_Section):
     start: StartSpec
     ligaments: dict[str, LigamentSpec]
     gravity: GravitySpec | None = None
+    contact: ContactSpec | None = None
     loads: list[LoadSpec] = []
 
 
@@ -286,8 +296,19 @@ def model_from_dict(data: dict[str, Any], source: str = "") -> KneeModel:
     if spec.gravity is not None:
         gravity = tuple(take("gravity.acceleration", "gravity.acceleration", spec.gravity.acceleration))
     loads = tuple(body_loads(spec.loads, take, source))
+    contact = TibiofemoralContact()
+    if spec.contact is not None:
+        cs = spec.contact
+        stiffness = None
+        if cs.stiffness is not None:
+            want = f"N/m^{cs.exponent:g}"
+            if cs.stiffness.unit is not None and cs.stiffness.unit.replace(" ", "") != want:
+                raise InputError("contact.stiffness", f"unit {cs.stiffness.unit!r} is not accepted; give the value in {want}.")
+            prov["contact.stiffness"] = {"status": cs.stiffness.status or "user", "source": cs.stiffness.source or source}
+            stiffness = cs.stiffness.value
+        contact = TibiofemoralContact(ContactLaw.from_key(cs.law), stiffness, cs.exponent)
     return KneeModel(name=spec.meta.name, tibia=tibia, femur_profile=fem, tibia_profile=tib,
-                     ligaments=tuple(ligs), start=start, gravity=gravity, loads=loads, provenance=prov,
+                     ligaments=tuple(ligs), start=start, gravity=gravity, loads=loads, contact=contact, provenance=prov,
                      citation=spec.meta.citation)
 
 

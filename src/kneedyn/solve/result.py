@@ -12,7 +12,8 @@ import pandas as pd
 
 from ..atomic import write_text, write_with
 from ..errors import InputError, KneedynError
-from ..model.assembly import Elements, System, damping_dissipation, gravity_potential, kinetic_energy, strain_energy_history
+from ..model.assembly import (Elements, System, contact_histories, damping_dissipation, gravity_potential, kinetic_energy,
+                              strain_energy_history)
 from .status import Status
 
 METADATA_KEY = "kneedyn"
@@ -31,6 +32,8 @@ def table_layout(el: Elements) -> list[tuple[str, str]]:
     for c in el.contacts:
         if c.law.unknowns:
             cols += [(c.columns[1], "m"), (c.columns[2], "m"), (c.columns[0], "N")]
+        if c.law.compliant:
+            cols += [(gap_column(c), "m"), (in_contact_column(c), "1")]
     for b in el.bodies:
         cols += [(b.velocity_columns[0], "m/s"), (b.velocity_columns[1], "m/s"), (b.velocity_columns[2], "deg/s")]
     cols += [(ld.name, ld.unit) for ld in el.loads]
@@ -38,12 +41,23 @@ def table_layout(el: Elements) -> list[tuple[str, str]]:
         cols += [(f"F_{f.name}", "N"), (f"L_{f.name}", "m"), (f"dL_{f.name}", "m"), (f"Ldot_{f.name}", "m/s")]
     cols += [(f"F_{b}", "N") for b in el.bundles()]
     cols += [("KE", "J"), ("U_lig", "J")]
+    if any(c.law.compliant for c in el.contacts):
+        cols.append(("U_contact", "J"))
     if any(g != 0.0 for g in el.gravity):
         cols.append(("U_grav", "J"))
     if any(f.law.rate_dependent for f in el.forces):
         cols.append(("E_damp", "J"))
     cols += [("W_ext", "J"), ("iterations", "1")]
     return cols
+
+
+def gap_column(c) -> str:
+    """The gap column of a compliant pair: ``gap`` for the knee's (whose force is ``N``)."""
+    return "gap" if c.columns[0] == "N" else f"gap_{c.name}"
+
+
+def in_contact_column(c) -> str:
+    return "in_contact" if c.columns[0] == "N" else f"in_contact_{c.name}"
 
 
 def column_units(el: Elements) -> dict[str, str]:
@@ -70,6 +84,13 @@ def build_table(el: Elements, S: System, time: np.ndarray, Z, V, LF, LL, LR, IT,
             cols[c.columns[1]] = Z[:, iz + 1]
             cols[c.columns[2]] = Z[:, iz + 2]
             cols[c.columns[0]] = Z[:, iz]
+    compliant = any(c.law.compliant for c in el.contacts)
+    if compliant:
+        gap, u_contact = contact_histories(S, np.ascontiguousarray(Z))
+        for m, c in enumerate(el.contacts):
+            if c.law.compliant:
+                cols[gap_column(c)] = gap[:, m]
+                cols[in_contact_column(c)] = (gap[:, m] < 0.0).astype(np.int8)  # 1: the profiles overlap
     for k, b in enumerate(el.bodies):
         i = 3 * k
         cols[b.velocity_columns[0]] = V[:, i]
@@ -86,6 +107,8 @@ def build_table(el: Elements, S: System, time: np.ndarray, Z, V, LF, LL, LR, IT,
         cols[f"F_{b}"] = LF[:, idx].sum(axis=1)
     cols["KE"] = kinetic_energy(S, V)
     cols["U_lig"] = strain_energy_history(S, np.ascontiguousarray(LL))
+    if compliant:
+        cols["U_contact"] = u_contact
     if S.has_gravity:
         cols["U_grav"] = gravity_potential(S, Z)
     if S.has_rate:

@@ -1,0 +1,89 @@
+"""The compliant (Hertz) contact: the rigid limit, separation and re-contact, energy, and the
+model file's ``[contact]`` table."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import kneedyn
+from kneedyn.errors import InputError
+from kneedyn.model.contact import ContactLaw, TibiofemoralContact
+
+PULSE = kneedyn.RectangularPulse(60.0, 0.05)
+
+
+def hertz(model, k, e=1.5):
+    return model.replace(contact=TibiofemoralContact(ContactLaw.HERTZ, k, e))
+
+
+@pytest.fixture(scope="module")
+def rigid(paper_model):
+    return kneedyn.simulate(paper_model, PULSE, t_end=0.3, stop_flexion_deg=None)
+
+
+def test_the_rigid_limit(paper_model, rigid):
+    """As K grows the compliant knee approaches the rigid one, up to the time the rigid contact
+    first pulls (N < 0 at 0.0358 s: there the compliant bones separate instead). Flexion falls
+    about as K^-0.65 (3.5e-2 deg at 1e8 N/m^1.5 to 3.4e-4 at 1e11); the contact impulse
+    converges too (N itself rings at the contact's own frequency, undamped)."""
+    t_pull = rigid.metadata["contact_tension"]["first_time_s"]
+    r = rigid.table[rigid.table["time"] < t_pull]
+    d_flex, d_imp = [], []
+    for k in (1e8, 1e9, 1e10, 1e11):
+        c = kneedyn.simulate(hertz(paper_model, k), PULSE, t_end=0.3, stop_flexion_deg=None).table
+        c = c[c["time"] < t_pull]
+        d_flex.append(np.abs(c["flexion"] - r["flexion"]).max())
+        d_imp.append(abs(np.trapezoid(c["N"], c["time"]) - np.trapezoid(r["N"], r["time"])) / np.trapezoid(r["N"], r["time"]))
+    assert all(a > 2 * b for a, b in zip(d_flex, d_flex[1:])), d_flex
+    assert d_flex[-1] < 5e-4
+    assert all(a > b for a, b in zip(d_imp, d_imp[1:])), d_imp
+    assert d_imp[-1] < 1e-2
+
+
+def test_the_bones_separate_and_meet_again(paper_model):
+    res = kneedyn.simulate(hertz(paper_model, 1e10), PULSE, t_end=0.3, stop_flexion_deg=None)
+    t = res.table
+    assert (t["in_contact"] == (t["gap"] < 0)).all()
+    assert (t.loc[t["gap"] > 0.0, "N"] == 0.0).all() and (t["N"] >= 0.0).all()  # unilateral: it never pulls
+    apart = t["gap"] > 1e-9  # 1 nm: the start touches to round-off
+    first = t["time"][apart].iloc[0]
+    assert 0.030 < first < 0.040  # where the rigid contact begins to pull (0.0358 s)
+    assert t.loc[t["time"] > first, "in_contact"].astype(bool).any()  # contact again after lifting off
+    # energy: the elastic contact stores and returns, across the impacts
+    stored = t["KE"] + t["U_lig"] + t["U_contact"]
+    assert np.abs(t["W_ext"] - stored).max() <= 2e-3 * np.abs(t["W_ext"]).max()
+    assert res.metadata["model"]["contact"] == {"law": "hertz", "stiffness": 1e10, "stiffness_unit": "N/m^1.5",
+                                                 "exponent": 1.5}
+    assert kneedyn.KneeModel.from_dict(res.metadata["model"]) == hertz(paper_model, 1e10)
+
+
+def test_the_rigid_preset_records_no_contact_section(rigid):
+    assert "contact" not in rigid.metadata["model"] and "gap" not in rigid.table
+
+
+def test_contact_in_a_model_file(tmp_path):
+    from kneedyn.presets import load_model, preset_path
+
+    text = preset_path("moeinzadeh1983").read_text()
+    f = tmp_path / "m.toml"
+    f.write_text(text + '\n[contact]\nlaw = "hertz"\nstiffness = { value = 1e10, unit = "N/m^1.5", status = "assumed", '
+                 'source = "test" }\nexponent = 1.5\n')
+    m = load_model(f)
+    assert m.contact == TibiofemoralContact(ContactLaw.HERTZ, 1e10, 1.5)
+    assert m.provenance["contact.stiffness"]["status"] == "assumed"
+    f.write_text(text + '\n[contact]\nlaw = "hertz"\nstiffness = { value = 1e10, unit = "N/m^2" }\n')
+    with pytest.raises(InputError, match="contact.stiffness"):
+        load_model(f)
+    f.write_text(text + '\n[contact]\nlaw = "hertz"\n')
+    with pytest.raises(InputError, match="contact.stiffness"):
+        load_model(f)
+    f.write_text(text + '\n[contact]\nlaw = "sticky"\n')
+    with pytest.raises(InputError, match="contact"):
+        load_model(f)
+
+
+@pytest.mark.parametrize("k,e", [(-1.0, 1.5), (float("nan"), 1.5), (1e9, 0.5)])
+def test_impossible_contact_parameters(k, e):
+    with pytest.raises(InputError, match="contact"):
+        TibiofemoralContact(ContactLaw.HERTZ, k, e)
