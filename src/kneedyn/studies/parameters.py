@@ -2,7 +2,8 @@
 
 Paths: ``tibia.mass``, ``tibia.inertia``; ``ligaments.<NAME>.stiffness|prestrain|tibia_x|
 tibia_y|femur_x|femur_y``; ``start.femur_x|tibia_x``; ``femur_profile.c<k>``,
-``tibia_profile.c<k>`` (the x^k coefficient); ``load.amplitude|duration|decay``. Every change
+``tibia_profile.c<k>`` (the x^k coefficient); ``contact.stiffness|exponent`` (a compliant
+contact); ``load.amplitude|duration|decay``. Every change
 returns new frozen objects; the base model is never touched.
 """
 
@@ -12,6 +13,7 @@ import dataclasses
 from typing import Any
 
 from ..errors import InputError
+from ..model.contact import ContactLaw
 from ..model.knee import KneeModel
 
 LOAD_FIELDS = ("amplitude", "duration", "decay")
@@ -27,6 +29,11 @@ def base_value(model: KneeModel, load: dict[str, Any], path: str) -> float:
         return getattr(model.tibia, rest[0])
     if head == "start" and rest in (["femur_x"], ["tibia_x"]):
         return getattr(model.start, rest[0])
+    if head == "contact" and rest in (["stiffness"], ["exponent"]):
+        if model.contact.law == ContactLaw.RIGID:
+            raise InputError(path, "the model's contact is rigid: give it [contact] law = \"hertz\" in its model file "
+                             "to vary its stiffness or exponent.")
+        return getattr(model.contact, rest[0])
     if head in ("femur_profile", "tibia_profile") and len(rest) == 1 and rest[0][:1] == "c" and rest[0][1:].isdigit():
         coeffs = getattr(model, head).coefficients
         k = int(rest[0][1:])
@@ -59,7 +66,7 @@ def with_values(model: KneeModel, load: dict[str, Any], paths, values) -> tuple[
         head, *rest = path.split(".")
         if head == "load":
             load[rest[0]] = value
-        elif head in ("tibia", "start"):
+        elif head in ("tibia", "start", "contact"):
             parts.setdefault(head, {})[rest[0]] = value
         elif head in ("femur_profile", "tibia_profile"):
             c = coeffs.setdefault(head, list(getattr(model, head).coefficients))
@@ -90,7 +97,7 @@ def with_values(model: KneeModel, load: dict[str, Any], paths, values) -> tuple[
 
 
 _FIELD_UNITS = {"stiffness": "N/m^2", "prestrain": "1", "tibia_x": "m", "tibia_y": "m", "femur_x": "m", "femur_y": "m",
-                "mass": "kg", "inertia": "kg m^2", "amplitude": "N", "duration": "s", "decay": "1"}
+                "mass": "kg", "inertia": "kg m^2", "amplitude": "N", "duration": "s", "decay": "1", "exponent": "1"}
 
 
 def parameter_unit(path: str) -> str:
@@ -100,4 +107,6 @@ def parameter_unit(path: str) -> str:
         return f"m^(1-{last[1:]})"
     if path.startswith("start."):
         return "m"
+    if path == "contact.stiffness":
+        return "N/m^exponent"
     return _FIELD_UNITS.get(last, "1")
