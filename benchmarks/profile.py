@@ -32,7 +32,7 @@ def _time_matrix_and_solve(S, Z, V, A, mags, reps, do_solve):
     res = np.zeros(n)
     jac = np.zeros((n, n))
     base = np.zeros((n, n))
-    C = np.zeros((nq, nq))
+    C = np.zeros((n, nq))
     Q = np.zeros(nq)
     cs = np.zeros((nq // 3, 2))
     f = np.zeros(nf)

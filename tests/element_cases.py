@@ -72,8 +72,16 @@ def hertz_contact(model):
 #: the end [s] of the window where a case's motion is smooth enough for the order test: the Hertz
 #: contact lets go at t = 0.0368 s and meets again (an impact, where the force's derivatives
 #: jump and no fixed-step method keeps its order); the others are smooth to 0.08 s
-ORDER_WINDOW = {"contact-hertz": 0.032}
+ORDER_WINDOW = {"contact-hertz": 0.032, "contact-hunt-crossley": 0.032}
+
+def hunt_crossley_contact(model):
+    """Hertz with Hunt-Crossley damping (c = 0.5 s/m): the contact's force depends on its rate."""
+    from kneedyn.model.contact import ContactLaw, TibiofemoralContact
+
+    m = model.replace(contact=TibiofemoralContact(ContactLaw.HUNT_CROSSLEY, 1e9, 1.5, 0.5))
+    return paper_elements(m)
+
 
 CASES = {"paper": paper_elements, "loads": with_loads, "gravity": with_gravity, "two-bodies": two_bodies,
-         "contact-hertz": hertz_contact}
+         "contact-hertz": hertz_contact, "contact-hunt-crossley": hunt_crossley_contact}
 CASES.update({f"law-{law.key}": (lambda m, law=law: paper_elements(m, law)) for law in LigamentLaw})

@@ -328,7 +328,7 @@ def highest_frequency(S: System, z: np.ndarray, v: np.ndarray, mags: np.ndarray)
     import scipy.linalg
 
     n, nq, nf = z.shape[0], S.nq, S.fe_law.shape[0]
-    R, K, C, Q = np.zeros(n), np.zeros((n, n)), np.zeros((nq, nq)), np.zeros(nq)
+    R, K, C, Q = np.zeros(n), np.zeros((n, n)), np.zeros((n, nq)), np.zeros(nq)
     f, L, Ld = np.zeros(nf), np.zeros(nf), np.zeros(nf)
     assemble_once(S, np.ascontiguousarray(z, dtype=np.float64), np.ascontiguousarray(v, dtype=np.float64), np.zeros(nq),
                   np.ascontiguousarray(mags, dtype=np.float64), R, K, C, Q, np.zeros((nq // 3, 2)), f, L, Ld)

@@ -98,3 +98,21 @@ def test_contact_parameters_can_be_varied(paper_model):
     assert m2.contact == TibiofemoralContact(ContactLaw.HERTZ, 2e10, 1.2) and m.contact.stiffness == 1e10
     with pytest.raises(InputError, match="rigid"):
         base_value(paper_model, {}, "contact.stiffness")
+
+
+def test_hunt_crossley_damps_the_impacts(paper_model):
+    """The damped law dissipates at every impact (E_contact never decreases), the balance holds
+    with it, and the re-contact impacts are softer than the undamped law's."""
+    k = 1e10
+    elastic = kneedyn.simulate(hertz(paper_model, k), PULSE, t_end=0.3, stop_flexion_deg=None).table
+    m = paper_model.replace(contact=TibiofemoralContact(ContactLaw.HUNT_CROSSLEY, k, 1.5, 1.0))
+    res = kneedyn.simulate(m, PULSE, t_end=0.3, stop_flexion_deg=None)
+    t = res.table
+    assert (np.diff(t["E_contact"]) >= 0.0).all() and t["E_contact"].iloc[-1] > 1e-3 * t["W_ext"].abs().max()
+    stored = t["KE"] + t["U_lig"] + t["U_contact"] + t["E_contact"]
+    assert np.abs(t["W_ext"] - stored).max() <= 2e-3 * np.abs(t["W_ext"]).max()
+    late = t["time"] > 0.06  # after the first lift-off: the impacts of re-contact
+    assert t.loc[late, "N"].max() < 0.8 * elastic.loc[late, "N"].max()
+    assert (t["N"] >= 0.0).all()
+    assert res.metadata["model"]["contact"]["dissipation_s_per_m"] == 1.0
+    assert kneedyn.KneeModel.from_dict(res.metadata["model"]) == m

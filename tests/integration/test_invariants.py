@@ -27,11 +27,11 @@ def _run(el, dt=1e-4, t_end=0.12):
 
 @pytest.mark.parametrize("case", sorted(CASES))
 def test_energy_balance(paper_model, case):
-    """W_ext = KE + U_lig + U_grav + E_damp + U_contact along the run, to 1e-4 of the largest energy involved;
+    """W_ext = KE + U_lig + U_grav + E_damp + U_contact + E_contact along the run, to 1e-4 of the largest energy involved;
     the dissipated energy never decreases."""
     t = _run(CASES[case](paper_model)).table()
     stored = t["KE"] + t["U_lig"] + (t["U_grav"] if "U_grav" in t else 0.0) + (t["E_damp"] if "E_damp" in t else 0.0)
-    stored = stored + (t["U_contact"] if "U_contact" in t else 0.0)
+    stored = stored + (t["U_contact"] if "U_contact" in t else 0.0) + (t["E_contact"] if "E_contact" in t else 0.0)
     if "E_damp" in t:
         assert (np.diff(t["E_damp"]) >= 0.0).all() and t["E_damp"].iloc[-1] > 0.0
     scale = max(np.abs(t["W_ext"]).max(), np.abs(stored).max())

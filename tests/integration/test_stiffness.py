@@ -63,7 +63,7 @@ def test_frequencies_match_the_reference_at_an_equilibrium():
     nq, nf = S.nq, len(el.forces)
     acc = np.zeros(nq)
     initial_state(S, z, np.array([HOLD, 0.0]), acc, np.zeros(z.size), np.zeros(nq), np.zeros(nq), np.zeros(nq),
-                  np.zeros((nq, nq)), np.zeros((1, 2)), np.zeros(nf), np.zeros(nf), np.zeros(nf))
+                  np.zeros((z.size, nq)), np.zeros((1, 2)), np.zeros(nf), np.zeros(nf), np.zeros(nf))
     assert np.abs(acc).max() < 1e-6  # the equilibrium, seen by the assembly too
     w = highest_frequency(S, z, np.zeros(nq), np.array([HOLD, 0.0]))
     assert w > 10.0  # taut ligaments: a real vibration

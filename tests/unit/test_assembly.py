@@ -55,7 +55,7 @@ def _state(el, rng, dalpha):
 
 def _residual(S, z, v, acc, mags, el):
     n, nq, nf = z.size, S.nq, len(el.forces)
-    R, K, C = np.zeros(n), np.zeros((n, n)), np.zeros((nq, nq))
+    R, K, C = np.zeros(n), np.zeros((n, n)), np.zeros((n, nq))
     f, L, Ld = np.zeros(nf), np.zeros(nf), np.zeros(nf)
     assemble(S, z, v, acc, mags, R, K, C, np.zeros(nq), np.zeros((nq // 3, 2)), f, L, Ld)
     return R, K, C, f
@@ -79,12 +79,12 @@ def test_tangent_matches_central_differences(paper_model, rng, case, dalpha):
         fd[:, j] = (_residual(S, zp, v, acc, mags, el)[0] - _residual(S, zm, v, acc, mags, el)[0]) / (2 * h)
     row = np.abs(fd).max(axis=1, keepdims=True)  # rows mix N and m units
     np.testing.assert_allclose(K / row, fd / row, atol=1e-7)
-    fdv = np.zeros((S.nq, S.nq))
+    fdv = np.zeros((z.size, S.nq))  # every row: a compliant contact's force row depends on q' too
     for j in range(S.nq):
         vp, vm = v.copy(), v.copy()
         vp[j] += 1e-6
         vm[j] -= 1e-6
-        fdv[:, j] = (_residual(S, z, vp, acc, mags, el)[0][: S.nq] - _residual(S, z, vm, acc, mags, el)[0][: S.nq]) / 2e-6
+        fdv[:, j] = (_residual(S, z, vp, acc, mags, el)[0] - _residual(S, z, vm, acc, mags, el)[0]) / 2e-6
     Cm = C if S.has_rate else np.zeros_like(C)
     np.testing.assert_allclose(Cm, fdv, atol=1e-6 * max(1.0, np.abs(fdv).max()))
 
@@ -102,7 +102,7 @@ def test_newton_matrix_is_the_derivative_of_the_newmark_residual(paper_model, rn
     def system(zz):
         res, jac = np.zeros(n), np.zeros((n, n))
         newmark_system(S, zz, xn, vn, an, 4 / h**2, 4 / h, h, mags, res, jac, np.zeros(nq), np.zeros(nq), np.zeros(nq),
-                       np.zeros((nq, nq)), np.zeros((nq // 3, 2)), np.zeros(nf), np.zeros(nf), np.zeros(nf))
+                       np.zeros((z.size, nq)), np.zeros((nq // 3, 2)), np.zeros(nf), np.zeros(nf), np.zeros(nf))
         return res, jac
 
     _, jac = system(z)
@@ -128,7 +128,7 @@ def test_initial_state_satisfies_motion_and_constraint_acceleration(paper_model,
     n, nq, nf = z.size, S.nq, len(el.forces)
     mags = np.array([60.0, 0.0] + [20.0] * (len(el.loads) - 2))
     acc, zdd = np.zeros(nq), np.zeros(n)
-    assert initial_state(S, z, mags, acc, zdd, np.zeros(nq), np.zeros(nq), np.zeros(nq), np.zeros((nq, nq)),
+    assert initial_state(S, z, mags, acc, zdd, np.zeros(nq), np.zeros(nq), np.zeros(nq), np.zeros((z.size, nq)),
                          np.zeros((nq // 3, 2)), np.zeros(nf), np.zeros(nf), np.zeros(nf))
     R, K, _, _ = _residual(S, z, np.zeros(nq), acc, mags, el)
     Q = S.mass * acc - R[:nq]

@@ -34,7 +34,7 @@ from numba.extending import intrinsic
 
 from .._jit import jit, jit_inline
 from ..errors import InputError
-from .contact import ContactLaw, add_hertz_contact, add_rigid_contact, contact_gap, hertz_energy
+from .contact import ContactLaw, add_compliant_contact, add_rigid_contact, contact_gap, contact_rate, hertz_energy
 from .ligaments import N_LAW_PARAMS, LigamentLaw, add_two_point, law_energy, law_force, two_point_geometry
 from .loads import N_LOAD_GEOM, BodyLoad, LoadShape, add_body_load, load_limits, load_value, next_jump
 from .profiles import PolynomialProfile
@@ -181,7 +181,7 @@ class System(NamedTuple):
     ld_toff: np.ndarray  #: (n_load + 1,) offsets into ld_tt / ld_tv
     grav: np.ndarray  #: (2,) gravitational acceleration in the femur frame [m/s^2]
     has_gravity: bool
-    has_rate: bool  #: some force element depends on its lengthening rate (C is needed)
+    has_rate: bool  #: some force element or contact depends on a rate (C is needed)
 
 
 def _profile_table(profiles: tuple[AttachedProfile, ...]):
@@ -246,7 +246,7 @@ def build_system(el: Elements) -> System:
         ld_toff=toff,
         grav=grav,
         has_gravity=bool(np.any(grav != 0.0)),
-        has_rate=any(f.law.rate_dependent for f in el.forces),
+        has_rate=any(f.law.rate_dependent for f in el.forces) or any(c.law.rate_dependent for c in el.contacts),
     )
 
 
@@ -354,7 +354,7 @@ def add_loads(S, q, cs, mags, Q, K, with_tangent):
 
 
 @jit_inline
-def add_contacts(S, z, cs, Q, R, K, with_tangent):
+def add_contacts(S, z, v, cs, Q, R, K, C, with_tangent):
     """Every contact pair: its forces on the bodies and, for constraint laws, its rows."""
     law = S.ct_law
     prof = S.ct_prof
@@ -367,14 +367,14 @@ def add_contacts(S, z, cs, Q, R, K, with_tangent):
         pj = prof[k, 1]
         if law[k] == ContactLaw.RIGID:
             add_rigid_contact(c, pi, nc[pi], pj, nc[pj], body[k], iz[k], z, cs, Q, R, K, with_tangent)
-        elif law[k] == ContactLaw.HERTZ:
-            add_hertz_contact(c, pi, nc[pi], pj, nc[pj], body[k], iz[k], z, cs, Q, R, K, S.ct_par[k, 0], S.ct_par[k, 1],
-                              with_tangent)
+        else:
+            add_compliant_contact(c, pi, nc[pi], pj, nc[pj], body[k], iz[k], z, v, cs, Q, R, K, C, law[k], S.ct_par[k, 0],
+                                  S.ct_par[k, 1], S.ct_par[k, 2], with_tangent)
 
 
 @jit_inline
 def assemble(S, z, v, acc, mags, R, K, C, Q, cs, force, length, rate):
-    """Residual R (n) and tangent K = dR/dz (n x n), C = dR/dq' (nq x nq, rate laws only).
+    """Residual R (n) and tangent K = dR/dz (n x n), C = dR/dq' (n x nq, rate laws only).
 
     ``z``: unknowns; ``v``, ``acc``: the coordinates' velocities and accelerations; ``mags``:
     the body loads' magnitudes at this time (:func:`load_magnitudes`). Q (nq) receives the
@@ -390,12 +390,12 @@ def assemble(S, z, v, acc, mags, R, K, C, Q, cs, force, length, rate):
         for j in range(n):
             K[i, j] = 0.0
     if S.has_rate:
-        for i in range(nq):
+        for i in range(C.shape[0]):
             for j in range(nq):
                 C[i, j] = 0.0
     body_trig(S, z, cs)
     add_force_elements(S, z, v, cs, Q, K, C, force, length, rate, True)
-    add_contacts(S, z, cs, Q, R, K, True)
+    add_contacts(S, z, v, cs, Q, R, K, C, True)
     add_loads(S, z, cs, mags, Q, K, True)
     mass = S.mass
     for i in range(nq):
@@ -524,13 +524,15 @@ def strain_energy_history(S, lengths):
 
 
 @jit
-def contact_histories(S, Z):
-    """Each contact pair's gap [m] (> 0 apart; 0 for the rigid law, whose points coincide) and
-    the energy [J] stored by the compliant ones, summed, for each row of unknowns Z (n, unknowns)."""
+def contact_histories(S, Z, V):
+    """Each contact pair's gap [m] (> 0 apart; 0 for the rigid law, whose points coincide), the
+    energy [J] stored by the compliant ones and the power [W] their damping dissipates, summed,
+    for each row of unknowns Z (n, unknowns) and velocities V (n, nq)."""
     S = borrowed(S)  # the caller holds S
     nc = S.ct_law.shape[0]
     gap = np.zeros((Z.shape[0], nc))
     energy = np.zeros(Z.shape[0])
+    power = np.zeros(Z.shape[0])
     c = S.prof_c
     for k in range(Z.shape[0]):
         for m in range(nc):
@@ -543,9 +545,14 @@ def contact_histories(S, Z):
             g = contact_gap(c, pf, S.prof_n[pf], pt, S.prof_n[pt], Z[k, b], Z[k, b + 1], Z[k, b + 2], Z[k, iz + 1],
                             Z[k, iz + 2])
             gap[k, m] = g
-            if S.ct_law[m] == ContactLaw.HERTZ:
-                energy[k] += hertz_energy(S.ct_par[m, 0], S.ct_par[m, 1], -g)
-    return gap, energy
+            elastic = hertz_energy(S.ct_par[m, 0], S.ct_par[m, 1], -g)
+            energy[k] += elastic
+            if S.ct_law[m] == ContactLaw.HUNT_CROSSLEY and g < 0.0:
+                # the damping force N - K delta^e times the penetration rate
+                rate = contact_rate(c, pf, S.prof_n[pf], Z[k, b], Z[k, b + 1], V[k, b], V[k, b + 1], V[k, b + 2],
+                                    Z[k, iz + 1])
+                power[k] += (Z[k, iz] - S.ct_par[m, 0] * (-g) ** S.ct_par[m, 1]) * rate
+    return gap, energy, power
 
 
 @jit

@@ -13,7 +13,7 @@ r_i(x_c) along the normal: d . (1, f1'(x_c)) = 0), the gap is g = d . n (> 0 apa
 overlapping), and N is the law's force of the penetration delta = -g, written as the row
 N - F(delta) = 0. N acts along n as in the rigid law (at the converged state d is parallel to n,
 so applying N at either contact point gives the same moment). The rows are the rigid law's,
-recombined (:func:`add_hertz_contact`).
+recombined (:func:`add_compliant_contact`).
 
 A new law is a member of :class:`ContactLaw` and a branch in
 :func:`kneedyn.model.assembly.add_contacts` that calls its function here.
@@ -36,15 +36,21 @@ class ContactLaw(IntEnum):
 
     RIGID = 0  #: bilateral rigid frictionless contact (Moeinzadeh et al. 1983, eq. 7, 9-10, 16)
     HERTZ = 1  #: compliant, unilateral: N = K delta^e for a penetration delta > 0, else 0
+    HUNT_CROSSLEY = 2  #: Hertz with Hunt & Crossley's damping: N = K delta^e (1 + 3/2 c delta'), >= 0
 
     @property
     def key(self) -> str:
-        return self.name.lower()
+        return self.name.lower().replace("_", "-")
 
     @property
     def unknowns(self) -> int:
         """Algebraic unknowns the law adds to the system (contact force and contact abscissae)."""
         return 3
+
+    @property
+    def rate_dependent(self) -> bool:
+        """The force depends on the rate of penetration (the Newton matrix needs dR/dq')."""
+        return self == ContactLaw.HUNT_CROSSLEY
 
     @property
     def compliant(self) -> bool:
@@ -160,18 +166,43 @@ def hertz_energy(k, e, delta):
 
 
 @jit_inline
-def add_hertz_contact(c, pf, nf, pt, nt, bj, iz, z, cs, Q, R, K, k_h, e_h, with_tangent):
-    """The compliant contact (module docstring): the rigid law's force and rows, with its two
+def hunt_crossley_force(k, e, c, delta, rate):
+    """N = k delta^e (1 + 3/2 c rate) for a penetration delta > 0 [m] at penetration rate
+    ``rate`` [m/s] (c [s/m]: OpenSim's ``HuntCrossleyForce`` dissipation), clipped at 0 (a
+    contact never pulls); and dN/d delta, dN/d rate."""
+    if delta <= 0.0:
+        return 0.0, 0.0, 0.0
+    fe = k * delta**e
+    g = 1.0 + 1.5 * c * rate
+    if g <= 0.0:
+        return 0.0, 0.0, 0.0
+    return fe * g, e * fe / delta * g, 1.5 * c * fe
+
+
+@jit_inline
+def add_compliant_contact(c, pf, nf, pt, nt, bj, iz, z, v, cs, Q, R, K, C, law, k_h, e_h, c_h, with_tangent):
+    """A compliant contact (module docstring): the rigid law's force and rows, with its two
     compatibility rows (d_x, d_y) recombined into the closest-point row d_x + f1' d_y and the
-    force row N - F(delta), delta = -(n . d); returns delta."""
+    force row N - F(delta, delta'), delta = -(n . d). The penetration rate is the normal
+    approach of the body's material point at the contact, delta' = -(n . v0 + omega (a x n))
+    (the contact points' sliding is tangential). C (n x nq) gets dR/dq' of the force row."""
     add_rigid_contact(c, pf, nf, pt, nt, bj, iz, z, cs, Q, R, K, with_tangent)
+    b = 3 * bj
     xc = z[iz + 1]
     _, s1, k1, _ = poly_eval(c, pf, nf, xc)
     nx, ny, dnx, dny = femoral_normal(c, pf, nf, xc)
     dx = R[iz]
     dy = R[iz + 1]
     delta = -(nx * dx + ny * dy)
-    f, df = hertz_force(k_h, e_h, delta)
+    ax = xc - z[b]
+    ay = poly_eval(c, pf, nf, xc)[0] - z[b + 1]
+    arm = ax * ny - ay * nx
+    rate = -(nx * v[b] + ny * v[b + 1] + v[b + 2] * arm)
+    if law == ContactLaw.HUNT_CROSSLEY:
+        f, df, dfv = hunt_crossley_force(k_h, e_h, c_h, delta, rate)
+    else:
+        f, df = hertz_force(k_h, e_h, delta)
+        dfv = 0.0
     R[iz] = dx + s1 * dy
     R[iz + 1] = z[iz] - f
     if not with_tangent:
@@ -184,7 +215,27 @@ def add_hertz_contact(c, pf, nf, pt, nt, bj, iz, z, cs, Q, R, K, k_h, e_h, with_
     K[iz, iz + 1] += k1 * dy
     K[iz + 1, iz + 1] += df * (dx * dnx + dy * dny)
     K[iz + 1, iz] += 1.0
+    if dfv != 0.0:
+        # -dF/d rate * d rate/dz: through a = r_c - r0 (x0, y0) and n, a (x_c)
+        w = v[b + 2]
+        darm = math.sqrt(1.0 + s1 * s1) + ax * dny - ay * dnx
+        K[iz + 1, b] += dfv * (w * ny)
+        K[iz + 1, b + 1] += dfv * (-w * nx)
+        K[iz + 1, iz + 1] += dfv * (-(dnx * v[b] + dny * v[b + 1] + w * darm))
+        # dR/dq' = -dF/d rate * d rate/dq' = dfv (n, a x n)
+        C[iz + 1, b] += dfv * nx
+        C[iz + 1, b + 1] += dfv * ny
+        C[iz + 1, b + 2] += dfv * arm
     return delta
+
+
+@jit_inline
+def contact_rate(c, pf, nf, x0, y0, vx, vy, w, xc):
+    """The penetration rate delta' [m/s] of a pair (see :func:`add_compliant_contact`)."""
+    f1, _, _, _ = poly_eval(c, pf, nf, xc)
+    nx, ny, _, _ = femoral_normal(c, pf, nf, xc)
+    arm = (xc - x0) * ny - (f1 - y0) * nx
+    return -(nx * vx + ny * vy + w * arm)
 
 
 @jit
@@ -200,12 +251,14 @@ def contact_gap(c, pf, nf, pt, nt, x0, y0, a, xc, xpc):
 
 @dataclass(frozen=True)
 class TibiofemoralContact:
-    """The knee's contact law and its parameters: ``rigid`` (the paper's) or ``hertz`` with
-    ``stiffness`` K [N/m^e] and ``exponent`` e (>= 1; 1.5 by default, Hertz's point contact)."""
+    """The knee's contact law and its parameters: ``rigid`` (the paper's), ``hertz`` with
+    ``stiffness`` K [N/m^e] and ``exponent`` e (>= 1; 1.5 by default, Hertz's point contact), or
+    ``hunt-crossley``, Hertz with ``dissipation`` c [s/m]."""
 
     law: ContactLaw = ContactLaw.RIGID
     stiffness: float | None = None
     exponent: float = 1.5
+    dissipation: float = 0.0  #: c [s/m] of ``hunt-crossley`` (OpenSim's HuntCrossleyForce convention)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "law", ContactLaw(self.law))
@@ -221,12 +274,21 @@ class TibiofemoralContact:
             raise InputError("contact.exponent", f"the exponent must be a number >= 1 (1.5: Hertz), got {e}.")
         object.__setattr__(self, "stiffness", float(k))
         object.__setattr__(self, "exponent", float(e))
+        d = self.dissipation
+        if not (isinstance(d, (int, float)) and math.isfinite(d) and d >= 0.0):
+            raise InputError("contact.dissipation", f"the dissipation must be a number >= 0 s/m, got {d}.")
+        if d != 0.0 and self.law != ContactLaw.HUNT_CROSSLEY:
+            raise InputError("contact.dissipation", f"a {self.law.key} contact has no dissipation; use law = \"hunt-crossley\".")
+        object.__setattr__(self, "dissipation", float(d))
 
     def params(self) -> tuple[float, ...]:
-        return () if self.law == ContactLaw.RIGID else (self.stiffness, self.exponent)
+        return () if self.law == ContactLaw.RIGID else (self.stiffness, self.exponent, self.dissipation)
 
     def describe(self) -> dict:
         if self.law == ContactLaw.RIGID:
             return {"law": self.law.key}
-        return {"law": self.law.key, "stiffness": self.stiffness, "stiffness_unit": f"N/m^{self.exponent:g}",
-                "exponent": self.exponent}
+        out = {"law": self.law.key, "stiffness": self.stiffness, "stiffness_unit": f"N/m^{self.exponent:g}",
+               "exponent": self.exponent}
+        if self.law == ContactLaw.HUNT_CROSSLEY:
+            out["dissipation_s_per_m"] = self.dissipation
+        return out

@@ -142,6 +142,7 @@ class ContactSpec(_Section):
     law: Literal[tuple(m.key for m in ContactLaw)] = ContactLaw.RIGID.key  # type: ignore[valid-type]
     stiffness: QFloat | None = None
     exponent: float = 1.5
+    dissipation: QFloat | None = None
 
 
 class LoadSpec(_Section):
@@ -306,7 +307,13 @@ def model_from_dict(data: dict[str, Any], source: str = "") -> KneeModel:
                 raise InputError("contact.stiffness", f"unit {cs.stiffness.unit!r} is not accepted; give the value in {want}.")
             prov["contact.stiffness"] = {"status": cs.stiffness.status or "user", "source": cs.stiffness.source or source}
             stiffness = cs.stiffness.value
-        contact = TibiofemoralContact(ContactLaw.from_key(cs.law), stiffness, cs.exponent)
+        dissipation = 0.0
+        if cs.dissipation is not None:
+            if cs.dissipation.unit is not None and cs.dissipation.unit.replace(" ", "") != "s/m":
+                raise InputError("contact.dissipation", f"unit {cs.dissipation.unit!r} is not accepted; give the value in s/m.")
+            prov["contact.dissipation"] = {"status": cs.dissipation.status or "user", "source": cs.dissipation.source or source}
+            dissipation = cs.dissipation.value
+        contact = TibiofemoralContact(ContactLaw.from_key(cs.law), stiffness, cs.exponent, dissipation)
     return KneeModel(name=spec.meta.name, tibia=tibia, femur_profile=fem, tibia_profile=tib,
                      ligaments=tuple(ligs), start=start, gravity=gravity, loads=loads, contact=contact, provenance=prov,
                      citation=spec.meta.citation)

@@ -122,7 +122,7 @@ def _newton_matrix(S, jac, c0, c1, C):
         jac[i, i] += S.mass[i] * c0
     if S.has_rate:
         g = 0.5 * c1  # dq'/dq = 2/h
-        for i in range(nq):
+        for i in range(C.shape[0]):
             for j in range(nq):
                 jac[i, j] += g * C[i, j]
 
@@ -292,7 +292,7 @@ class Work(NamedTuple):
     v: np.ndarray  #: assembly: velocities (nq)
     acc: np.ndarray  #: assembly: accelerations (nq)
     Q: np.ndarray  #: assembly: generalized forces (nq)
-    C: np.ndarray  #: assembly: dR/dq' (nq, nq)
+    C: np.ndarray  #: assembly: dR/dq' (n, nq)
     cs: np.ndarray  #: assembly: bodies' (cos, sin) (n_body, 2)
     force: np.ndarray  #: force elements' tension (n_force)
     length: np.ndarray
@@ -339,7 +339,7 @@ def newmark_run(S, z0, dt, nsteps, i_angle, alpha_stop, stop_turning, turn_tol, 
     nf = LF.shape[1]
     nl = LD.shape[1]
     W = Work(z0.copy(), np.zeros(n), np.zeros((n, n)), np.zeros(n), np.zeros(nq), np.zeros(nq), np.zeros(nq),
-             np.zeros((nq, nq)), np.zeros((nq // 3, 2)), np.zeros(nf), np.zeros(nf), np.zeros(nf), np.zeros(nq), np.zeros(nq),
+             np.zeros((n, nq)), np.zeros((nq // 3, 2)), np.zeros(nf), np.zeros(nf), np.zeros(nf), np.zeros(nq), np.zeros(nq),
              np.zeros(nq), np.zeros(nq), np.zeros(nq), np.zeros(nl), np.zeros(nl), np.zeros(nl), np.zeros(nq), np.zeros(nq),
              np.zeros(nq))
     out = _run(S, W, dt, nsteps, i_angle, alpha_stop, stop_turning, turn_tol, unilateral, rtol, atol, max_iter,

@@ -43,6 +43,8 @@ def table_layout(el: Elements) -> list[tuple[str, str]]:
     cols += [("KE", "J"), ("U_lig", "J")]
     if any(c.law.compliant for c in el.contacts):
         cols.append(("U_contact", "J"))
+    if any(c.law.rate_dependent for c in el.contacts):
+        cols.append(("E_contact", "J"))
     if any(g != 0.0 for g in el.gravity):
         cols.append(("U_grav", "J"))
     if any(f.law.rate_dependent for f in el.forces):
@@ -86,7 +88,7 @@ def build_table(el: Elements, S: System, time: np.ndarray, Z, V, LF, LL, LR, IT,
             cols[c.columns[0]] = Z[:, iz]
     compliant = any(c.law.compliant for c in el.contacts)
     if compliant:
-        gap, u_contact = contact_histories(S, np.ascontiguousarray(Z))
+        gap, u_contact, p_contact = contact_histories(S, np.ascontiguousarray(Z), np.ascontiguousarray(V))
         for m, c in enumerate(el.contacts):
             if c.law.compliant:
                 cols[gap_column(c)] = gap[:, m]
@@ -109,9 +111,12 @@ def build_table(el: Elements, S: System, time: np.ndarray, Z, V, LF, LL, LR, IT,
     cols["U_lig"] = strain_energy_history(S, np.ascontiguousarray(LL))
     if compliant:
         cols["U_contact"] = u_contact
+    if any(c.law.rate_dependent for c in el.contacts):
+        t = cols["time"]
+        cols["E_contact"] = np.concatenate(([0.0], np.cumsum(0.5 * (p_contact[1:] + p_contact[:-1]) * np.diff(t))))
     if S.has_gravity:
         cols["U_grav"] = gravity_potential(S, Z)
-    if S.has_rate:
+    if any(f.law.rate_dependent for f in el.forces):
         cols["E_damp"] = damping_dissipation(S, cols["time"], LF, LL, LR)
     cols["W_ext"] = W
     cols["iterations"] = IT

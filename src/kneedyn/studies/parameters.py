@@ -2,7 +2,7 @@
 
 Paths: ``tibia.mass``, ``tibia.inertia``; ``ligaments.<NAME>.stiffness|prestrain|tibia_x|
 tibia_y|femur_x|femur_y``; ``start.femur_x|tibia_x``; ``femur_profile.c<k>``,
-``tibia_profile.c<k>`` (the x^k coefficient); ``contact.stiffness|exponent`` (a compliant
+``tibia_profile.c<k>`` (the x^k coefficient); ``contact.stiffness|exponent|dissipation`` (a compliant
 contact); ``load.amplitude|duration|decay``. Every change
 returns new frozen objects; the base model is never touched.
 """
@@ -29,7 +29,7 @@ def base_value(model: KneeModel, load: dict[str, Any], path: str) -> float:
         return getattr(model.tibia, rest[0])
     if head == "start" and rest in (["femur_x"], ["tibia_x"]):
         return getattr(model.start, rest[0])
-    if head == "contact" and rest in (["stiffness"], ["exponent"]):
+    if head == "contact" and rest in (["stiffness"], ["exponent"], ["dissipation"]):
         if model.contact.law == ContactLaw.RIGID:
             raise InputError(path, "the model's contact is rigid: give it [contact] law = \"hertz\" in its model file "
                              "to vary its stiffness or exponent.")
@@ -97,7 +97,7 @@ def with_values(model: KneeModel, load: dict[str, Any], paths, values) -> tuple[
 
 
 _FIELD_UNITS = {"stiffness": "N/m^2", "prestrain": "1", "tibia_x": "m", "tibia_y": "m", "femur_x": "m", "femur_y": "m",
-                "mass": "kg", "inertia": "kg m^2", "amplitude": "N", "duration": "s", "decay": "1", "exponent": "1"}
+                "mass": "kg", "inertia": "kg m^2", "amplitude": "N", "duration": "s", "decay": "1", "exponent": "1", "dissipation": "s/m"}
 
 
 def parameter_unit(path: str) -> str:
