@@ -213,6 +213,9 @@ def verify(
         out.print(escape(
             f"tolerances: |d flexion| <= {tol.flexion_deg} deg; |dN|, |dF_lig| <= {tol.force_rel:.1%} of the peak; "
             f"order in [{tol.order_min}, {tol.order_max}]; energy error <= {tol.energy_rel:g} of the external work"))
+        for row in report["cases"]:
+            if row.get("error"):  # a case that could not be compared says why
+                out.print(f"[red]{escape(row['case'])}:[/] {escape(row['error'])}", highlight=False)
         out.print("[bold green]all checks passed[/]" if report["passed"] else "[bold red]some checks failed[/]")
     if not report["passed"]:
         raise typer.Exit(1)

@@ -116,3 +116,22 @@ def test_hunt_crossley_damps_the_impacts(paper_model):
     assert (t["N"] >= 0.0).all()
     assert res.metadata["model"]["contact"]["dissipation_s_per_m"] == 1.0
     assert kneedyn.KneeModel.from_dict(res.metadata["model"]) == m
+
+
+def test_cli_runs_a_compliant_model_and_verify_says_what_it_covers(tmp_path):
+    from typer.testing import CliRunner
+
+    from kneedyn.cli import app
+    from kneedyn.presets import preset_path
+
+    f = tmp_path / "m.toml"
+    f.write_text(preset_path("moeinzadeh1983").read_text() + '\n[contact]\nlaw = "hunt-crossley"\n'
+                 'stiffness = { value = 1e10, unit = "N/m^1.5" }\ndissipation = { value = 1.0, unit = "s/m" }\n')
+    out = tmp_path / "r.csv"
+    r = CliRunner().invoke(app, ["run", "--model", str(f), "--t-end", "0.1", "--out", str(out)])
+    assert r.exit_code == 0, r.output
+    back = kneedyn.read_result(out)
+    assert {"gap", "in_contact", "U_contact", "E_contact"} <= set(back.table.columns)
+    assert back.metadata["units"]["gap"] == "m" and back.metadata["units"]["E_contact"] == "J"
+    r = CliRunner().invoke(app, ["verify", "--model", str(f), "--quick"])
+    assert r.exit_code == 2 and "rigid contact" in r.output and "Traceback" not in r.output

@@ -15,7 +15,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from ..errors import KneedynError
+from ..errors import InputError, KneedynError
 from ..model.knee import KneeModel
 from ..model.loads import Load, pulse
 from ..paper_cases import EXPSINE, PAPER_SHAPES, RECT
@@ -115,6 +115,12 @@ def check(row: dict, tol: Tolerances) -> dict[str, bool]:
 
 def run_verify(model: KneeModel, quick: bool = False, tol: Tolerances = Tolerances(), progress=None) -> dict:
     """Every case, its figures and its pass/fail checks."""
+    from ..model.contact import ContactLaw
+
+    if model.contact.law != ContactLaw.RIGID:
+        raise InputError("model", f"kneedyn verify compares with the minimal-coordinate reference, which covers the rigid "
+                         f"contact only; this model's contact is {model.contact.law.key} (its checks are the invariant "
+                         "tests: tangent, energy balance, order, and the rigid limit).")
     rows = []
     for name, load in verify_cases(quick):
         try:
