@@ -34,7 +34,8 @@ from numba.extending import intrinsic
 
 from .._jit import jit, jit_inline
 from ..errors import InputError
-from .contact import ContactLaw, add_compliant_contact, add_rigid_contact, contact_gap, contact_rate, hertz_energy
+from .contact import (ContactLaw, add_compliant_contact, add_rigid_contact, contact_gap, contact_rate, hertz_energy,
+                      hertz_force)
 from .ligaments import N_LAW_PARAMS, LigamentLaw, add_two_point, law_energy, law_force, two_point_geometry
 from .loads import N_LOAD_GEOM, BodyLoad, LoadShape, add_body_load, load_limits, load_value, next_jump
 from .profiles import PolynomialProfile
@@ -551,7 +552,7 @@ def contact_histories(S, Z, V):
                 # the damping force N - K delta^e times the penetration rate
                 rate = contact_rate(c, pf, S.prof_n[pf], Z[k, b], Z[k, b + 1], V[k, b], V[k, b + 1], V[k, b + 2],
                                     Z[k, iz + 1])
-                power[k] += (Z[k, iz] - S.ct_par[m, 0] * (-g) ** S.ct_par[m, 1]) * rate
+                power[k] += (Z[k, iz] - hertz_force(S.ct_par[m, 0], S.ct_par[m, 1], -g)[0]) * rate
     return gap, energy, power
 
 

@@ -7,11 +7,11 @@ parallel (eq. 9-10); the contact force N acts along the normal of profile ``i`` 
 constraint's multiplier. Its unknowns are (N, x_c, x'_c) and its equations three constraint
 rows, written by :func:`add_rigid_contact` at the indices the assembly gives it.
 
-A compliant law (``hertz``) keeps the same unknowns with other meanings: (x_c, x'_c) are the
+A compliant law (``hertz``, ``hunt-crossley``) keeps the same unknowns with other meanings: (x_c, x'_c) are the
 closest points of the two profiles (tangents parallel, and the separation d = r_j(x'_c) -
 r_i(x_c) along the normal: d . (1, f1'(x_c)) = 0), the gap is g = d . n (> 0 apart, < 0
-overlapping), and N is the law's force of the penetration delta = -g, written as the row
-N - F(delta) = 0. N acts along n as in the rigid law (at the converged state d is parallel to n,
+overlapping), and N is the law's force of the penetration delta = -g (and, for
+``hunt-crossley``, of its rate), written as the row N - F(delta, delta') = 0. N acts along n as in the rigid law (at the converged state d is parallel to n,
 so applying N at either contact point gives the same moment). The rows are the rigid law's,
 recombined (:func:`add_compliant_contact`).
 
@@ -22,9 +22,8 @@ A new law is a member of :class:`ContactLaw` and a branch in
 from __future__ import annotations
 
 import math
-from enum import IntEnum
-
 from dataclasses import dataclass
+from enum import IntEnum
 
 from .._jit import jit, jit_inline
 from ..errors import InputError
@@ -189,15 +188,14 @@ def add_compliant_contact(c, pf, nf, pt, nt, bj, iz, z, v, cs, Q, R, K, C, law, 
     add_rigid_contact(c, pf, nf, pt, nt, bj, iz, z, cs, Q, R, K, with_tangent)
     b = 3 * bj
     xc = z[iz + 1]
-    _, s1, k1, _ = poly_eval(c, pf, nf, xc)
+    f1, s1, k1, _ = poly_eval(c, pf, nf, xc)
     nx, ny, dnx, dny = femoral_normal(c, pf, nf, xc)
     dx = R[iz]
     dy = R[iz + 1]
     delta = -(nx * dx + ny * dy)
     ax = xc - z[b]
-    ay = poly_eval(c, pf, nf, xc)[0] - z[b + 1]
-    arm = ax * ny - ay * nx
-    rate = -(nx * v[b] + ny * v[b + 1] + v[b + 2] * arm)
+    ay = f1 - z[b + 1]
+    arm, rate = _arm_and_rate(nx, ny, ax, ay, v[b], v[b + 1], v[b + 2])
     if law == ContactLaw.HUNT_CROSSLEY:
         f, df, dfv = hunt_crossley_force(k_h, e_h, c_h, delta, rate)
     else:
@@ -230,12 +228,19 @@ def add_compliant_contact(c, pf, nf, pt, nt, bj, iz, z, v, cs, Q, R, K, C, law, 
 
 
 @jit_inline
+def _arm_and_rate(nx, ny, ax, ay, vx, vy, w):
+    """The moment arm a x n of the contact force about the body's centre (a = r_c - r0) and the
+    penetration rate delta' = -(n . v0 + w (a x n)) of the body's material point at r_c."""
+    arm = ax * ny - ay * nx
+    return arm, -(nx * vx + ny * vy + w * arm)
+
+
+@jit_inline
 def contact_rate(c, pf, nf, x0, y0, vx, vy, w, xc):
     """The penetration rate delta' [m/s] of a pair (see :func:`add_compliant_contact`)."""
     f1, _, _, _ = poly_eval(c, pf, nf, xc)
     nx, ny, _, _ = femoral_normal(c, pf, nf, xc)
-    arm = (xc - x0) * ny - (f1 - y0) * nx
-    return -(nx * vx + ny * vy + w * arm)
+    return _arm_and_rate(nx, ny, xc - x0, f1 - y0, vx, vy, w)[1]
 
 
 @jit
