@@ -12,6 +12,7 @@ import math
 import numpy as np
 
 from kneedyn.model.assembly import Body, ForceElement
+from kneedyn.model.contact import ContactLaw
 from kneedyn.model.ligaments import LigamentLaw
 from kneedyn.model.loads import BodyLoad, BodyLoadKind, RectangularPulse, ZeroLoad, paper_force, paper_moment
 
@@ -82,6 +83,17 @@ def hunt_crossley_contact(model):
     return paper_elements(m)
 
 
+def restitution_contact(law):
+    """A restitution law (e = 0.7): its damping starts at the first impact after a lift-off."""
+    from kneedyn.model.contact import TibiofemoralContact
+
+    def make(model):
+        return paper_elements(model.replace(contact=TibiofemoralContact(law, 1e9, 1.5, restitution=0.7)))
+    return make
+
+
 CASES = {"paper": paper_elements, "loads": with_loads, "gravity": with_gravity, "two-bodies": two_bodies,
          "contact-hertz": hertz_contact, "contact-hunt-crossley": hunt_crossley_contact}
 CASES.update({f"law-{law.key}": (lambda m, law=law: paper_elements(m, law)) for law in LigamentLaw})
+CASES.update({f"contact-{law.key}": restitution_contact(law) for law in (ContactLaw.LANKARANI_NIKRAVESH, ContactLaw.FLORES)})
+ORDER_WINDOW.update({f"contact-{law.key}": 0.032 for law in (ContactLaw.LANKARANI_NIKRAVESH, ContactLaw.FLORES)})

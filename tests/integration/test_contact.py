@@ -135,3 +135,56 @@ def test_cli_runs_a_compliant_model_and_verify_says_what_it_covers(tmp_path):
     assert back.metadata["units"]["gap"] == "m" and back.metadata["units"]["E_contact"] == "J"
     r = CliRunner().invoke(app, ["verify", "--model", str(f), "--quick"])
     assert r.exit_code == 2 and "rigid contact" in r.output and "Traceback" not in r.output
+
+
+def _one_dof_restitution(law, e, v0=0.05, k=1e10, mass=1.0):
+    """The law's own restitution on a 1-DOF Hertz impact (SciPy, tight tolerances, the law's
+    force function itself): m delta'' = -F(delta, delta'), from delta = 0 at approach rate v0."""
+    from scipy.integrate import solve_ivp
+
+    from kneedyn.model.contact import damped_hertz_force, restitution_chi
+
+    beta = restitution_chi(law, e) / v0
+
+    def rhs(t, y):
+        return [y[1], -damped_hertz_force.py_func(k, 1.5, beta, y[0], y[1])[0] / mass]
+
+    def out(t, y):
+        return y[0]
+    out.terminal, out.direction = True, -1
+    sol = solve_ivp(rhs, (0.0, 1.0), [1e-12, v0], events=out, rtol=1e-10, atol=1e-15, max_step=1e-5)
+    return -sol.y_events[0][0][1] / v0
+
+
+def _knee_restitution(paper_model, law, e):
+    """The restitution of the knee's first re-contact impact: -(delta' leaving) / (delta'- arriving)."""
+    import math
+
+    from kneedyn.model.contact import contact_rate
+
+    m = paper_model.replace(contact=TibiofemoralContact(law, 1e10, 1.5, restitution=e))
+    t = kneedyn.simulate(m, PULSE, t_end=0.07, dt=1e-5, stop_flexion_deg=None).table
+    S = m.system()
+    rate = np.array([contact_rate(S.prof_c, 0, S.prof_n[0], r.x0, r.y0, r.vx0, r.vy0, math.radians(r.flexion_rate), r.xc)
+                     for r in t.itertuples()])
+    inside = (t["gap"] < 0).to_numpy()
+    starts = np.flatnonzero(inside[1:] & ~inside[:-1]) + 1  # rows where an impact begins
+    i = int(starts[t["time"].to_numpy()[starts] > 0.03][0])  # the first re-contact after the lift-off
+    j = i + int(np.argmin(inside[i:]))  # the first row after it
+    return -rate[j] / rate[i - 1]
+
+
+@pytest.mark.parametrize("law", [ContactLaw.HUNT_CROSSLEY, ContactLaw.LANKARANI_NIKRAVESH, ContactLaw.FLORES])
+def test_restitution_laws(paper_model, law):
+    """Each law's 1-DOF restitution for e = 0.7 is that of its derivation: Hunt-Crossley's and
+    Lankarani-Nikravesh's above e (0.768, 0.796: their factors hold near e = 1), Flores' close
+    to it (0.683). The knee's first re-contact impact (47.8 mm/s, at 0.059 s; dt = 1e-5 s,
+    converged: 2.5e-6 s gives the same to 1e-3) follows each law's 1-DOF value to 0.06: the
+    ligaments and the tibia's rotation take part of the energy a 1-DOF impact keeps. e = 1 is
+    elastic for every law."""
+    one = _one_dof_restitution(law, 0.7)
+    expected = {ContactLaw.HUNT_CROSSLEY: 0.768, ContactLaw.LANKARANI_NIKRAVESH: 0.796, ContactLaw.FLORES: 0.683}[law]
+    assert one == pytest.approx(expected, abs=2e-3)
+    assert _one_dof_restitution(law, 1.0) == pytest.approx(1.0, abs=1e-6)
+    knee = _knee_restitution(paper_model, law, 0.7)
+    assert one - 0.06 <= knee <= one + 0.01, (knee, one)

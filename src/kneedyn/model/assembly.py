@@ -167,6 +167,7 @@ class System(NamedTuple):
     ct_body: np.ndarray  #: (n_contact,) the body carrying profile j
     ct_par: np.ndarray  #: (n_contact, 4) law parameters
     ct_z: np.ndarray  #: (n_contact,) index of the pair's first unknown and constraint row (-1: none)
+    ct_mem: np.ndarray  #: (n_contact,) a restitution law's memory: the approach rate [m/s] at the impact's start
     fe_law: np.ndarray  #: (n_force,) :class:`LigamentLaw`
     fe_body: np.ndarray  #: (n_force, 2) bodies a, b (-1: ground)
     fe_pt: np.ndarray  #: (n_force, 4) point on a (x, y), point on b (x, y), local [m]
@@ -209,7 +210,7 @@ def build_system(el: Elements) -> System:
         if c.law.unknowns:
             ct_z[k] = iz
             iz += c.law.unknowns
-    ct_par = np.zeros((nc, 4))
+    ct_par = np.zeros((nc, 4))  # (stiffness, exponent, dissipation, chi)
     for k, c in enumerate(el.contacts):
         ct_par[k, : len(c.params)] = c.params
     nf = len(el.forces)
@@ -232,6 +233,7 @@ def build_system(el: Elements) -> System:
         ct_body=np.array([el.profiles[c.profiles[1]].body for c in el.contacts], dtype=np.int64),
         ct_par=ct_par,
         ct_z=ct_z,
+        ct_mem=np.zeros(nc),
         fe_law=np.array([int(f.law) for f in el.forces], dtype=np.int64),
         fe_body=np.array([(f.body_a, f.body_b) for f in el.forces], dtype=np.int64).reshape(nf, 2),
         fe_pt=np.array([(*f.point_a, *f.point_b) for f in el.forces], dtype=np.float64).reshape(nf, 4),
@@ -289,7 +291,7 @@ def borrowed(S):
         S.nq, borrowed_array(S.mass), borrowed_array(S.kind),
         borrowed_array(S.prof_c), borrowed_array(S.prof_n), borrowed_array(S.prof_dom),
         borrowed_array(S.ct_law), borrowed_array(S.ct_prof), borrowed_array(S.ct_body), borrowed_array(S.ct_par),
-        borrowed_array(S.ct_z),
+        borrowed_array(S.ct_z), borrowed_array(S.ct_mem),
         borrowed_array(S.fe_law), borrowed_array(S.fe_body), borrowed_array(S.fe_pt), borrowed_array(S.fe_par),
         borrowed_array(S.fe_l0),
         borrowed_array(S.ld_kind), borrowed_array(S.ld_body), borrowed_array(S.ld_geom), borrowed_array(S.ld_shape),
@@ -370,7 +372,24 @@ def add_contacts(S, z, v, cs, Q, R, K, C, with_tangent):
             add_rigid_contact(c, pi, nc[pi], pj, nc[pj], body[k], iz[k], z, cs, Q, R, K, with_tangent)
         else:
             add_compliant_contact(c, pi, nc[pi], pj, nc[pj], body[k], iz[k], z, v, cs, Q, R, K, C, law[k], S.ct_par[k, 0],
-                                  S.ct_par[k, 1], S.ct_par[k, 2], with_tangent)
+                                  S.ct_par[k, 1], S.ct_par[k, 2], S.ct_par[k, 3], S.ct_mem[k], with_tangent)
+
+
+@jit_inline
+def update_contact_memory(S, z, v):
+    """After an accepted step: each restitution law's pair records its approach rate while the
+    profiles are apart, and keeps the last one through the impact that follows (delta'-)."""
+    c = S.prof_c
+    for m in range(S.ct_law.shape[0]):
+        if S.ct_par[m, 3] == 0.0:
+            continue
+        pf = S.ct_prof[m, 0]
+        pt = S.ct_prof[m, 1]
+        b = 3 * S.ct_body[m]
+        iz = S.ct_z[m]
+        g = contact_gap(c, pf, S.prof_n[pf], pt, S.prof_n[pt], z[b], z[b + 1], z[b + 2], z[iz + 1], z[iz + 2])
+        if g >= 0.0:
+            S.ct_mem[m] = max(contact_rate(c, pf, S.prof_n[pf], z[b], z[b + 1], v[b], v[b + 1], v[b + 2], z[iz + 1]), 0.0)
 
 
 @jit_inline
@@ -548,7 +567,7 @@ def contact_histories(S, Z, V):
             gap[k, m] = g
             elastic = hertz_energy(S.ct_par[m, 0], S.ct_par[m, 1], -g)
             energy[k] += elastic
-            if S.ct_law[m] == ContactLaw.HUNT_CROSSLEY and g < 0.0:
+            if S.ct_law[m] != ContactLaw.HERTZ and g < 0.0:  # a damped law
                 # the damping force N - K delta^e times the penetration rate
                 rate = contact_rate(c, pf, S.prof_n[pf], Z[k, b], Z[k, b + 1], V[k, b], V[k, b + 1], V[k, b + 2],
                                     Z[k, iz + 1])

@@ -36,6 +36,8 @@ class ContactLaw(IntEnum):
     RIGID = 0  #: bilateral rigid frictionless contact (Moeinzadeh et al. 1983, eq. 7, 9-10, 16)
     HERTZ = 1  #: compliant, unilateral: N = K delta^e for a penetration delta > 0, else 0
     HUNT_CROSSLEY = 2  #: Hertz with Hunt & Crossley's damping: N = K delta^e (1 + 3/2 c delta'), >= 0
+    LANKARANI_NIKRAVESH = 3  #: N = K delta^e (1 + chi delta'/delta'-), chi = 3 (1 - e^2) / 4
+    FLORES = 4  #: N = K delta^e (1 + chi delta'/delta'-), chi = 8 (1 - e) / (5 e)
 
     @property
     def key(self) -> str:
@@ -49,7 +51,7 @@ class ContactLaw(IntEnum):
     @property
     def rate_dependent(self) -> bool:
         """The force depends on the rate of penetration (the Newton matrix needs dR/dq')."""
-        return self == ContactLaw.HUNT_CROSSLEY
+        return self in (ContactLaw.HUNT_CROSSLEY, ContactLaw.LANKARANI_NIKRAVESH, ContactLaw.FLORES)
 
     @property
     def compliant(self) -> bool:
@@ -165,26 +167,39 @@ def hertz_energy(k, e, delta):
 
 
 @jit_inline
-def hunt_crossley_force(k, e, c, delta, rate):
-    """N = k delta^e (1 + 3/2 c rate) for a penetration delta > 0 [m] at penetration rate
-    ``rate`` [m/s] (c [s/m]: OpenSim's ``HuntCrossleyForce`` dissipation), clipped at 0 (a
-    contact never pulls); and dN/d delta, dN/d rate."""
+def damped_hertz_force(k, e, beta, delta, rate):
+    """N = k delta^e (1 + beta rate) for a penetration delta > 0 [m] at penetration rate
+    ``rate`` [m/s], clipped at 0 (a contact never pulls); and dN/d delta, dN/d rate. beta [s/m]:
+    3/2 c for ``hunt-crossley`` with OpenSim's dissipation c, chi / delta'- for the laws given a
+    restitution (delta'- the approach rate at the start of the impact)."""
     if delta <= 0.0:
         return 0.0, 0.0, 0.0
     fe = k * delta**e
-    g = 1.0 + 1.5 * c * rate
+    g = 1.0 + beta * rate
     if g <= 0.0:
         return 0.0, 0.0, 0.0
-    return fe * g, e * fe / delta * g, 1.5 * c * fe
+    return fe * g, e * fe / delta * g, beta * fe
+
+
+def restitution_chi(law: "ContactLaw", e: float) -> float:
+    """The factor chi of a law given the coefficient of restitution e (Hunt & Crossley 1975;
+    Lankarani & Nikravesh 1990; Flores et al. 2011)."""
+    if law == ContactLaw.HUNT_CROSSLEY:
+        return 1.5 * (1.0 - e)
+    if law == ContactLaw.LANKARANI_NIKRAVESH:
+        return 0.75 * (1.0 - e * e)
+    return 8.0 * (1.0 - e) / (5.0 * e)
 
 
 @jit_inline
-def add_compliant_contact(c, pf, nf, pt, nt, bj, iz, z, v, cs, Q, R, K, C, law, k_h, e_h, c_h, with_tangent):
+def add_compliant_contact(c, pf, nf, pt, nt, bj, iz, z, v, cs, Q, R, K, C, law, k_h, e_h, c_h, chi, v_in, with_tangent):
     """A compliant contact (module docstring): the rigid law's force and rows, with its two
     compatibility rows (d_x, d_y) recombined into the closest-point row d_x + f1' d_y and the
     force row N - F(delta, delta'), delta = -(n . d). The penetration rate is the normal
     approach of the body's material point at the contact, delta' = -(n . v0 + omega (a x n))
-    (the contact points' sliding is tangential). C (n x nq) gets dR/dq' of the force row."""
+    (the contact points' sliding is tangential). C (n x nq) gets dR/dq' of the force row. ``chi``
+    > 0: a restitution law, with ``v_in`` the approach rate at the impact's start (the pair's
+    memory, :func:`kneedyn.model.assembly.update_contact_memory`)."""
     add_rigid_contact(c, pf, nf, pt, nt, bj, iz, z, cs, Q, R, K, with_tangent)
     b = 3 * bj
     xc = z[iz + 1]
@@ -196,11 +211,14 @@ def add_compliant_contact(c, pf, nf, pt, nt, bj, iz, z, v, cs, Q, R, K, C, law, 
     ax = xc - z[b]
     ay = f1 - z[b + 1]
     arm, rate = _arm_and_rate(nx, ny, ax, ay, v[b], v[b + 1], v[b + 2])
-    if law == ContactLaw.HUNT_CROSSLEY:
-        f, df, dfv = hunt_crossley_force(k_h, e_h, c_h, delta, rate)
-    else:
+    if law == ContactLaw.HERTZ:
         f, df = hertz_force(k_h, e_h, delta)
         dfv = 0.0
+    else:
+        # a restitution law with no approach rate on record (a contact resting since the start)
+        # is elastic until its next impact
+        beta = 1.5 * c_h if chi == 0.0 else (chi / v_in if v_in > 0.0 else 0.0)
+        f, df, dfv = damped_hertz_force(k_h, e_h, beta, delta, rate)
     R[iz] = dx + s1 * dy
     R[iz + 1] = z[iz] - f
     if not with_tangent:
@@ -264,6 +282,7 @@ class TibiofemoralContact:
     stiffness: float | None = None
     exponent: float = 1.5
     dissipation: float = 0.0  #: c [s/m] of ``hunt-crossley`` (OpenSim's HuntCrossleyForce convention)
+    restitution: float | None = None  #: e of the restitution laws (and of ``hunt-crossley`` instead of c)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "law", ContactLaw(self.law))
@@ -285,15 +304,32 @@ class TibiofemoralContact:
         if d != 0.0 and self.law != ContactLaw.HUNT_CROSSLEY:
             raise InputError("contact.dissipation", f"a {self.law.key} contact has no dissipation; use law = \"hunt-crossley\".")
         object.__setattr__(self, "dissipation", float(d))
+        r = self.restitution
+        needs_e = self.law in (ContactLaw.LANKARANI_NIKRAVESH, ContactLaw.FLORES)
+        if r is None and needs_e:
+            raise InputError("contact.restitution", f"a {self.law.key} contact needs a restitution 0 < e <= 1.")
+        if r is not None:
+            if not self.law.rate_dependent:
+                raise InputError("contact.restitution", f"a {self.law.key} contact has no restitution.")
+            if d != 0.0:
+                raise InputError("contact.restitution", "give hunt-crossley a dissipation or a restitution, not both.")
+            if not (isinstance(r, (int, float)) and math.isfinite(r) and 0.0 < r <= 1.0):
+                raise InputError("contact.restitution", f"the coefficient of restitution must be in (0, 1], got {r}.")
+            object.__setattr__(self, "restitution", float(r))
 
     def params(self) -> tuple[float, ...]:
-        return () if self.law == ContactLaw.RIGID else (self.stiffness, self.exponent, self.dissipation)
+        if self.law == ContactLaw.RIGID:
+            return ()
+        chi = 0.0 if self.restitution is None else restitution_chi(self.law, self.restitution)
+        return (self.stiffness, self.exponent, self.dissipation, chi)
 
     def describe(self) -> dict:
         if self.law == ContactLaw.RIGID:
             return {"law": self.law.key}
         out = {"law": self.law.key, "stiffness": self.stiffness, "stiffness_unit": f"N/m^{self.exponent:g}",
                "exponent": self.exponent}
-        if self.law == ContactLaw.HUNT_CROSSLEY:
+        if self.restitution is not None:
+            out["restitution"] = self.restitution
+        elif self.law == ContactLaw.HUNT_CROSSLEY:
             out["dissipation_s_per_m"] = self.dissipation
         return out

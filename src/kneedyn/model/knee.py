@@ -231,4 +231,5 @@ def _contact_from(d: dict[str, Any]) -> TibiofemoralContact:
     law = ContactLaw.from_key(d["law"])
     if law == ContactLaw.RIGID:
         return TibiofemoralContact()
-    return TibiofemoralContact(law, d["stiffness"], d.get("exponent", 1.5), d.get("dissipation_s_per_m", 0.0))
+    return TibiofemoralContact(law, d["stiffness"], d.get("exponent", 1.5), d.get("dissipation_s_per_m", 0.0),
+                               d.get("restitution"))

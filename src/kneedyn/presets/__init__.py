@@ -143,6 +143,7 @@ class ContactSpec(_Section):
     stiffness: QFloat | None = None
     exponent: float = 1.5
     dissipation: QFloat | None = None
+    restitution: QFloat | None = None
 
 
 class LoadSpec(_Section):
@@ -313,7 +314,13 @@ def model_from_dict(data: dict[str, Any], source: str = "") -> KneeModel:
                 raise InputError("contact.dissipation", f"unit {cs.dissipation.unit!r} is not accepted; give the value in s/m.")
             prov["contact.dissipation"] = {"status": cs.dissipation.status or "user", "source": cs.dissipation.source or source}
             dissipation = cs.dissipation.value
-        contact = TibiofemoralContact(ContactLaw.from_key(cs.law), stiffness, cs.exponent, dissipation)
+        restitution = None
+        if cs.restitution is not None:
+            if cs.restitution.unit not in (None, "1"):
+                raise InputError("contact.restitution", f"unit {cs.restitution.unit!r} is not accepted; the restitution is a ratio (\"1\").")
+            prov["contact.restitution"] = {"status": cs.restitution.status or "user", "source": cs.restitution.source or source}
+            restitution = cs.restitution.value
+        contact = TibiofemoralContact(ContactLaw.from_key(cs.law), stiffness, cs.exponent, dissipation, restitution)
     return KneeModel(name=spec.meta.name, tibia=tibia, femur_profile=fem, tibia_profile=tib,
                      ligaments=tuple(ligs), start=start, gravity=gravity, loads=loads, contact=contact, provenance=prov,
                      citation=spec.meta.citation)

@@ -23,8 +23,8 @@ from typing import NamedTuple
 import numpy as np
 from .._jit import jit, jit_inline
 
-from ..model.assembly import (Unknown, assemble, assemble_once, borrowed, borrowed_array, check_contacts, element_state, load_forces, load_magnitude_limits,
-                              load_magnitudes, next_load_jump)
+from ..model.assembly import (Unknown, assemble, assemble_once, borrowed, borrowed_array, check_contacts, element_state,
+                              load_forces, load_magnitude_limits, load_magnitudes, next_load_jump, update_contact_memory)
 from .status import Status
 
 _END = int(Status.END_TIME)
@@ -271,6 +271,7 @@ def _substeps(S, z, xn, vn, an, row, mags0, jump, t_cur, t, eps, rtol, atol, max
             return code, info, t_cur, its, jump, work
         work += _step_work(S, qs, qe, left, xn, z, cs)
         _advance(S, z, xn, vn, an, h)
+        update_contact_memory(S, z, vn)
         for k in range(left.shape[0]):
             right[k] -= left[k]
         load_forces(S, z, right, qj, cs)
@@ -484,8 +485,9 @@ def _run(S, W, dt, nsteps, i_angle, alpha_stop, stop_turning, turn_tol, unilater
             A[step + 1, i] = a_new
             V[step + 1, i] = vn[i] + 0.5 * h * (an[i] + a_new)
             vel[i] = V[step + 1, i]
-        # element outputs at the converged state
+        # element outputs at the converged state, and the contacts' memory of impacts
         element_state(S, z, vel, cs, force, length, rate)
+        update_contact_memory(S, z, vel)
         for k in range(nf):
             LF[step + 1, k] = force[k]
             LL[step + 1, k] = length[k]
