@@ -188,3 +188,31 @@ def test_restitution_laws(paper_model, law):
     assert _one_dof_restitution(law, 1.0) == pytest.approx(1.0, abs=1e-6)
     knee = _knee_restitution(paper_model, law, 0.7)
     assert one - 0.06 <= knee <= one + 0.01, (knee, one)
+
+
+def test_the_compliant_preset_is_its_data_sheet():
+    """moeinzadeh1983-compliant: the stiffness is the elastic-foundation cylinder's,
+    w (4/3) k_f sqrt(2R), recomputed here from the sheet's E, nu, h, w and the relative radius of
+    the preset's own profiles at its starting contact; under the paper's pulse the cartilage
+    stays in the linear range the formula assumes (penetration < 10 % of h, contact half-width
+    sqrt(2 R delta) < 0.15 R) and the knee turns within 5 ms of the rigid knee."""
+    import math
+
+    m = kneedyn.load_preset("moeinzadeh1983-compliant")
+    P = np.polynomial.polynomial
+
+    def convexity(profile, x):
+        d1, d2 = P.polyval(x, P.polyder(profile.coefficients)), P.polyval(x, P.polyder(profile.coefficients, 2))
+        return -d2 / (1 + d1 * d1) ** 1.5
+
+    E, nu, h, w = 10e6, 0.45, 3e-3, 0.04
+    k_f = E * (1 - nu) / ((1 + nu) * (1 - 2 * nu) * h)
+    R = 1.0 / (convexity(m.femur_profile, m.start.femur_x) + convexity(m.tibia_profile, m.start.tibia_x))
+    assert m.contact.stiffness == pytest.approx(w * 4 / 3 * k_f * math.sqrt(2 * R), rel=1e-4)
+    assert m.contact.law == ContactLaw.FLORES and m.provenance["contact.restitution"]["status"] == "assumed"
+    res = kneedyn.simulate(m, PULSE, t_end=0.6, stop_at_turning_point=True)
+    pen = -res.table["gap"].min()
+    assert 0 < pen < 0.1 * h and math.sqrt(2 * R * pen) < 0.15 * R
+    rigid = kneedyn.simulate(kneedyn.load_preset("moeinzadeh1983"), PULSE, t_end=0.6, stop_at_turning_point=True)
+    assert abs(res.metadata["turning_point"]["time"] - rigid.metadata["turning_point"]["time"]) < 5e-3
+    assert res.metadata["warnings"] == []
