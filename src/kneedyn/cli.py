@@ -104,6 +104,13 @@ def summary_table(result) -> Table:
     tp = result.metadata.get("turning_point")
     if tp:
         tab.add_row(escape("turning point flexion [deg]"), f"{tp['flexion']:.2f}", f"{tp['time']:.4f}")
+    t = result.table
+    if "gap" in t:  # a compliant contact
+        k = int(t["gap"].to_numpy().argmin())
+        tab.add_row(escape("largest penetration [mm]"), f"{-1e3 * t['gap'].iloc[k]:.3f}", f"{t['time'].iloc[k]:.4f}")
+        apart = t["gap"].to_numpy() > 1e-9
+        first = f"{t['time'].to_numpy()[apart][0]:.4f}" if apart.any() else "-"
+        tab.add_row(escape("time apart [%] (first lift-off)"), f"{100 * apart.mean():.1f}", first)
     ct = result.metadata["contact_tension"]
     if ct["occurred"]:
         tab.add_row("[yellow]" + escape("contact tension: most negative N [N]") + "[/]", f"{ct['min_N']:.2f}",
