@@ -217,3 +217,12 @@ def test_the_compliant_preset_is_its_data_sheet():
     rigid = kneedyn.simulate(kneedyn.load_preset("moeinzadeh1983"), PULSE, t_end=0.6, stop_at_turning_point=True)
     assert abs(res.metadata["turning_point"]["time"] - rigid.metadata["turning_point"]["time"]) < 5e-3
     assert res.metadata["warnings"] == []
+
+
+def test_the_run_figure_shows_the_gap(paper_model):
+    from kneedyn.plots.run import run_figure
+
+    res = kneedyn.simulate(hertz(paper_model, 1e10), PULSE, t_end=0.1, stop_flexion_deg=None)
+    fig = run_figure(res)
+    labels = [ax.get_ylabel() for ax in fig.axes]
+    assert len(fig.axes) == 5 and any(lab.startswith("gap [mm]") for lab in labels)

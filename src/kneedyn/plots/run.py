@@ -8,7 +8,8 @@ from .style import SERIES, ligament_color, style
 
 def run_figure(result: Result):
     """Four panels: (a) flexion vs time, (b) ligament forces vs time, (c) contact force vs time
-    (tension shaded), (d) femoral and tibial contact points vs flexion (flexion decreasing)."""
+    (tension shaded; a compliant contact's gap on a second axis, its lift-offs shaded), (d) femoral
+    and tibial contact points vs flexion (flexion decreasing)."""
     t = result.table
     meta = result.metadata
     load = meta["loads"]["force"]
@@ -33,6 +34,15 @@ def run_figure(result: Result):
         if neg.any():
             ax.fill_between(t["time"], t["N"], 0, where=neg, color=SERIES[1], alpha=0.4, label="tension (N < 0)")
             ax.legend(loc="best")
+        if "gap" in t:  # a compliant contact: the gap on a second axis, the lift-offs shaded
+            apart = t["gap"] > 1e-9
+            ax.fill_between(t["time"], 0, t["N"].max(), where=apart, color=SERIES[2], alpha=0.15, lw=0,
+                            label="apart (gap > 0)")
+            gx = ax.twinx()
+            gx.plot(t["time"], t["gap"] * 1e3, color=SERIES[3], lw=0.8)
+            gx.axhline(0.0, color=SERIES[3], lw=0.5, ls=":")
+            gx.set_ylabel("gap [mm] (< 0: overlap)", color=SERIES[3])
+            ax.legend(loc="upper right")
         ax.set(xlabel="time [s]", ylabel="contact force N [N]", title="(c) contact force")
         ax = axes[1, 1]
         ax.plot(t["flexion"], t["xc"] * 1e3, color=SERIES[1], label="femoral xc")
