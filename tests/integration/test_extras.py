@@ -5,6 +5,8 @@ from __future__ import annotations
 import subprocess
 import sys
 
+import pytest
+
 BLOCK = """
 import sys
 for name in ("matplotlib", "SALib", "dask", "distributed", "opensim"):
@@ -24,18 +26,13 @@ def test_the_core_runs_without_the_extras():
     assert r.stdout.split() == ["END_TIME", "101"]
 
 
-def test_a_command_that_needs_an_extra_names_it(tmp_path):
-    code = ("from kneedyn.cli import main\nimport sys\n"
-            f"sys.argv = ['kneedyn', 'run', '--t-end', '0.01', '--plot', r'{tmp_path / 'p.png'}']\nmain()\n")
-    r = _run(code)
+@pytest.mark.parametrize("argv,extra", [
+    (["run", "--t-end", "0.01", "--plot", "{tmp}/p.png"], "plot"),
+    (["export-opensim", "--out", "{tmp}/k.osim"], "opensim"),
+])
+def test_a_command_that_needs_an_extra_names_it(tmp_path, argv, extra):
+    argv = [a.format(tmp=tmp_path) for a in argv]
+    r = _run(f"from kneedyn.cli import main\nimport sys\nsys.argv = {['kneedyn', *argv]!r}\nmain()\n")
     assert r.returncode == 2, r.stderr
-    assert "kneedyn[plot]" in r.stderr + r.stdout and "Traceback" not in r.stderr
-
-
-def test_export_opensim_without_opensim_names_its_extra(tmp_path):
-    code = ("from kneedyn.cli import main\nimport sys\n"
-            f"sys.argv = ['kneedyn', 'export-opensim', '--out', r'{tmp_path / 'k.osim'}']\nmain()\n")
-    r = _run(code)
-    assert r.returncode == 2, r.stderr
-    assert "kneedyn[opensim]" in r.stderr + r.stdout and "Traceback" not in r.stderr
-    assert not (tmp_path / "k.osim").exists()
+    assert f"kneedyn[{extra}]" in r.stderr + r.stdout and "Traceback" not in r.stderr
+    assert not any(tmp_path.iterdir())  # nothing written

@@ -443,13 +443,15 @@ def applied_forces(S, q, v, mags, Q, cs, force, length, rate):
 
 
 @jit_inline
+def _load_tables(S):
+    """The body-load tables: shapes, parameter rows, table points (t, value) and their offsets."""
+    return S.ld_shape, S.ld_par, S.ld_tt, S.ld_tv, S.ld_toff
+
+
+@jit_inline
 def load_magnitudes(S, t, mags):
     """Each body load's magnitude at time ``t`` [s] (the mean of the limits at a jump)."""
-    shape = S.ld_shape
-    par = S.ld_par
-    tt = S.ld_tt
-    tv = S.ld_tv
-    off = S.ld_toff
+    shape, par, tt, tv, off = _load_tables(S)
     for k in range(shape.shape[0]):
         mags[k] = load_value(shape[k], par, k, tt, tv, off[k], off[k + 1], t)
 
@@ -457,11 +459,7 @@ def load_magnitudes(S, t, mags):
 @jit_inline
 def load_magnitude_limits(S, t, left, right):
     """Each body load's left and right limits at ``t`` [s] (they differ only at a jump)."""
-    shape = S.ld_shape
-    par = S.ld_par
-    tt = S.ld_tt
-    tv = S.ld_tv
-    off = S.ld_toff
+    shape, par, tt, tv, off = _load_tables(S)
     for k in range(shape.shape[0]):
         left[k], right[k] = load_limits(shape[k], par, k, tt, tv, off[k], off[k + 1], t)
 
@@ -469,11 +467,7 @@ def load_magnitude_limits(S, t, left, right):
 @jit_inline
 def next_load_jump(S, t0, eps):
     """The first time after ``t0`` [s] where some body load jumps, or inf."""
-    shape = S.ld_shape
-    par = S.ld_par
-    tt = S.ld_tt
-    tv = S.ld_tv
-    off = S.ld_toff
+    shape, par, tt, tv, off = _load_tables(S)
     tj = np.inf
     for k in range(shape.shape[0]):
         t = next_jump(shape[k], par, k, tt, tv, off[k], off[k + 1], t0, np.inf, eps)
