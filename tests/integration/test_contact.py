@@ -135,7 +135,7 @@ def test_cli_runs_a_compliant_model_and_verify_says_what_it_covers(tmp_path):
     assert back.metadata["units"]["gap"] == "m" and back.metadata["units"]["E_contact"] == "J"
     assert "largest penetration [mm]" in r.output and "time apart" in r.output
     r = CliRunner().invoke(app, ["verify", "--model", str(f), "--quick"])
-    assert r.exit_code == 2 and "rigid contact" in r.output and "Traceback" not in r.output
+    assert r.exit_code == 2 and "rigid contact" in r.output and "simulate_reference" in r.output and "Traceback" not in r.output
 
 
 def _one_dof_restitution(law, e, v0=0.05, k=1e10, mass=1.0):
@@ -226,3 +226,28 @@ def test_the_run_figure_shows_the_gap(paper_model):
     fig = run_figure(res)
     labels = [ax.get_ylabel() for ax in fig.axes]
     assert len(fig.axes) == 5 and any(lab.startswith("gap [mm]") for lab in labels)
+
+
+@pytest.mark.parametrize("contact", [TibiofemoralContact(ContactLaw.HERTZ, 2e8, 1.5),
+                                     TibiofemoralContact(ContactLaw.HUNT_CROSSLEY, 2e8, 1.5, 1.0),
+                                     TibiofemoralContact(ContactLaw.FLORES, 2e8, 1.5, restitution=0.7)],
+                         ids=lambda c: c.law.key)
+def test_compliant_knee_agrees_with_the_body_coordinate_reference(paper_model, contact):
+    """The independent check of a compliant contact: the tibia's Newton equations integrated by
+    SciPy in body coordinates, with the closest points found by the reference's own Newton
+    iteration and each lift-off and impact an event where the integration restarts (sharing only
+    the profiles, the applied forces and the law's force function). Through the lift-off at
+    0.037 s and the impact at 0.059 s: flexion to the verify tolerance 0.005 deg; before the
+    lift-off the contact force to 0.2 % of its peak (the impacts' peaks are where a fixed step of
+    1e-4 s and an event-resolved integration differ most)."""
+    from kneedyn.solve.reference import simulate_reference
+
+    m = paper_model.replace(contact=contact)
+    res = kneedyn.simulate(m, PULSE, t_end=0.1, stop_flexion_deg=None)
+    ref = simulate_reference(m, PULSE, t_eval=res.table["time"].to_numpy())
+    a, b = res.table, ref.table
+    assert ref.metadata["solver"]["pieces"] >= 4  # lift-off and impact were events
+    assert np.abs(a["flexion"] - b["flexion"]).max() <= 0.005
+    before = a["time"] < 0.035
+    assert np.abs(a["N"] - b["N"])[before].max() <= 2e-3 * b["N"][before].max()
+    assert np.abs(a["gap"] - b["gap"]).max() <= 5e-6  # m

@@ -378,7 +378,8 @@ def add_contacts(S, z, v, cs, Q, R, K, C, with_tangent):
 @jit_inline
 def update_contact_memory(S, z, v):
     """After an accepted step: each restitution law's pair records its approach rate while the
-    profiles are apart, and keeps the last one through the impact that follows (delta'-)."""
+    profiles are apart, and keeps the last one through the impact that follows (delta'-). A
+    contact touching since the start has recorded none: it is elastic until its first impact."""
     c = S.prof_c
     for m in range(S.ct_law.shape[0]):
         if S.ct_par[m, 3] == 0.0:
@@ -388,7 +389,7 @@ def update_contact_memory(S, z, v):
         b = 3 * S.ct_body[m]
         iz = S.ct_z[m]
         g = contact_gap(c, pf, S.prof_n[pf], pt, S.prof_n[pt], z[b], z[b + 1], z[b + 2], z[iz + 1], z[iz + 2])
-        if g >= 0.0:
+        if g > 1e-12:  # apart (by more than round-off: the start touches, and is no impact)
             S.ct_mem[m] = max(contact_rate(c, pf, S.prof_n[pf], z[b], z[b + 1], v[b], v[b + 1], v[b + 2], z[iz + 1]), 0.0)
 
 

@@ -191,6 +191,21 @@ def restitution_chi(law: "ContactLaw", e: float) -> float:
     return 8.0 * (1.0 - e) / (5.0 * e)
 
 
+#: an impact slower than this [m/s] is a persistent contact, elastic: the restitution laws'
+#: damping chi delta'/delta'- grows without bound as the approach rate delta'- goes to zero
+IMPACT_SPEED_MIN = 1e-3
+
+
+@jit_inline
+def restitution_beta(c_h, chi, v_in):
+    """beta [s/m] of :func:`damped_hertz_force`: 3/2 c with a dissipation c (chi = 0), chi / v_in
+    for a restitution law after an impact at v_in >= :data:`IMPACT_SPEED_MIN`, else 0 (a contact
+    resting since the start, or touching down more slowly, is elastic until its next impact)."""
+    if chi == 0.0:
+        return 1.5 * c_h
+    return chi / v_in if v_in >= IMPACT_SPEED_MIN else 0.0
+
+
 @jit_inline
 def add_compliant_contact(c, pf, nf, pt, nt, bj, iz, z, v, cs, Q, R, K, C, law, k_h, e_h, c_h, chi, v_in, with_tangent):
     """A compliant contact (module docstring): the rigid law's force and rows, with its two
@@ -215,9 +230,7 @@ def add_compliant_contact(c, pf, nf, pt, nt, bj, iz, z, v, cs, Q, R, K, C, law, 
         f, df = hertz_force(k_h, e_h, delta)
         dfv = 0.0
     else:
-        # a restitution law with no approach rate on record (a contact resting since the start)
-        # is elastic until its next impact
-        beta = 1.5 * c_h if chi == 0.0 else (chi / v_in if v_in > 0.0 else 0.0)
+        beta = restitution_beta(c_h, chi, v_in)
         f, df, dfv = damped_hertz_force(k_h, e_h, beta, delta, rate)
     R[iz] = dx + s1 * dy
     R[iz + 1] = z[iz] - f

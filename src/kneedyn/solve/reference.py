@@ -27,7 +27,7 @@ from scipy.integrate import solve_ivp
 from .._jit import jit
 from ..errors import InputError, KneedynError
 from ..model.assembly import applied_forces, element_state, load_forces, load_magnitudes
-from ..model.contact import ContactLaw, contact_pose, femoral_normal
+from ..model.contact import ContactLaw, contact_pose, damped_hertz_force, femoral_normal, hertz_force, restitution_beta
 from ..model.knee import KneeModel
 from ..model.loads import Load, ZeroLoad, paper_force, paper_moment
 from ..model.profiles import poly_eval
@@ -148,8 +148,10 @@ def simulate_reference(
     moment = moment if moment is not None else ZeroLoad()
     loads = tuple(loads)
     el = model.elements((paper_force(force), paper_moment(moment), *loads))
-    if len(el.bodies) != 1 or len(el.contacts) != 1 or el.contacts[0].law != ContactLaw.RIGID:
-        raise InputError("model", "the minimal-coordinate reference covers one body in rigid contact with the femur.")
+    if len(el.bodies) != 1 or len(el.contacts) != 1:
+        raise InputError("model", "the reference covers one body in contact with the femur.")
+    if el.contacts[0].law != ContactLaw.RIGID:
+        return _compliant_reference(model, el, t_end, t_eval, method, rtol, atol)
     from ..model.assembly import build_system
 
     S = build_system(el)
@@ -199,6 +201,176 @@ def simulate_reference(
     table = build_table(el, S, t_eval, Z, V, LF, LL, LR, np.zeros(n, dtype=np.int64), LD, work_ext)
     meta = {
         "solver": {"method": f"minimal-coordinates-lagrange+{method}", "rtol": rtol, "atol": atol, "nfev": int(nfev)},
+        "model": model.to_dict(),
+        "status": "END_TIME",
+        "message": f"reference integration to t = {t_end:.4f} s",
+    }
+    return Result(table=table, metadata=meta, wall_time=wall)
+
+
+# ---------------------------------------------------------------- compliant contact
+
+@jit
+def _closest_points(S, x0, y0, a, guess):
+    """The closest points (x_c, x'_c) of the two profiles at pose (x0, y0, a), by Newton's
+    method from ``guess`` (overwritten): the separation along the femoral tangent vanishes and
+    the tangents are parallel. Written here from the geometry, not from the assembly's rows."""
+    c = S.prof_c
+    pf = S.ct_prof[0, 0]
+    pt = S.ct_prof[0, 1]
+    nf = S.prof_n[pf]
+    nt = S.prof_n[pt]
+    ca = math.cos(a)
+    sa = math.sin(a)
+    xc = guess[0]
+    xpc = guess[1]
+    for _ in range(50):
+        f1, s1, k1, _ = poly_eval(c, pf, nf, xc)
+        f2, s2, k2, _ = poly_eval(c, pt, nt, xpc)
+        dx = x0 + ca * xpc - sa * f2 - xc
+        dy = y0 + sa * xpc + ca * f2 - f1
+        tx = ca - sa * s2  # the tibial tangent T(a) (1, f2') in the femur frame
+        ty = sa + ca * s2
+        e1 = dx + s1 * dy
+        e2 = s1 * tx - ty  # (1, f1') x (tx, ty) = 0: parallel tangents
+        j11 = -1.0 - s1 * s1 + k1 * dy
+        j12 = tx + s1 * ty
+        j21 = k1 * tx
+        j22 = s1 * (-sa * k2) - ca * k2
+        det = j11 * j22 - j12 * j21
+        ddx = (e1 * j22 - e2 * j12) / det
+        ddp = (j11 * e2 - j21 * e1) / det
+        xc -= ddx
+        xpc -= ddp
+        if abs(ddx) < 1e-15 and abs(ddp) < 1e-15:
+            break
+    guess[0] = xc
+    guess[1] = xpc
+    f1, s1, _, _ = poly_eval(c, pf, nf, xc)
+    f2, _, _, _ = poly_eval(c, pt, nt, xpc)
+    w = math.sqrt(1.0 + s1 * s1)
+    nx = -s1 / w
+    ny = 1.0 / w
+    gap = nx * (x0 + ca * xpc - sa * f2 - xc) + ny * (y0 + sa * xpc + ca * f2 - f1)
+    return xc, xpc, f1, nx, ny, gap
+
+
+@jit
+def _compliant_rhs(t, y, S, guess, v_in, mags, Q, cs, force, length, rate, out):
+    """d/dt of (x0, y0, a, vx, vy, w, W_ext): Newton's laws in the body coordinates with the
+    applied forces (shared) and the contact force of the model's law (shared) at the closest
+    points. ``out`` receives (N, x_c, x'_c, gap)."""
+    pose = y[0:3].copy()
+    vel = y[3:6].copy()
+    xc, xpc, f1, nx, ny, gap = _closest_points(S, y[0], y[1], y[2], guess)
+    delta = -gap
+    ax = xc - y[0]
+    ay = f1 - y[1]
+    arm = ax * ny - ay * nx
+    rate_n = -(nx * vel[0] + ny * vel[1] + vel[2] * arm)
+    law = S.ct_law[0]
+    if law == ContactLaw.HERTZ:
+        nforce = hertz_force(S.ct_par[0, 0], S.ct_par[0, 1], delta)[0]
+    else:
+        beta = restitution_beta(S.ct_par[0, 2], S.ct_par[0, 3], v_in[0])
+        nforce = damped_hertz_force(S.ct_par[0, 0], S.ct_par[0, 1], beta, delta, rate_n)[0]
+    load_magnitudes(S, t, mags)
+    applied_forces(S, pose, vel, mags, Q, cs, force, length, rate)
+    dy = np.empty(7)
+    dy[0] = vel[0]
+    dy[1] = vel[1]
+    dy[2] = vel[2]
+    dy[3] = (Q[0] + nforce * nx) / S.mass[0]
+    dy[4] = (Q[1] + nforce * ny) / S.mass[1]
+    dy[5] = (Q[2] + nforce * arm) / S.mass[2]
+    Qe = np.zeros(3)
+    load_forces(S, pose, mags, Qe, cs)
+    dy[6] = Qe[0] * vel[0] + Qe[1] * vel[1] + Qe[2] * vel[2]
+    out[0] = nforce
+    out[1] = xc
+    out[2] = xpc
+    out[3] = gap
+    out[4] = rate_n
+    return dy
+
+
+def _compliant_reference(model, el, t_end, t_eval, method, rtol, atol):
+    """The compliant knee as a plain ODE in the tibia's coordinates (no constraint): the closest
+    points by this module's own Newton iteration, the law and the applied forces shared with the
+    assembly. Every change of contact (the gap crossing zero) is an event where the integration
+    restarts; at the start of an impact a restitution law's approach rate is recorded there, at
+    the crossing itself."""
+    from ..model.assembly import build_system
+    from .result import Result, build_table
+
+    S = build_system(el)
+    nf, nl = len(el.forces), len(el.loads)
+    mags, Q, cs = np.zeros(nl), np.zeros(3), np.zeros((1, 2))
+    force, length, rate, out = np.zeros(nf), np.zeros(nf), np.zeros(nf), np.zeros(5)
+    guess = np.array([model.start.femur_x, model.start.tibia_x], dtype=float)
+    v_in = np.zeros(1)
+    if t_eval is None:
+        t_eval = np.arange(int(round(t_end / 1e-4)) + 1) * 1e-4
+    t_eval = np.asarray(t_eval, dtype=float)
+    t_end = float(t_eval[-1])
+    args = (S, guess, v_in, mags, Q, cs, force, length, rate, out)
+
+    def gap_event(t, y, *a):
+        _compliant_rhs(t, y, *args)
+        return out[3]
+    gap_event.terminal = True
+
+    x0, y0, a0 = el.bodies[0].pose
+    y = np.array([x0, y0, a0, 0.0, 0.0, 0.0, 0.0])
+    # the start touches (gap 0): the gap's events are watched from t_quiet on, when the profiles
+    # have either pressed together or parted
+    t_quiet = min(1e-4, t_end)
+    cuts = sorted({0.0, t_quiet, t_end, *[b for ld in el.loads for b in ld.history.breakpoints() if 0.0 < b < t_end]})
+    pieces = []
+    t0 = 0.0
+    wall = time.perf_counter()
+    nfev = 0
+    quiet_until = t_quiet  # no events before: the start touches, and each crossing is left behind first
+    for hi in cuts[1:]:
+        while t0 < hi - 1e-15:
+            watch = t0 >= quiet_until - 1e-15
+            end = hi if watch else min(hi, quiet_until)
+            sol = solve_ivp(_compliant_rhs, (t0, end), y, method=method, rtol=rtol, atol=atol, dense_output=True, args=args,
+                            events=gap_event if watch else None)
+            if sol.status < 0:
+                raise KneedynError(f"the reference integration failed at t = {sol.t[-1]:.6f} s: {sol.message}")
+            nfev += sol.nfev
+            pieces.append((t0, sol.t[-1], sol.sol, v_in[0]))
+            y = sol.y[:, -1].copy()
+            t_next = float(sol.t[-1])
+            if sol.status == 1:  # the gap crossed zero: a lift-off or an impact
+                _compliant_rhs(t_next, y, *args)
+                if out[4] > 0.0:  # approaching: an impact begins; its approach rate
+                    v_in[0] = out[4]
+                quiet_until = t_next + 1e-6  # integrate past the crossing before watching again
+            t0 = t_next
+    wall = time.perf_counter() - wall
+    n = t_eval.size
+    states = np.empty((n, 7))
+    memory = np.zeros(n)  # a restitution law's approach rate in force at each output time
+    for lo, hi, f, vin in pieces:
+        sel = (t_eval >= lo) & (t_eval <= hi)
+        if sel.any():
+            states[sel] = f(t_eval[sel]).T
+            memory[sel] = vin
+    Z = np.zeros((n, 6))
+    V = states[:, 3:6].copy()
+    LF, LL, LR, LD = np.zeros((n, nf)), np.zeros((n, nf)), np.zeros((n, nf)), np.zeros((n, nl))
+    for k in range(n):
+        v_in[0] = memory[k]
+        _compliant_rhs(float(t_eval[k]), states[k], *args)
+        Z[k] = (states[k, 0], states[k, 1], states[k, 2], out[0], out[1], out[2])
+        element_state(S, Z[k, :3].copy(), V[k].copy(), cs, force, length, rate)
+        LF[k], LL[k], LR[k], LD[k] = force, length, rate, mags
+    table = build_table(el, S, t_eval, Z, V, LF, LL, LR, np.zeros(n, dtype=np.int64), LD, states[:, 6])
+    meta = {
+        "solver": {"method": f"body-coordinates-ode+{method}, contact changes as events", "rtol": rtol, "atol": atol,
+                   "nfev": int(nfev), "pieces": len(pieces)},
         "model": model.to_dict(),
         "status": "END_TIME",
         "message": f"reference integration to t = {t_end:.4f} s",

@@ -118,9 +118,10 @@ def run_verify(model: KneeModel, quick: bool = False, tol: Tolerances = Toleranc
     from ..model.contact import ContactLaw
 
     if model.contact.law != ContactLaw.RIGID:
-        raise InputError("model", f"kneedyn verify compares with the minimal-coordinate reference, which covers the rigid "
-                         f"contact only; this model's contact is {model.contact.law.key} (its checks are the invariant "
-                         "tests: tangent, energy balance, order, and the rigid limit).")
+        raise InputError("model", f"kneedyn verify's cases and tolerances are those of the rigid contact; this model's "
+                         f"contact is {model.contact.law.key}, whose impacts a fixed step cannot resolve to 0.2 % of the "
+                         "force: compare it with kneedyn.solve.reference.simulate_reference (body coordinates, impacts as "
+                         "events), as tests/integration/test_contact.py does.")
     rows = []
     for name, load in verify_cases(quick):
         try:
