@@ -206,6 +206,7 @@ UNITS: dict[str, str | None] = {
     "stiffness": "N/m^2", "stiffness.blankevoort1991": "N", "tibia": "m", "femur": "m", "prestrain": "1",
     "reference_strain": "1", "reference_force": "N", "slack_length": "m", "transition_strain": "1", "damping": "N s",
     "load.amplitude.force": "N", "load.amplitude.line": "N", "load.amplitude.moment": "N m", "load.duration": "s",
+    "contact.dissipation": "s/m", "contact.restitution": "1",
     "load.start": "s", "load.direction": "1", "load.point": "m", "load.tibia": "m", "load.femur": "m", "load.file": None,
 }
 
@@ -231,8 +232,9 @@ def load_model(path: str | Path) -> KneeModel:
     return model_from_dict(read_toml(path, "model"), source=str(path))
 
 
-def _check_unit(path: str, key: str, q: _Quantity) -> None:
-    want = UNITS[key]
+def _check_unit(path: str, key: str, q: _Quantity, want: str | None = None) -> None:
+    """``q``'s unit against ``UNITS[key]`` (or ``want``, for a unit that depends on another value)."""
+    want = want or UNITS[key]
     if want is None and q.unit is not None:  # a file of points: its unit is ``point_unit``
         raise InputError(path, "give the unit of the points as point_unit = \"m\" | \"cm\" | \"mm\".")
     if want is not None and q.unit is not None and q.unit.replace(" ", "") != want.replace(" ", ""):
@@ -246,8 +248,8 @@ def model_from_dict(data: dict[str, Any], source: str = "") -> KneeModel:
         raise input_error_from(exc, "model", quantity_paths=True) from None
     prov: dict[str, Any] = {}
 
-    def take(path: str, key: str, q: _Quantity):
-        _check_unit(path, key, q)
+    def take(path: str, key: str, q: _Quantity, want: str | None = None):
+        _check_unit(path, key, q, want)
         prov[path] = {"status": q.status or "user", "source": q.source or source}
         return q.value
 
@@ -301,25 +303,10 @@ def model_from_dict(data: dict[str, Any], source: str = "") -> KneeModel:
     contact = TibiofemoralContact()
     if spec.contact is not None:
         cs = spec.contact
-        stiffness = None
-        if cs.stiffness is not None:
-            want = f"N/m^{cs.exponent:g}"
-            if cs.stiffness.unit is not None and cs.stiffness.unit.replace(" ", "") != want:
-                raise InputError("contact.stiffness", f"unit {cs.stiffness.unit!r} is not accepted; give the value in {want}.")
-            prov["contact.stiffness"] = {"status": cs.stiffness.status or "user", "source": cs.stiffness.source or source}
-            stiffness = cs.stiffness.value
-        dissipation = 0.0
-        if cs.dissipation is not None:
-            if cs.dissipation.unit is not None and cs.dissipation.unit.replace(" ", "") != "s/m":
-                raise InputError("contact.dissipation", f"unit {cs.dissipation.unit!r} is not accepted; give the value in s/m.")
-            prov["contact.dissipation"] = {"status": cs.dissipation.status or "user", "source": cs.dissipation.source or source}
-            dissipation = cs.dissipation.value
-        restitution = None
-        if cs.restitution is not None:
-            if cs.restitution.unit not in (None, "1"):
-                raise InputError("contact.restitution", f"unit {cs.restitution.unit!r} is not accepted; the restitution is a ratio (\"1\").")
-            prov["contact.restitution"] = {"status": cs.restitution.status or "user", "source": cs.restitution.source or source}
-            restitution = cs.restitution.value
+        stiffness = None if cs.stiffness is None else take("contact.stiffness", "contact.stiffness", cs.stiffness,
+                                                            f"N/m^{cs.exponent:g}")
+        dissipation = 0.0 if cs.dissipation is None else take("contact.dissipation", "contact.dissipation", cs.dissipation)
+        restitution = None if cs.restitution is None else take("contact.restitution", "contact.restitution", cs.restitution)
         contact = TibiofemoralContact(ContactLaw.from_key(cs.law), stiffness, cs.exponent, dissipation, restitution)
     return KneeModel(name=spec.meta.name, tibia=tibia, femur_profile=fem, tibia_profile=tib,
                      ligaments=tuple(ligs), start=start, gravity=gravity, loads=loads, contact=contact, provenance=prov,
