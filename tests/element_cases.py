@@ -142,6 +142,14 @@ def foundation_contact(law):
     return make
 
 
+def unilateral_contact(model):
+    """The paper's knee with the rigid contact made unilateral (plastic impacts, e = 0): the tibia
+    lifts off at 0.0358 s, where the bilateral contact begins to pull, and strikes at 0.0590 s."""
+    from kneedyn.model.contact import TibiofemoralContact
+
+    return paper_elements(model.replace(contact=TibiofemoralContact(ContactLaw.RIGID_UNILATERAL, restitution=0.0)))
+
+
 CASES = {"paper": paper_elements, "framed-femur": framed_femur, "patella": patella, "loads": with_loads, "gravity": with_gravity, "two-bodies": two_bodies,
          "contact-hertz": hertz_contact, "contact-hunt-crossley": hunt_crossley_contact}
 CASES.update({f"law-{law.key}": (lambda m, law=law: paper_elements(m, law)) for law in LigamentLaw})
@@ -150,3 +158,5 @@ ORDER_WINDOW.update({f"contact-{law.key}": 0.032 for law in (ContactLaw.LANKARAN
 CASES.update({f"contact-{law.key}": foundation_contact(law)
               for law in (ContactLaw.ELASTIC_FOUNDATION, ContactLaw.ELASTIC_FOUNDATION_LOG)})
 ORDER_WINDOW.update({f"contact-{law.key}": 0.032 for law in (ContactLaw.ELASTIC_FOUNDATION, ContactLaw.ELASTIC_FOUNDATION_LOG)})
+CASES["contact-rigid-unilateral"] = unilateral_contact
+ORDER_WINDOW["contact-rigid-unilateral"] = 0.032

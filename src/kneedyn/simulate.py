@@ -15,13 +15,14 @@ from .model.assembly import Elements, System, Unknown, assemble_once, build_syst
 from .model.contact import ContactLaw
 from .model.knee import KneeModel
 from .model.loads import BodyLoad, Load, ZeroLoad, paper_force, paper_moment
-from .solve.newmark import NewtonSettings, newmark_run
-from .solve.result import Result, SimulationFailed, build_table, column_units, summarize
+from .solve.newmark import EVENT_FIELDS, NewtonSettings, newmark_run
+from .solve.result import Result, SimulationFailed, build_table, column_units, event_records, separation_summary, summarize
 from .solve.status import DESCRIPTION, Status
 
 
 DEFAULT_DT = 1e-4  #: the paper's time step [s]
 MAX_STEPS = 10_000_000  #: about 2 GB of result arrays with four ligaments
+EVENT_CAPACITY = 100_000  #: the contact events a run can list (more: the run stops as chatter, its rows kept)
 
 
 @dataclass(frozen=True)
@@ -162,6 +163,12 @@ def simulate(
         "contact_tension": _tension_record(table["time"].to_numpy(), raw.nforce),
         "newton_iterations": {"total": int(raw.IT.sum()), "max": int(raw.IT.max())},
     }
+    if raw.system.has_unilateral:
+        meta["contact_events"] = raw.event_list()
+        meta["contact_event_fields"] = {"time_s": "s", "kind": "lift-off | impact-rebound | impact-contact", "pair": "name",
+                                        "gap_m": "m", "approach_m_per_s": "m/s (penetration rate; < 0 parting)",
+                                        "impulse_N_s": "N s", "dissipated_J": "J"}
+        meta["separations"] = separation_summary(raw.elements, raw.events, float(raw.time[-1]))
     turning = raw.turning()
     if turning:
         meta["turning_point"] = turning
@@ -196,7 +203,12 @@ class RawRun:
     LR: np.ndarray  #: lengthening rates [m/s]
     IT: np.ndarray  #: Newton iterations per step
     LD: np.ndarray  #: (rows, body loads) magnitudes
-    WE: np.ndarray  #: work of the steps split at load jumps (NaN elsewhere)
+    WE: np.ndarray  #: work of the steps split at load jumps or contact events (NaN elsewhere)
+    events: np.ndarray = None  #: (events, 7) the rigid-unilateral pairs' lift-offs and impacts (:data:`EVENT_FIELDS`)
+
+    def event_list(self) -> list[dict[str, Any]]:
+        """The contact events as records (what the result's metadata lists)."""
+        return event_records(self.elements, self.events)
 
     @property
     def time(self) -> np.ndarray:
@@ -220,7 +232,8 @@ class RawRun:
         """The result table (:func:`kneedyn.solve.result.build_table`), with the external work."""
         nq = self.system.nq
         work = external_work(self.system, np.ascontiguousarray(self.Z[:, :nq]), np.ascontiguousarray(self.LD), self.WE)
-        return build_table(self.elements, self.system, self.time, self.Z, self.V, self.LF, self.LL, self.LR, self.IT, self.LD, work)
+        return build_table(self.elements, self.system, self.time, self.Z, self.V, self.LF, self.LL, self.LR, self.IT, self.LD, work,
+                           self.events)
 
     def stiffness_check(self) -> dict[str, Any]:
         """The highest natural frequency met in the run against the step (:func:`highest_frequency`).
@@ -306,13 +319,14 @@ def integrate_elements(el: Elements, *, settings: SolverSettings = SolverSetting
     IT = np.zeros(nsteps + 1, dtype=np.int64)
     LD = np.zeros((nsteps + 1, nl))
     WE = np.zeros(nsteps + 1)
+    EV = np.zeros((EVENT_CAPACITY if S.has_unilateral else 0, len(EVENT_FIELDS)))
     stop_flexion_deg = settings.stop_flexion_deg
     alpha_stop = math.pi + math.radians(stop_flexion_deg) if stop_flexion_deg is not None else -np.inf
     t_wall = time.perf_counter()
-    code, last, fail_step, info, turn_row = newmark_run(
+    code, last, fail_step, info, turn_row, nev = newmark_run(
         S, z0, float(dt), nsteps, 2, alpha_stop, bool(settings.stop_at_turning_point),
         math.radians(settings.turning_tolerance_deg), bool(settings.unilateral),
-        float(newton.rtol), newton_floors(newton, S, z0, dt), int(newton.max_iter), Z, V, A, LF, LL, LR, IT, LD, WE,
+        float(newton.rtol), newton_floors(newton, S, z0, dt), int(newton.max_iter), Z, V, A, LF, LL, LR, IT, LD, WE, EV,
     )
     wall = time.perf_counter() - t_wall
     status = Status(code)
@@ -325,7 +339,8 @@ def integrate_elements(el: Elements, *, settings: SolverSettings = SolverSetting
                     f"({', '.join(f'{c.name}: h = {c.params[1]:g} m' for c in crushed)}): if the last rows approach it, "
                     f"the layer was crushed; give it a larger thickness or modulus.")
     return RawRun(el, S, force, moment, settings.describe(), tuple(el.bodies[0].pose), status, rows, int(turn_row), message,
-                  wall, Z[:rows], V[:rows], LF[:rows], LL[:rows], LR[:rows], IT[:rows], LD[:rows], WE[:rows])
+                  wall, Z[:rows], V[:rows], LF[:rows], LL[:rows], LR[:rows], IT[:rows], LD[:rows], WE[:rows],
+                  EV[: min(nev, EV.shape[0])].copy())
 
 
 #: the largest omega_max dt the documented accuracy allows: 31 steps per period of the stiffest

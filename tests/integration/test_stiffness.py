@@ -23,7 +23,7 @@ HOLD = 60.0  # N: a constant extending force, held by the taut ligaments at the 
 def _reference_acc(S, y):
     nf = S.fe_law.shape[0]
     guess, out = np.zeros((1, 2)), np.zeros((1, 5))
-    dy = reference_rhs(0.0, y, S, np.zeros(1, dtype=np.int64), np.zeros(1, dtype=np.int64), guess, np.zeros(1),
+    dy = reference_rhs(0.0, y, S, np.zeros(1, dtype=np.int64), np.ones(1, dtype=np.int64), np.zeros(1, dtype=np.int64), guess, np.zeros(1),
                        np.array([HOLD, 0.0]), np.zeros(3), np.zeros((1, 2)), np.zeros(nf), np.zeros(nf), np.zeros(nf), out)
     return dy[2:4]
 

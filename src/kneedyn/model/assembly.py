@@ -35,10 +35,10 @@ from numba.extending import intrinsic
 from .._jit import jit, jit_inline
 from ..errors import InputError
 from .contact import (ContactLaw, add_compliant_contact, add_rigid_contact, contact_gap, contact_rate, elastic_energy,
-                      hertz_force)
+                      femoral_normal, hertz_force)
 from .ligaments import N_LAW_PARAMS, LigamentLaw, add_two_point, law_energy, law_force, two_point_geometry
 from .loads import N_LOAD_GEOM, BodyLoad, LoadShape, add_body_load, load_limits, load_value, next_jump
-from .profiles import PolynomialProfile
+from .profiles import PolynomialProfile, poly_eval
 
 GROUND = -1  #: the femur
 
@@ -180,6 +180,7 @@ class System(NamedTuple):
     ct_z: np.ndarray  #: (n_contact,) index of the pair's first unknown and constraint row (-1: none)
     ct_framed: np.ndarray  #: (n_contact,) 1: the pair's femoral profile has a frame of its own (int64: numba types a bool array by a slow path, about 20 us per call taking S)
     ct_mem: np.ndarray  #: (n_contact,) a restitution law's memory: the approach rate [m/s] at the impact's start
+    ct_open: np.ndarray  #: (n_contact,) 1 while a rigid-unilateral pair is apart (the run's state; 0: in contact, as at the start)
     fe_law: np.ndarray  #: (n_force,) :class:`LigamentLaw`
     fe_body: np.ndarray  #: (n_force, 2) bodies a, b (-1: ground)
     fe_pt: np.ndarray  #: (n_force, 4) point on a (x, y), point on b (x, y), local [m]
@@ -196,6 +197,7 @@ class System(NamedTuple):
     grav: np.ndarray  #: (2,) gravitational acceleration in the femur frame [m/s^2]
     has_gravity: bool
     has_rate: bool  #: some force element or contact depends on a rate (C is needed)
+    has_unilateral: bool  #: some pair is rigid-unilateral (the stepper watches its lift-offs and impacts)
 
 
 def _profile_table(profiles: tuple[AttachedProfile, ...]):
@@ -228,6 +230,10 @@ def build_system(el: Elements) -> System:
         if c.law.unknowns:
             ct_z[k] = iz
             iz += c.law.unknowns
+        body = el.profiles[c.profiles[1]].body
+        if c.law == ContactLaw.RIGID_UNILATERAL and sum(el.profiles[d.profiles[1]].body == body for d in el.contacts) > 1:
+            raise InputError(f"contacts.{c.name}", "a rigid-unilateral pair's impacts act on its body alone: the body "
+                             "carrying it may touch the femur through no other pair.")
     ct_par = np.zeros((nc, 4))  # (stiffness, exponent, dissipation, chi)
     for k, c in enumerate(el.contacts):
         ct_par[k, : len(c.params)] = c.params
@@ -253,6 +259,7 @@ def build_system(el: Elements) -> System:
         ct_z=ct_z,
         ct_framed=np.array([el.profiles[c.profiles[0]].framed for c in el.contacts], dtype=np.int64),
         ct_mem=np.zeros(nc),
+        ct_open=np.zeros(nc, dtype=np.int64),
         fe_law=np.array([int(f.law) for f in el.forces], dtype=np.int64),
         fe_body=np.array([(f.body_a, f.body_b) for f in el.forces], dtype=np.int64).reshape(nf, 2),
         fe_pt=np.array([(*f.point_a, *f.point_b) for f in el.forces], dtype=np.float64).reshape(nf, 4),
@@ -269,6 +276,7 @@ def build_system(el: Elements) -> System:
         grav=grav,
         has_gravity=bool(np.any(grav != 0.0)),
         has_rate=any(f.law.rate_dependent for f in el.forces) or any(c.law.rate_dependent for c in el.contacts),
+        has_unilateral=any(c.law == ContactLaw.RIGID_UNILATERAL for c in el.contacts),
     )
 
 
@@ -310,12 +318,12 @@ def borrowed(S):
         S.nq, borrowed_array(S.mass), borrowed_array(S.kind),
         borrowed_array(S.prof_c), borrowed_array(S.prof_n), borrowed_array(S.prof_dom), borrowed_array(S.prof_frame),
         borrowed_array(S.ct_law), borrowed_array(S.ct_prof), borrowed_array(S.ct_body), borrowed_array(S.ct_par),
-        borrowed_array(S.ct_z), borrowed_array(S.ct_framed), borrowed_array(S.ct_mem),
+        borrowed_array(S.ct_z), borrowed_array(S.ct_framed), borrowed_array(S.ct_mem), borrowed_array(S.ct_open),
         borrowed_array(S.fe_law), borrowed_array(S.fe_body), borrowed_array(S.fe_pt), borrowed_array(S.fe_par),
         borrowed_array(S.fe_l0),
         borrowed_array(S.ld_kind), borrowed_array(S.ld_body), borrowed_array(S.ld_geom), borrowed_array(S.ld_shape),
         borrowed_array(S.ld_par), borrowed_array(S.ld_tt), borrowed_array(S.ld_tv), borrowed_array(S.ld_toff),
-        borrowed_array(S.grav), S.has_gravity, S.has_rate,
+        borrowed_array(S.grav), S.has_gravity, S.has_rate, S.has_unilateral,
     )
 
 
@@ -430,13 +438,7 @@ def add_framed_contact(S, k, z, v, cs, Q, R, K, C, with_tangent):
     vl[2] = v[b + 2]
     csl[0, 0] = cs[bj, 0] * co + cs[bj, 1] * si  # cos, sin of (theta - phi)
     csl[0, 1] = cs[bj, 1] * co - cs[bj, 0] * si
-    c = S.prof_c
-    nc = S.prof_n
-    if S.ct_law[k] == ContactLaw.RIGID:
-        add_rigid_contact(c, pi, nc[pi], pj, nc[pj], 0, 3, zl, csl, Ql, Rl, Kl, with_tangent)
-    else:
-        add_compliant_contact(c, pi, nc[pi], pj, nc[pj], 0, 3, zl, vl, csl, Ql, Rl, Kl, Cl, S.ct_law[k], S.ct_par[k, 0],
-                              S.ct_par[k, 1], S.ct_par[k, 2], S.ct_par[k, 3], S.ct_mem[k], with_tangent)
+    add_pair(S, k, 0, 3, zl, vl, csl, Ql, Rl, Kl, Cl, with_tangent)
     qx, qy = vector_from_frame(fr, pi, Ql[0], Ql[1])
     Q[b] += qx
     Q[b + 1] += qy
@@ -496,24 +498,61 @@ def pair_gap_rate(S, m, z, v):
 
 
 @jit_inline
-def add_contacts(S, z, v, cs, Q, R, K, C, with_tangent):
-    """Every contact pair: its forces on the bodies and, for constraint laws, its rows."""
-    law = S.ct_law
-    prof = S.ct_prof
-    body = S.ct_body
-    iz = S.ct_z
+def pair_constrained(S, k):
+    """Pair ``k`` holds its profiles together now: the rigid law, or a rigid-unilateral pair in contact."""
+    law = S.ct_law[k]
+    return law == ContactLaw.RIGID or (law == ContactLaw.RIGID_UNILATERAL and S.ct_open[k] == 0)
+
+
+@jit_inline
+def add_pair(S, k, bj, iz, z, v, cs, Q, R, K, C, with_tangent):
+    """Pair ``k``'s law on body ``bj`` with its unknowns at ``iz`` (the arrays: the system's, or a
+    framed pair's local copies). A rigid-unilateral pair in contact is the rigid law; apart, it is
+    the compliant law's closest points with no force (N = 0)."""
     c = S.prof_c
     nc = S.prof_n
-    for k in range(law.shape[0]):
-        pi = prof[k, 0]
-        pj = prof[k, 1]
+    pi = S.ct_prof[k, 0]
+    pj = S.ct_prof[k, 1]
+    law = S.ct_law[k]
+    if pair_constrained(S, k):
+        add_rigid_contact(c, pi, nc[pi], pj, nc[pj], bj, iz, z, cs, Q, R, K, with_tangent)
+    elif law == ContactLaw.RIGID_UNILATERAL:
+        add_compliant_contact(c, pi, nc[pi], pj, nc[pj], bj, iz, z, v, cs, Q, R, K, C, ContactLaw.HERTZ, 0.0, 1.5, 0.0,
+                              0.0, 0.0, with_tangent)
+    else:
+        add_compliant_contact(c, pi, nc[pi], pj, nc[pj], bj, iz, z, v, cs, Q, R, K, C, law, S.ct_par[k, 0],
+                              S.ct_par[k, 1], S.ct_par[k, 2], S.ct_par[k, 3], S.ct_mem[k], with_tangent)
+
+
+@jit_inline
+def pair_normal_arm(S, m, z):
+    """The gap's gradient in the coordinates of the body carrying pair ``m``, G = (n_x, n_y,
+    a x n): the common normal n at the femoral contact point (femur frame) and the moment arm of
+    a force along it about the body's centre (a = r_c - r0). An impulse P along n changes the
+    body's velocities by M^-1 G^T P."""
+    c = S.prof_c
+    pf = S.ct_prof[m, 0]
+    b = 3 * S.ct_body[m]
+    xc = z[S.ct_z[m] + 1]
+    x, y, a = z[b], z[b + 1], z[b + 2]
+    if S.ct_framed[m]:
+        x, y, a = pose_in_frame(S.prof_frame, pf, x, y, a)
+    f1 = poly_eval(c, pf, S.prof_n[pf], xc)[0]
+    nx, ny, _, _ = femoral_normal(c, pf, S.prof_n[pf], xc)
+    arm = (xc - x) * ny - (f1 - y) * nx
+    if S.ct_framed[m]:
+        nx, ny = vector_from_frame(S.prof_frame, pf, nx, ny)
+    return nx, ny, arm
+
+
+@jit_inline
+def add_contacts(S, z, v, cs, Q, R, K, C, with_tangent):
+    """Every contact pair: its forces on the bodies and, for constraint laws, its rows."""
+    for k in range(S.ct_law.shape[0]):
         if S.ct_framed[k]:
             add_framed_contact(S, k, z, v, cs, Q, R, K, C, with_tangent)
-        elif law[k] == ContactLaw.RIGID:
-            add_rigid_contact(c, pi, nc[pi], pj, nc[pj], body[k], iz[k], z, cs, Q, R, K, with_tangent)
         else:
-            add_compliant_contact(c, pi, nc[pi], pj, nc[pj], body[k], iz[k], z, v, cs, Q, R, K, C, law[k], S.ct_par[k, 0],
-                                  S.ct_par[k, 1], S.ct_par[k, 2], S.ct_par[k, 3], S.ct_mem[k], with_tangent)
+            add_pair(S, k, S.ct_body[k], S.ct_z[k], z, v, cs, Q, R, K, C, with_tangent)
 
 
 @jit_inline
@@ -690,6 +729,8 @@ def contact_histories(S, Z, V):
                 continue
             g, rate = pair_gap_rate(S, m, Z[k], V[k])
             gap[k, m] = g
+            if S.ct_law[m] == ContactLaw.RIGID_UNILATERAL:  # no energy of its own: its impacts' losses are events
+                continue
             elastic = elastic_energy(S.ct_law[m], S.ct_par[m, 0], S.ct_par[m, 1], S.ct_par[m, 2], -g)
             energy[k] += elastic
             if S.ct_law[m] != ContactLaw.HERTZ and S.ct_law[m] < ContactLaw.ELASTIC_FOUNDATION and g < 0.0:  # a damped law

@@ -42,6 +42,7 @@ class ContactLaw(IntEnum):
     FLORES = 4  #: N = K delta^e (1 + chi delta'/delta'-), chi = 8 (1 - e) / (5 e)
     ELASTIC_FOUNDATION = 5  #: a cartilage layer, p = M d / h, over the overlap of the osculating circles
     ELASTIC_FOUNDATION_LOG = 6  #: the same layer with p = -M ln(1 - d / h)
+    RIGID_UNILATERAL = 7  #: the rigid constraint while it pushes (N >= 0); apart no force; impacts by Newton's law, restitution e
 
     @property
     def key(self) -> str:
@@ -60,7 +61,17 @@ class ContactLaw(IntEnum):
     @property
     def compliant(self) -> bool:
         """The bodies may separate and overlap: the force follows from the gap, not a constraint."""
+        return self not in (ContactLaw.RIGID, ContactLaw.RIGID_UNILATERAL)
+
+    @property
+    def separates(self) -> bool:
+        """The profiles may part (a gap to report): every law but the paper's bilateral one."""
         return self != ContactLaw.RIGID
+
+    @property
+    def dissipative(self) -> bool:
+        """The contact can dissipate energy (a damped law, or impacts)."""
+        return self.rate_dependent or self == ContactLaw.RIGID_UNILATERAL
 
     @classmethod
     def from_key(cls, key: str) -> "ContactLaw":
@@ -254,6 +265,20 @@ def restitution_chi(law: "ContactLaw", e: float) -> float:
     return 8.0 * (1.0 - e) / (5.0 * e)
 
 
+@jit_inline
+def impact_impulse(e, approach, w):
+    """Newton's impact law along the common normal: the impulse P [N s] that turns the approach
+    rate ``approach`` = delta'- > 0 [m/s] into a rebound e delta'-, for a contact whose inverse
+    effective mass is ``w`` = G M^-1 G^T [1/kg] (G: the gap's gradient in the body coordinates),
+    and the kinetic energy [J] it dissipates, (1 - e^2) delta'-^2 / (2 w)."""
+    return (1.0 + e) * approach / w, 0.5 * (1.0 - e * e) * approach * approach / w
+
+
+#: a rigid-unilateral impact whose rebound e delta'- would be slower than this [m/s] ends in
+#: contact (plastic): the bounces of a restitution e > 0 would otherwise never end (a Zeno sequence)
+SETTLE_SPEED = 1e-3
+
+
 #: an impact slower than this [m/s] is a persistent contact, elastic: the restitution laws'
 #: damping chi delta'/delta'- grows without bound as the approach rate delta'- goes to zero
 IMPACT_SPEED_MIN = 1e-3
@@ -360,7 +385,8 @@ def relative_radius(f1: PolynomialProfile, x1: float, f2: PolynomialProfile, x2:
 
 @dataclass(frozen=True)
 class TibiofemoralContact:
-    """The knee's contact law and its parameters: ``rigid`` (the paper's), ``hertz`` with
+    """The knee's contact law and its parameters: ``rigid`` (the paper's), ``rigid-unilateral``
+    (rigid while it pushes, with impacts of ``restitution`` e), ``hertz`` with
     ``stiffness`` K [N/m^e] and ``exponent`` e (>= 1; 1.5 by default, Hertz's point contact), or
     ``hunt-crossley``, Hertz with ``dissipation`` c [s/m]."""
 
@@ -388,6 +414,9 @@ class TibiofemoralContact:
                              "law = \"elastic-foundation\" or \"elastic-foundation-log\".")
         if self.foundation:
             self._check_foundation()
+            return
+        if self.law == ContactLaw.RIGID_UNILATERAL:
+            self._check_unilateral()
             return
         if self.law == ContactLaw.RIGID:
             if self.stiffness is not None:
@@ -420,6 +449,16 @@ class TibiofemoralContact:
                 raise InputError("contact.restitution", f"the coefficient of restitution must be in (0, 1], got {r}.")
             object.__setattr__(self, "restitution", float(r))
 
+    def _check_unilateral(self) -> None:
+        if self.stiffness is not None or self.dissipation != 0.0:
+            raise InputError("contact.stiffness", "a rigid-unilateral contact is rigid: give no stiffness or dissipation, "
+                             "only its restitution.")
+        r = self.restitution
+        if r is None or not (isinstance(r, (int, float)) and math.isfinite(r) and 0.0 <= r <= 1.0):
+            raise InputError("contact.restitution", f"a rigid-unilateral contact needs a restitution 0 <= e <= 1 "
+                             f"(0: plastic impacts, 1: elastic), got {r}.")
+        object.__setattr__(self, "restitution", float(r))
+
     def _check_foundation(self) -> None:
         if self.stiffness is not None or self.dissipation != 0.0 or self.restitution is not None:
             raise InputError("contact.stiffness", f"a {self.law.key} contact takes its stiffness from the layer (modulus, "
@@ -443,6 +482,8 @@ class TibiofemoralContact:
         (:func:`relative_radius` of its profiles at the starting contact)."""
         if self.law == ContactLaw.RIGID:
             return ()
+        if self.law == ContactLaw.RIGID_UNILATERAL:
+            return (self.restitution, 0.0, 0.0, 0.0)
         if self.foundation:
             if radius is None or not (math.isfinite(radius) and radius > 0.0):
                 raise InputError("contact", f"an elastic foundation needs profiles that are convex toward each other at "
@@ -454,6 +495,8 @@ class TibiofemoralContact:
     def describe(self) -> dict:
         if self.law == ContactLaw.RIGID:
             return {"law": self.law.key}
+        if self.law == ContactLaw.RIGID_UNILATERAL:
+            return {"law": self.law.key, "restitution": self.restitution}
         if self.foundation:
             return {"law": self.law.key, "modulus_Pa": self.modulus, "poisson": self.poisson, "thickness_m": self.thickness,
                     "width_m": self.width}

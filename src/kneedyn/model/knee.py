@@ -283,6 +283,8 @@ def _contact_from(d: dict[str, Any]) -> TibiofemoralContact:
     law = ContactLaw.from_key(d["law"])
     if law == ContactLaw.RIGID:
         return TibiofemoralContact()
+    if law == ContactLaw.RIGID_UNILATERAL:
+        return TibiofemoralContact(law, restitution=d["restitution"])
     if law in (ContactLaw.ELASTIC_FOUNDATION, ContactLaw.ELASTIC_FOUNDATION_LOG):
         return TibiofemoralContact(law, modulus=d["modulus_Pa"], poisson=d["poisson"], thickness=d["thickness_m"],
                                    width=d["width_m"])

@@ -24,8 +24,9 @@ import numpy as np
 from .._jit import jit, jit_inline
 
 from ..model.assembly import (Unknown, assemble, assemble_once, borrowed, borrowed_array, check_contacts, element_state,
-                              load_forces, load_magnitude_limits, load_magnitudes, next_load_jump, update_contact_memory)
-from ..model.contact import ContactLaw
+                              load_forces, load_magnitude_limits, load_magnitudes, next_load_jump, pair_constrained,
+                              pair_gap_rate, pair_normal_arm, update_contact_memory)
+from ..model.contact import SETTLE_SPEED, ContactLaw, impact_impulse
 from .status import Status
 
 _END = int(Status.END_TIME)
@@ -152,13 +153,91 @@ def newmark_system_once(S, z, xn, vn, an, c0, c1, h, mags, res, jac, v, acc, Q, 
 
 @jit
 def initial_state(S, z, mags, acc, zdd, v, a0, Q, C, cs, force, length, rate):
-    """Multipliers and accelerations consistent with the equations of motion at rest.
+    """Multipliers and accelerations consistent with the equations of motion at rest
+    (:func:`consistent_state` at zero velocities). Returns False when the matrix is singular."""
+    for i in range(S.nq):
+        v[i] = 0.0
+    return consistent_state(S, z, v.copy(), mags, acc, zdd, v, a0, Q, C, cs, force, length, rate)
 
-    With zero velocities the twice-differentiated constraints read C_z z'' = 0; together with
-    the equations of motion they fix the coordinates' accelerations, the multipliers and the
-    contact abscissae's accelerations. Writes the multipliers into z, the coordinates'
-    accelerations into ``acc`` and the whole solution (accelerations, multipliers, abscissae's
-    accelerations) into ``zdd``; returns False when the matrix is singular.
+
+#: the largest change of any unknown [m or rad] along the motion in the second difference of
+#: the constraints (:func:`_constraint_curvature`): truncation ~ 1e-10 of it, round-off ~ 1e-8
+_CURVATURE_STEP = 1e-5
+
+
+@jit
+def _constraint_curvature(S, z, vel, K, rhs, mags, Q, C, cs, force, length, rate):
+    """rhs <- -(the constraints' second time derivative at zero accelerations) in the rows of every
+    pair that holds its profiles together, for the motion with body velocities ``vel``: the
+    abscissae's rates follow from the velocity constraints (least squares, exact for an admissible
+    velocity), and the curvature term from a central second difference of the assembly's own
+    constraint rows along (vel, abscissae's rates). ``K``: the tangent at z."""
+    n = z.shape[0]
+    nq = S.nq
+    zd = np.zeros(n)
+    for i in range(nq):
+        zd[i] = vel[i]
+    for k in range(S.ct_law.shape[0]):
+        iz = S.ct_z[k]
+        if iz < 0 or not pair_constrained(S, k):
+            continue
+        b = 3 * S.ct_body[k]
+        # Phi_u u' = -Phi_q v, by the normal equations (3 rows, 2 abscissae)
+        a11 = a12 = a22 = r1 = r2 = 0.0
+        for r in range(3):
+            pv = 0.0
+            for j in range(3):
+                pv += K[iz + r, b + j] * vel[b + j]
+            u1 = K[iz + r, iz + 1]
+            u2 = K[iz + r, iz + 2]
+            a11 += u1 * u1
+            a12 += u1 * u2
+            a22 += u2 * u2
+            r1 -= u1 * pv
+            r2 -= u2 * pv
+        det = a11 * a22 - a12 * a12
+        zd[iz + 1] = (a22 * r1 - a12 * r2) / det
+        zd[iz + 2] = (a11 * r2 - a12 * r1) / det
+    big = 0.0
+    for i in range(n):
+        big = max(big, abs(zd[i]))
+    if big == 0.0:
+        return
+    eps = _CURVATURE_STEP / big
+    zp = z.copy()
+    zm = z.copy()
+    for i in range(n):
+        zp[i] += eps * zd[i]
+        zm[i] -= eps * zd[i]
+    r0 = np.zeros(n)
+    rp = np.zeros(n)
+    rm = np.zeros(n)
+    Kw = np.zeros((n, n))
+    a0 = np.zeros(nq)
+    assemble_once(S, z, vel, a0, mags, r0, Kw, C, Q, cs, force, length, rate)
+    assemble_once(S, zp, vel, a0, mags, rp, Kw, C, Q, cs, force, length, rate)
+    assemble_once(S, zm, vel, a0, mags, rm, Kw, C, Q, cs, force, length, rate)
+    for k in range(S.ct_law.shape[0]):
+        iz = S.ct_z[k]
+        if iz < 0 or not pair_constrained(S, k):
+            continue
+        for r in range(3):
+            rhs[iz + r] = -(rp[iz + r] - 2.0 * r0[iz + r] + rm[iz + r]) / (eps * eps)
+
+
+@jit
+def consistent_state(S, z, vel, mags, acc, zdd, v, a0, Q, C, cs, force, length, rate):
+    """Multipliers and accelerations consistent with the equations of motion at the positions z
+    and body velocities ``vel``.
+
+    The twice-differentiated constraints of the pairs that hold their profiles together read
+    C_z z'' = -(their curvature along the motion) (:func:`_constraint_curvature`; 0 at rest);
+    a compliant pair's force row, and an open rigid-unilateral pair's N = 0, hold at the
+    position level. Together with the equations of motion they fix the coordinates'
+    accelerations, the multipliers and the contact abscissae's accelerations. Writes the
+    multipliers into z, the coordinates' accelerations into ``acc`` and the whole solution
+    (accelerations, multipliers, abscissae's accelerations) into ``zdd``; returns False when the
+    matrix is singular. ``v``, ``a0``: work space.
     """
     n = z.shape[0]
     nq = S.nq
@@ -166,12 +245,13 @@ def initial_state(S, z, mags, acc, zdd, v, a0, Q, C, cs, force, length, rate):
         if S.kind[i] == _MULT:
             z[i] = 0.0
     for i in range(nq):
-        v[i] = 0.0
+        v[i] = vel[i]
         a0[i] = 0.0
     res = np.zeros(n)
     mat = np.zeros((n, n))
     assemble_once(S, z, v, a0, mags, res, mat, C, Q, cs, force, length, rate)
     rhs = np.zeros(n)
+    _constraint_curvature(S, z, vel, mat, rhs, mags, Q, C, cs, force, length, rate)
     for i in range(nq):
         rhs[i] = -res[i]
         for j in range(n):
@@ -180,7 +260,7 @@ def initial_state(S, z, mags, acc, zdd, v, a0, Q, C, cs, force, length, rate):
             elif S.kind[j] != _MULT:
                 mat[i, j] = 0.0
     for k in range(S.ct_law.shape[0]):
-        if S.ct_law[k] != ContactLaw.RIGID:  # a compliant law's force row holds at the position level: N = F(delta)
+        if not pair_constrained(S, k):  # a compliant law's force row holds at the position level: N = F(delta)
             i = S.ct_z[k] + 1
             for j in range(n):
                 mat[i, j] = 0.0
@@ -293,6 +373,228 @@ def _substeps(S, z, xn, vn, an, row, mags0, jump, t_cur, t, eps, rtol, atol, max
     return 0, 0.0, t_cur, its, jump, work
 
 
+#: the fields of a row of a run's contact events (``RawRun.events``; the result's metadata)
+EVENT_FIELDS = ("time_s", "kind", "pair", "gap_m", "approach_m_per_s", "impulse_N_s", "dissipated_J")
+LIFT_OFF = 0  #: event kind: a rigid-unilateral pair parts (its N reached 0)
+IMPACT_REBOUND = 1  #: an impact after which the bodies part again (restitution e > 0)
+IMPACT_CONTACT = 2  #: an impact that ends in contact (e = 0, or a rebound slower than SETTLE_SPEED)
+#: more events than this within one step of the grid is chatter: the run stops, its rows kept
+EVENTS_PER_STEP = 50
+_CHATTER = int(Status.CONTACT_CHATTER)
+
+
+@jit_inline
+def _event_value(S, k, z):
+    """What crosses zero at pair ``k``'s next event: N while in contact, the gap while apart."""
+    if S.ct_open[k] == 0:
+        return z[S.ct_z[k]]
+    return pair_gap_rate(S, k, z, z)[0]
+
+
+#: a piece of a step shorter than this fraction of dt is a Taylor step, x + s v + s^2/2 a, with
+#: the multipliers and abscissae of its start: Newmark's acceleration 4/s^2 (x - x_n) - ... would
+#: carry a round-off of 4 eps |x| / s^2 (4e-3 m/s^2 at s = 1e-7 s), and its O(s^3) error is far
+#: below the step's own
+_SHORT = 1e-3
+
+
+@jit
+def _trial(S, W, zs, t0, s, rtol, atol, max_iter, dt):
+    """The Newmark step of length ``s`` from the step start (W.xn, W.vn, W.an; the algebraic
+    unknowns ``zs``) at time t0, into W.z (a Taylor step below ``_SHORT`` dt). The multipliers'
+    Newton floors grow as (dt/s)^2, as the round-off of the inertia term does. Returns (code,
+    iterations, info)."""
+    z = W.z
+    nq = S.nq
+    for i in range(z.shape[0]):
+        z[i] = zs[i]
+    for i in range(nq):
+        z[i] = W.xn[i] + s * W.vn[i] + 0.5 * s * s * W.an[i]
+    load_magnitudes(S, t0 + s, W.mags)
+    if s < _SHORT * dt:
+        return 0, 0, 0.0
+    floors = atol.copy()
+    grow = max(1.0, (dt / s) ** 2)
+    for i in range(z.shape[0]):
+        if S.kind[i] == _MULT:
+            floors[i] *= grow
+    return newton_solve(S, z, W.xn, W.vn, W.an, s, W.mags, rtol, floors, max_iter, W.res, W.jac, W.dz, W.v, W.acc,
+                        W.Q, W.C, W.cs, W.force, W.length, W.rate)
+
+
+@jit
+def _advance_piece(S, W, s, dt):
+    """(W.xn, W.vn, W.an) <- the state after the piece of length ``s`` just solved by :func:`_trial`."""
+    if s >= _SHORT * dt:
+        _advance(S, W.z, W.xn, W.vn, W.an, s)
+        return
+    for i in range(S.nq):
+        W.xn[i] = W.z[i]
+        W.vn[i] += s * W.an[i]
+
+
+@jit
+def _locate(S, W, k, zs, t0, h, f0, f1, rtol, atol, max_iter, dt):
+    """The time s in (0, h] after t0 where pair ``k``'s event value (:func:`_event_value`) crosses
+    zero, by the Illinois variant of regula falsi on the step length: f0 >= 0 at the start, f1 < 0
+    at h. Returns (code, s), s on the side not yet crossed (N >= 0 in contact, the gap >= 0 apart);
+    a failed trial's (code, info)."""
+    lo = 0.0
+    hi = h
+    flo = max(f0, 0.0)
+    fhi = f1
+    side = 0
+    tol = atol[S.ct_z[k]] if S.ct_open[k] == 0 else 1e-13
+    for _ in range(80):
+        s = hi - fhi * (hi - lo) / (fhi - flo)
+        if not (s > lo and s < hi):
+            s = 0.5 * (lo + hi)
+        code, it, info = _trial(S, W, zs, t0, s, rtol, atol, max_iter, dt)
+        if code != 0:
+            return code, info
+        f = _event_value(S, k, W.z)
+        if f < 0.0:
+            hi = s
+            fhi = f
+            if side == -1:
+                flo *= 0.5
+            side = -1
+        else:
+            lo = s
+            flo = f
+            if side == 1:
+                fhi *= 0.5
+            side = 1
+            if f <= tol:
+                break
+        if hi - lo <= 1e-12 * dt:
+            break
+    return 0, lo
+
+
+@jit
+def _record(EV, nev, t, kind, k, g, approach, impulse, loss):
+    if nev < EV.shape[0]:
+        EV[nev, 0] = t
+        EV[nev, 1] = kind
+        EV[nev, 2] = k
+        EV[nev, 3] = g
+        EV[nev, 4] = approach
+        EV[nev, 5] = impulse
+        EV[nev, 6] = loss
+    return nev + 1
+
+
+@jit
+def _restart(S, W, t, EV, nev):
+    """Consistent accelerations and multipliers after an event at t (:func:`consistent_state`); a
+    pair that would have to pull there parts at once (its lift-off recorded)."""
+    load_magnitudes(S, t, W.mags)
+    for _ in range(S.ct_law.shape[0] + 1):
+        consistent_state(S, W.z, W.vn, W.mags, W.an, W.dz, W.v, W.acc, W.Q, W.C, W.cs, W.force, W.length, W.rate)
+        again = False
+        for k in range(S.ct_law.shape[0]):
+            if S.ct_law[k] == ContactLaw.RIGID_UNILATERAL and S.ct_open[k] == 0 and W.z[S.ct_z[k]] < 0.0:
+                S.ct_open[k] = 1
+                nev = _record(EV, nev, t, LIFT_OFF, k, 0.0, -pair_gap_rate(S, k, W.z, W.vn)[1], 0.0, 0.0)
+                again = True
+        if not again:
+            break
+    return nev
+
+
+@jit
+def _contact_events(S, W, zs, t0, t1, rtol, atol, max_iter, dt, EV, nev):
+    """The lift-offs and impacts of the rigid-unilateral pairs within the step (t0, t1), whose
+    solution W.z has just converged from the start (W.xn, W.vn, W.an; algebraic unknowns ``zs``).
+
+    While some pair's event value (N in contact, the gap apart) has crossed zero at the step's
+    end, the earliest crossing is located (:func:`_locate`), the step is taken to it, and there
+    a lift-off opens the pair (N = 0 from then on) and an impact applies Newton's impact law
+    along the common normal (:func:`kneedyn.model.contact.impact_impulse`) and closes the pair,
+    or leaves it open to rebound; the multipliers and accelerations restart consistent
+    (:func:`_restart`), and the rest of the step is solved. W.qs holds the loads' generalized
+    force at the start (the external work of the pieces). Returns (code, info, nev, h of the
+    last piece (0: the step ended on an event), iterations, external work of the earlier pieces).
+    """
+    nq = S.nq
+    nc = S.ct_law.shape[0]
+    its = 0
+    work = 0.0
+    h = t1 - t0
+    for _ in range(EVENTS_PER_STEP):
+        if h <= 0.0:
+            return 0, 0.0, nev, 0.0, its, work
+        first = -1
+        s_first = h
+        for k in range(nc):
+            if S.ct_law[k] != ContactLaw.RIGID_UNILATERAL:
+                continue
+            f1 = _event_value(S, k, W.z)
+            if S.ct_open[k] == 0:
+                if f1 >= -atol[S.ct_z[k]]:
+                    continue
+            elif f1 >= -1e-12:
+                continue
+            f0 = _event_value(S, k, zs)
+            zend = W.z.copy()
+            code, s = _locate(S, W, k, zs, t0, h, f0, f1, rtol, atol, max_iter, dt)
+            W.z[:] = zend
+            if code != 0:
+                return code, s, nev, h, its, work
+            if first < 0 or s < s_first:
+                first = k
+                s_first = s
+        if first < 0:
+            return 0, 0.0, nev, h, its, work
+        # the step to the event
+        if s_first > 0.0:
+            code, it, info = _trial(S, W, zs, t0, s_first, rtol, atol, max_iter, dt)
+            its += it
+            if code != 0:
+                return code, info, nev, h, its, work
+            work += _step_work(S, W.qs, W.qe, W.mags, W.xn, W.z, W.cs)
+            _advance_piece(S, W, s_first, dt)
+            update_contact_memory(S, W.z, W.vn)
+        else:
+            W.z[:] = zs
+        t0 += s_first
+        k = first
+        g, approach = pair_gap_rate(S, k, W.z, W.vn)
+        if S.ct_open[k] == 0:
+            S.ct_open[k] = 1
+            nev = _record(EV, nev, t0, LIFT_OFF, k, g, approach, 0.0, 0.0)
+        else:
+            b = 3 * S.ct_body[k]
+            nx, ny, arm = pair_normal_arm(S, k, W.z)
+            w = (nx * nx + ny * ny) / S.mass[b] + arm * arm / S.mass[b + 2]
+            approach = max(approach, 0.0)
+            e = S.ct_par[k, 0]
+            kind = IMPACT_REBOUND
+            if e * approach < SETTLE_SPEED:
+                e = 0.0
+                kind = IMPACT_CONTACT
+                S.ct_open[k] = 0
+            p, loss = impact_impulse(e, approach, w)
+            W.vn[b] += p * nx / S.mass[b]
+            W.vn[b + 1] += p * ny / S.mass[b + 1]
+            W.vn[b + 2] += p * arm / S.mass[b + 2]
+            nev = _record(EV, nev, t0, kind, k, g, approach, p, loss)
+        nev = _restart(S, W, t0, EV, nev)
+        for i in range(W.z.shape[0]):
+            zs[i] = W.z[i]
+        h = t1 - t0
+        code, it, info = _trial(S, W, zs, t0, h, rtol, atol, max_iter, dt)
+        its += it
+        if code != 0:
+            return code, info, nev, h, its, work
+        if h < _SHORT * dt:  # the step ends (nearly) on the event: a Taylor step to its end
+            work += _step_work(S, W.qs, W.qe, W.mags, W.xn, W.z, W.cs)
+            _advance_piece(S, W, h, dt)
+            h = 0.0
+    return _CHATTER, 0.0, nev, h, its, work
+
+
 class Work(NamedTuple):
     """The stepper's work space (allocated once per run by :func:`newmark_run`)."""
 
@@ -319,6 +621,7 @@ class Work(NamedTuple):
     qs: np.ndarray  #: external work bookkeeping (nq)
     qe: np.ndarray
     qj: np.ndarray
+    zs: np.ndarray  #: the unknowns at the start of a step's last piece (contact events) (n)
 
 
 @jit_inline
@@ -326,18 +629,19 @@ def _borrowed_work(W):
     b = borrowed_array
     return Work(b(W.z), b(W.res), b(W.jac), b(W.dz), b(W.v), b(W.acc), b(W.Q), b(W.C), b(W.cs), b(W.force), b(W.length),
                 b(W.rate), b(W.vel), b(W.a0), b(W.xn), b(W.vn), b(W.an), b(W.mags), b(W.left), b(W.right), b(W.qs),
-                b(W.qe), b(W.qj))
+                b(W.qe), b(W.qj), b(W.zs))
 
 
 @jit
 def newmark_run(S, z0, dt, nsteps, i_angle, alpha_stop, stop_turning, turn_tol, unilateral, rtol, atol, max_iter,
-                Z, V, A, LF, LL, LR, IT, LD, WE):
+                Z, V, A, LF, LL, LR, IT, LD, WE, EV):
     """Integrate from the state z0 at rest for ``nsteps`` steps of ``dt`` [s].
 
     Outputs are written row by row into Z (n+1, n), V, A (n+1, nq), LF, LL, LR (n+1, n_force:
     tension, length, rate), IT (n+1), LD (n+1, n_load: the load magnitudes) and WE (the work of
-    the steps split at load jumps, NaN elsewhere). Returns ``(status, last_row,
-    step_of_failure, info, turning_row)``.
+    the steps split at load jumps or contact events, NaN elsewhere), EV (capacity, 7) the contact
+    events (:data:`EVENT_FIELDS`). Returns ``(status, last_row, step_of_failure, info, turning_row,
+    number of events)``.
 
     The stop conditions watch the angle ``z[i_angle]`` (the tibial rotation alpha). The turning
     point is the end of the extension phase: the row of least alpha, confirmed once alpha has
@@ -352,21 +656,23 @@ def newmark_run(S, z0, dt, nsteps, i_angle, alpha_stop, stop_turning, turn_tol, 
     W = Work(z0.copy(), np.zeros(n), np.zeros((n, n)), np.zeros(n), np.zeros(nq), np.zeros(nq), np.zeros(nq),
              np.zeros((n, nq)), np.zeros((nq // 3, 2)), np.zeros(nf), np.zeros(nf), np.zeros(nf), np.zeros(nq), np.zeros(nq),
              np.zeros(nq), np.zeros(nq), np.zeros(nq), np.zeros(nl), np.zeros(nl), np.zeros(nl), np.zeros(nq), np.zeros(nq),
-             np.zeros(nq))
+             np.zeros(nq), np.zeros(n))
+    S.ct_open[:] = 0  # every pair starts in contact
     out = _run(S, W, dt, nsteps, i_angle, alpha_stop, stop_turning, turn_tol, unilateral, rtol, atol, max_iter,
-               Z, V, A, LF, LL, LR, IT, LD, WE)
+               Z, V, A, LF, LL, LR, IT, LD, WE, EV)
     return out
 
 
 @jit
 def _run(S, W, dt, nsteps, i_angle, alpha_stop, stop_turning, turn_tol, unilateral, rtol, atol, max_iter,
-         Z, V, A, LF, LL, LR, IT, LD, WE):
+         Z, V, A, LF, LL, LR, IT, LD, WE, EV):
     """:func:`newmark_run` on borrowed views: its caller owns S, W and the outputs for the whole run."""
     b = borrowed_array
     S = borrowed(S)
     W = _borrowed_work(W)
     atol = b(atol)
-    Z, V, A, LF, LL, LR, IT, LD, WE = b(Z), b(V), b(A), b(LF), b(LL), b(LR), b(IT), b(LD), b(WE)
+    Z, V, A, LF, LL, LR, IT, LD, WE, EV = b(Z), b(V), b(A), b(LF), b(LL), b(LR), b(IT), b(LD), b(WE), b(EV)
+    nev = 0
     z, res, jac, dz, wv, wacc, wQ, wC, cs = W.z, W.res, W.jac, W.dz, W.v, W.acc, W.Q, W.C, W.cs
     force, length, rate, vel, acc, xn, vn, an = W.force, W.length, W.rate, W.vel, W.a0, W.xn, W.vn, W.an
     mags, left, right, qs, qe, qj = W.mags, W.left, W.right, W.qs, W.qe, W.qj
@@ -420,8 +726,10 @@ def _run(S, W, dt, nsteps, i_angle, alpha_stop, stop_turning, turn_tol, unilater
                 S, z, xn, vn, an, Z[step], LD[step], jump, step * dt, t, eps, rtol, atol, max_iter,
                 res, jac, dz, wv, wacc, wQ, wC, cs, force, length, rate, qs, qe, qj, left, right)
             if code != 0:
-                return code, step, step + 1, info, turn_row
+                return code, step, step + 1, info, turn_row, nev
             substep = True
+            for i in range(n):
+                W.zs[i] = z[i]
             h = t - t_cur
             c0 = 4.0 / (h * h)
             c1 = 4.0 / h
@@ -456,11 +764,11 @@ def _run(S, W, dt, nsteps, i_angle, alpha_stop, stop_turning, turn_tol, unilater
             for i in range(n):
                 res[i] = -res[i]
             if not solve_dense(jac, res, dz):
-                return _SINGULAR, step, step + 1, 0.0, turn_row
+                return _SINGULAR, step, step + 1, 0.0, turn_row, nev
             done = True
             for i in range(n):
                 if not np.isfinite(dz[i]):
-                    return _NONFINITE, step, step + 1, np.inf, turn_row
+                    return _NONFINITE, step, step + 1, np.inf, turn_row, nev
                 if abs(dz[i]) > rtol * abs(z[i]) + atol[i]:
                     done = False
                 z[i] += dz[i]
@@ -473,20 +781,40 @@ def _run(S, W, dt, nsteps, i_angle, alpha_stop, stop_turning, turn_tol, unilater
             rnorm = 0.0
             for i in range(n):
                 rnorm = max(rnorm, abs(res[i]))
-            return _NEWTON, step, step + 1, rnorm, turn_row
+            return _NEWTON, step, step + 1, rnorm, turn_row, nev
         side = check_contacts(S, z)
         if side == 1:
-            return _FDOM, step, step + 1, 0.0, turn_row
+            return _FDOM, step, step + 1, 0.0, turn_row, nev
         if side == 2:
-            return _TDOM, step, step + 1, 0.0, turn_row
+            return _TDOM, step, step + 1, 0.0, turn_row, nev
         if side == 3:
-            return _TRDOM, step, step + 1, 0.0, turn_row
+            return _TRDOM, step, step + 1, 0.0, turn_row, nev
         if side > 3:
-            return _PDOM, step, step + 1, 0.0, turn_row
+            return _PDOM, step, step + 1, 0.0, turn_row, nev
+        if S.has_unilateral:
+            if not substep:
+                for i in range(n):
+                    W.zs[i] = Z[step, i]
+                load_magnitude_limits(S, step * dt, left, right)
+                load_forces(S, xn, right, qs, cs)
+            nev0 = nev
+            code, info, nev, h_last, its2, work2 = _contact_events(S, W, W.zs, t - h, t, rtol, atol, max_iter, dt, EV, nev)
+            its += its2
+            if code != 0:
+                return code, step, step + 1, info, turn_row, nev
+            if nev > nev0:  # the step was split at its events: its last piece is h_last long
+                substep = True
+                work += work2
+                h = h_last
+                if h > 0.0:
+                    c0 = 4.0 / (h * h)
+                    c1 = 4.0 / h
+            if nev >= EV.shape[0]:
+                return _CHATTER, step, step + 1, 0.0, turn_row, nev
         if unilateral:
-            for i in range(nq, n):
-                if S.kind[i] == _MULT and z[i] < 0.0:
-                    return _TENSION, step, step + 1, z[i], turn_row
+            for k in range(S.ct_law.shape[0]):
+                if S.ct_law[k] == ContactLaw.RIGID and z[S.ct_z[k]] < 0.0:
+                    return _TENSION, step, step + 1, z[S.ct_z[k]], turn_row, nev
         for i in range(n):
             Z[step + 1, i] = z[i]
         if substep:
@@ -494,11 +822,17 @@ def _run(S, W, dt, nsteps, i_angle, alpha_stop, stop_turning, turn_tol, unilater
             WE[step + 1] = work
         else:
             WE[step + 1] = np.nan
-        for i in range(nq):
-            a_new = c0 * (z[i] - xn[i]) - c1 * vn[i] - an[i]
-            A[step + 1, i] = a_new
-            V[step + 1, i] = vn[i] + 0.5 * h * (an[i] + a_new)
-            vel[i] = V[step + 1, i]
+        if h > 0.0:
+            for i in range(nq):
+                a_new = c0 * (z[i] - xn[i]) - c1 * vn[i] - an[i]
+                A[step + 1, i] = a_new
+                V[step + 1, i] = vn[i] + 0.5 * h * (an[i] + a_new)
+                vel[i] = V[step + 1, i]
+        else:  # the step ended on a contact event: its state is the event's restart
+            for i in range(nq):
+                A[step + 1, i] = an[i]
+                V[step + 1, i] = vn[i]
+                vel[i] = vn[i]
         # element outputs at the converged state, and the contacts' memory of impacts
         element_state(S, z, vel, cs, force, length, rate)
         update_contact_memory(S, z, vel)
@@ -516,7 +850,7 @@ def _run(S, W, dt, nsteps, i_angle, alpha_stop, stop_turning, turn_tol, unilater
             elif z[i_angle] - alpha_min > turn_tol and Z[0, i_angle] - alpha_min > turn_tol:
                 turn_row = row_min
                 if stop_turning:
-                    return _TURN, turn_row, -1, 0.0, turn_row
+                    return _TURN, turn_row, -1, 0.0, turn_row, nev
         if z[i_angle] <= alpha_stop:
-            return _FLEX, step + 1, -1, 0.0, turn_row
-    return _END, nsteps, -1, 0.0, turn_row
+            return _FLEX, step + 1, -1, 0.0, turn_row, nev
+    return _END, nsteps, -1, 0.0, turn_row, nev

@@ -28,7 +28,8 @@ from .._jit import jit
 from ..errors import InputError, KneedynError
 from ..model.assembly import (applied_forces, element_state, load_forces, load_magnitudes, pose_in_frame,
                               vector_in_frame)
-from ..model.contact import ContactLaw, contact_pose, damped_hertz_force, elastic_force, femoral_normal, restitution_beta
+from ..model.contact import (SETTLE_SPEED, ContactLaw, contact_pose, damped_hertz_force, elastic_force, femoral_normal,
+                             impact_impulse, restitution_beta)
 from ..model.knee import KneeModel
 from ..model.loads import Load, ZeroLoad, paper_force, paper_moment
 from ..model.profiles import poly_eval
@@ -120,17 +121,18 @@ def _closest_points(c, pf, nf, pt, nt, x0, y0, a, guess):
 
 
 @jit
-def reference_rhs(t, y, S, pair, off, guess, v_in, mags, Q, cs, force, length, rate, out):
+def reference_rhs(t, y, S, pair, minimal, off, guess, v_in, mags, Q, cs, force, length, rate, out):
     """d/dt of the reference's state and, in ``out`` (n_contact, 5), each pair's (N, x_c, x'_c,
     gap, penetration rate).
 
     Body b carries one pair, ``pair[b]``. Its position states start at ``off[b]``, its
     velocity states n_pos later; the external work is the last state. A body in **rigid**
-    contact has the contact abscissae (xc, xpc) as its coordinates (the minimal coordinates,
+    contact (``minimal[b]`` = 1: the rigid law, or a rigid-unilateral pair in contact) has the contact abscissae (xc, xpc) as its coordinates (the minimal coordinates,
     in which the frictionless contact does no work), Lagrange's equations
     J^T M (J q'' + c) = J^T Q; its contact force follows from Newton's law along the normal,
     N = M a . n - Q . n. A body in **compliant** contact has its pose (x, y, theta) and Newton's
-    equations M q'' = Q + N (n, a x n) with the law's N at the closest points. Q: the applied
+    equations M q'' = Q + N (n, a x n) with the law's N at the closest points (none for a
+    rigid-unilateral pair apart). Q: the applied
     forces of the model's own elements (shared); a pair whose femoral profile has a frame of its
     own works in that frame and its results are rotated back.
     """
@@ -157,7 +159,7 @@ def reference_rhs(t, y, S, pair, off, guess, v_in, mags, Q, cs, force, length, r
         o = off[b]
         co = fr[pf, 3]
         si = fr[pf, 4]
-        if S.ct_law[k] == ContactLaw.RIGID:
+        if minimal[b]:
             xc = y[o]
             xpc = y[o + 1]
             f1 = _minimal_kinematics(c, pf, nf, pt, nt, xc, xpc, y[npos + o], y[npos + o + 1], Jl, cl, pl, vl)
@@ -189,7 +191,9 @@ def reference_rhs(t, y, S, pair, off, guess, v_in, mags, Q, cs, force, length, r
             arm[b] = (xc - x0) * ny - (f1 - y0) * nx
             rate_n = -(nx * vx + ny * vy + vel[3 * b + 2] * arm[b])
             delta = -gap
-            if S.ct_law[k] == ContactLaw.HERTZ or S.ct_law[k] >= ContactLaw.ELASTIC_FOUNDATION:  # undamped
+            if S.ct_law[k] == ContactLaw.RIGID_UNILATERAL:  # apart
+                nforce = 0.0
+            elif S.ct_law[k] == ContactLaw.HERTZ or S.ct_law[k] >= ContactLaw.ELASTIC_FOUNDATION:  # undamped
                 nforce = elastic_force(S.ct_law[k], S.ct_par[k, 0], S.ct_par[k, 1], S.ct_par[k, 2], delta)[0]
             else:
                 beta = restitution_beta(S.ct_par[k, 2], S.ct_par[k, 3], v_in[k])
@@ -210,7 +214,7 @@ def reference_rhs(t, y, S, pair, off, guess, v_in, mags, Q, cs, force, length, r
         o = off[b]
         i = 3 * b
         m0, m1, m2 = S.mass[i], S.mass[i + 1], S.mass[i + 2]
-        if S.ct_law[k] == ContactLaw.RIGID:
+        if minimal[b]:
             # J^T M J q'' = J^T (Q - M c)
             r0 = Q[i] - m0 * cv[b, 0]
             r1 = Q[i + 1] - m1 * cv[b, 1]
@@ -253,8 +257,76 @@ def reference_rhs(t, y, S, pair, off, guess, v_in, mags, Q, cs, force, length, r
     return full
 
 
-def _rhs(t, y, *args):
-    return reference_rhs(t, y, *args)[: y.shape[0]]
+def _unilateral_switch(S, b, k, t, y, state, rhs, layout, log):
+    """A rigid-unilateral body's change of coordinates at its event at t: a lift-off (N = 0)
+    trades the contact abscissae for the pose; an impact (gap 0) applies Newton's impact law along
+    the normal found by the reference's own closest-point search and, if the bodies stay
+    together, trades the pose for the abscissae and their rates. A contact that would have to
+    pull at once parts again. Returns the new state (``state["args"]`` gets its layout)."""
+    pair, minimal, off, guess = state["args"][1:5]
+    out = state["args"][-1]
+    full = rhs(t, y)
+    nb = pair.shape[0]
+    pose = full[y.shape[0]: y.shape[0] + 3 * nb].copy()
+    vel = full[y.shape[0] + 3 * nb:].copy()
+    new = minimal.copy()
+    if minimal[b]:
+        new[b] = 0
+        log.append((t, 0, k, 0.0, out[k, 4], 0.0, 0.0))
+        return _pack(S, new, y, pose, vel, state, layout)
+    pf, pt = S.ct_prof[k]
+    fr = S.prof_frame
+    x0, y0, a = pose_in_frame(fr, pf, *pose[3 * b: 3 * b + 3])
+    xc, xpc, f1, nx, ny, gap = _closest_points(S.prof_c, pf, S.prof_n[pf], pt, S.prof_n[pt], x0, y0, a, guess[k])
+    arm = (xc - x0) * ny - (f1 - y0) * nx
+    gx, gy = fr[pf, 3] * nx - fr[pf, 4] * ny, fr[pf, 4] * nx + fr[pf, 3] * ny  # the normal in the femur frame
+    m, inertia = S.mass[3 * b], S.mass[3 * b + 2]
+    approach = max(-(gx * vel[3 * b] + gy * vel[3 * b + 1] + arm * vel[3 * b + 2]), 0.0)
+    e = S.ct_par[k, 0]
+    close = e * approach < SETTLE_SPEED
+    p, loss = impact_impulse(0.0 if close else e, approach, 1.0 / m + arm * arm / inertia)
+    vel[3 * b: 3 * b + 3] += p * np.array([gx / m, gy / m, arm / inertia])
+    log.append((t, 2 if close else 1, k, gap, approach, p, loss))
+    if not close:
+        return _pack(S, new, y, pose, vel, state, layout)
+    new[b] = 1
+    y_new = _pack(S, new, y, pose, vel, state, layout)
+    rhs(t, y_new)
+    if out[k, 0] >= 0.0:
+        return y_new
+    log.append((t, 0, k, 0.0, 0.0, 0.0, 0.0))  # the contact would pull: the bodies part at once
+    new[b] = 0
+    state["args"] = (state["args"][0], pair, minimal, off, *state["args"][4:])
+    return _pack(S, new, y, pose, vel, state, layout)
+
+
+def _pack(S, new, y, pose, vel, state, layout):
+    """The state for the coordinates ``new`` (1: minimal, per body) from the state ``y`` in the
+    current ones, the poses and the velocities (after any impulse)."""
+    args = state["args"]
+    pair, minimal, off, guess = args[1:5]
+    npos = y.shape[0] // 2
+    new_off, new_npos = layout(new)
+    y_new = np.zeros(2 * new_npos + 1)
+    y_new[-1] = y[-1]  # the external work
+    for j in range(pair.shape[0]):
+        o, no = off[j], new_off[j]
+        if new[j] and minimal[j]:
+            y_new[no: no + 2] = y[o: o + 2]
+            y_new[new_npos + no: new_npos + no + 2] = y[npos + o: npos + o + 2]
+        elif new[j]:  # to the contact abscissae and their rates, by least squares on the pose's Jacobian
+            pf, pt = S.ct_prof[pair[j]]
+            vl = np.array([*vector_in_frame(S.prof_frame, pf, vel[3 * j], vel[3 * j + 1]), vel[3 * j + 2]])
+            J, cv, pl, vv = np.zeros((3, 2)), np.zeros(3), np.zeros(3), np.zeros(3)
+            xc, xpc = guess[pair[j]]
+            _minimal_kinematics(S.prof_c, pf, S.prof_n[pf], pt, S.prof_n[pt], xc, xpc, 0.0, 0.0, J, cv, pl, vv)
+            y_new[no: no + 2] = (xc, xpc)
+            y_new[new_npos + no: new_npos + no + 2] = np.linalg.lstsq(J, vl, rcond=None)[0]
+        else:
+            y_new[no: no + 3] = pose[3 * j: 3 * j + 3]
+            y_new[new_npos + no: new_npos + no + 3] = vel[3 * j: 3 * j + 3]
+    state["args"] = (args[0], pair, new.copy(), new_off, *args[4:])
+    return y_new
 
 
 def simulate_reference(
@@ -278,7 +350,7 @@ def simulate_reference(
     ``loads``: further body loads, as for :func:`kneedyn.simulate`.
     """
     from ..model.assembly import build_system
-    from .result import Result, build_table
+    from .result import Result, build_table, event_records
 
     force = force if force is not None else ZeroLoad()
     moment = moment if moment is not None else ZeroLoad()
@@ -289,28 +361,46 @@ def simulate_reference(
         raise InputError("model", "the reference covers bodies that each touch the femur through one contact pair.")
     S = build_system(el)
     pair = np.array([p[0] for p in carried], dtype=np.int64)
-    rigid = [el.contacts[k].law == ContactLaw.RIGID for k in pair]
-    off = np.cumsum([0] + [2 if r else 3 for r in rigid])[:-1].astype(np.int64)
-    npos = int(sum(2 if r else 3 for r in rigid))
+    laws = [el.contacts[k].law for k in pair]
+    minimal = np.array([law in (ContactLaw.RIGID, ContactLaw.RIGID_UNILATERAL) for law in laws], dtype=np.int64)
     nf, nl, nc = len(el.forces), len(el.loads), len(el.contacts)
     guess = np.array([c.start for c in el.contacts], dtype=float).reshape(nc, 2)
     v_in = np.zeros(nc)
     out = np.zeros((nc, 5))
     mags, Q, cs = np.zeros(nl), np.zeros(3 * nb), np.zeros((nb, 2))
     force_k, length_k, rate_k = np.zeros(nf), np.zeros(nf), np.zeros(nf)
-    args = (S, pair, off, guess, v_in, mags, Q, cs, force_k, length_k, rate_k, out)
+
+    def layout(minimal):
+        off = np.cumsum([0] + [2 if r else 3 for r in minimal])[:-1].astype(np.int64)
+        return off, int(sum(2 if r else 3 for r in minimal))
+
+    off, npos = layout(minimal)
     y = np.zeros(2 * npos + 1)
     for b, k in enumerate(pair):
-        y[off[b]: off[b] + (2 if rigid[b] else 3)] = el.contacts[k].start if rigid[b] else el.bodies[b].pose
-    compliant = [k for b, k in enumerate(pair) if not rigid[b]]
+        y[off[b]: off[b] + (2 if minimal[b] else 3)] = el.contacts[k].start if minimal[b] else el.bodies[b].pose
+    compliant = [k for b, k in enumerate(pair) if laws[b].compliant]
+    unilateral = [b for b in range(nb) if laws[b] == ContactLaw.RIGID_UNILATERAL]
+    state = {"args": (S, pair, minimal.copy(), off, guess, v_in, mags, Q, cs, force_k, length_k, rate_k, out)}
+
+    def rhs(t, yy):
+        return reference_rhs(t, yy, *state["args"])
 
     def gap_event(k):
-        def event(t, yy, *a):
-            reference_rhs(t, yy, *args)
+        def event(t, yy):
+            rhs(t, yy)
             return out[k, 3]
         event.terminal = True
         return event
-    events = [gap_event(k) for k in compliant]
+
+    def unilateral_event(b):  # in contact: N falls through 0; apart: the gap closes
+        def event(t, yy):
+            rhs(t, yy)
+            return out[pair[b], 0] if state["args"][2][b] else out[pair[b], 3]
+        event.terminal = True
+        event.direction = -1.0
+        return event
+    events = [gap_event(k) for k in compliant] + [unilateral_event(b) for b in unilateral]
+    log = []  # the rigid-unilateral pairs' events: (time, kind, pair, gap, approach, impulse, dissipated)
 
     if t_eval is None:
         t_eval = np.arange(int(round(t_end / 1e-4)) + 1) * 1e-4
@@ -329,49 +419,51 @@ def simulate_reference(
         while t0 < hi - 1e-15:
             watch = bool(events) and t0 >= quiet_until - 1e-15
             end = hi if watch or not events else min(hi, quiet_until)
-            sol = solve_ivp(_rhs, (t0, end), y, method=method, rtol=rtol, atol=atol, dense_output=True, args=args,
-                            events=events if watch else None)
+            sol = solve_ivp(lambda t, yy: rhs(t, yy)[: yy.shape[0]], (t0, end), y, method=method, rtol=rtol, atol=atol,
+                            dense_output=True, events=events if watch else None)
             if sol.status < 0:
                 raise KneedynError(f"the reference integration failed at t = {sol.t[-1]:.6f} s: {sol.message}")
             nfev += sol.nfev
-            pieces.append((t0, sol.t[-1], sol.sol, v_in.copy()))
+            pieces.append((t0, sol.t[-1], sol.sol, v_in.copy(), state["args"]))
             y = sol.y[:, -1].copy()
             t_next = float(sol.t[-1])
             if sol.status == 1:  # a gap crossed zero: a lift-off or an impact
-                reference_rhs(t_next, y, *args)
+                rhs(t_next, y)
                 for i, k in enumerate(compliant):
                     if sol.t_events[i].size and out[k, 4] > 0.0:  # approaching: an impact begins; its approach rate
                         v_in[k] = out[k, 4]
+                for i, b in enumerate(unilateral):
+                    if sol.t_events[len(compliant) + i].size:
+                        y = _unilateral_switch(S, b, pair[b], t_next, y, state, rhs, layout, log)
                 quiet_until = t_next + 1e-6  # integrate past the crossing before watching again
             t0 = t_next
     wall = time.perf_counter() - wall
     n = t_eval.size
-    states = np.empty((n, y.size))
-    memory = np.zeros((n, nc))  # each restitution law's approach rate in force at each output time
-    for lo, hi, f, vin in pieces:
-        sel = (t_eval >= lo) & (t_eval <= hi)
-        if sel.any():
-            states[sel] = f(t_eval[sel]).T
-            memory[sel] = vin
     nq = 3 * nb
     Z = np.zeros((n, nq + 3 * nc))
     V = np.zeros((n, nq))
     LF, LL, LR, LD = np.zeros((n, nf)), np.zeros((n, nf)), np.zeros((n, nf)), np.zeros((n, nl))
-    for k in range(n):
-        v_in[:] = memory[k]
-        full = reference_rhs(float(t_eval[k]), states[k], *args)
-        Z[k, :nq] = full[y.size: y.size + nq]
-        V[k] = full[y.size + nq:]
-        for m in range(nc):
-            iz = int(S.ct_z[m])
-            Z[k, iz: iz + 3] = out[m, :3]
-        element_state(S, Z[k, :nq].copy(), V[k].copy(), cs, force_k, length_k, rate_k)  # with the lengthening rates
-        LF[k], LL[k], LR[k], LD[k] = force_k, length_k, rate_k, mags
-    table = build_table(el, S, t_eval, Z, V, LF, LL, LR, np.zeros(n, dtype=np.int64), LD, states[:, -1])
-    how = " + ".join(sorted({"minimal-coordinates-lagrange" if r else "body-coordinates-ode" for r in rigid}))
+    W = np.zeros(n)
+    for lo, hi, f, vin, args in pieces:  # each piece with its own coordinates; a later piece wins at a shared end
+        for k in np.flatnonzero((t_eval >= lo) & (t_eval <= hi)):
+            v_in[:] = vin
+            yk = f(float(t_eval[k]))
+            full = reference_rhs(float(t_eval[k]), yk, *args)
+            Z[k, :nq] = full[yk.size: yk.size + nq]
+            V[k] = full[yk.size + nq:]
+            for m in range(nc):
+                iz = int(S.ct_z[m])
+                Z[k, iz: iz + 3] = out[m, :3]
+            element_state(S, Z[k, :nq].copy(), V[k].copy(), cs, force_k, length_k, rate_k)  # with the lengthening rates
+            LF[k], LL[k], LR[k], LD[k], W[k] = force_k, length_k, rate_k, mags, yk[-1]
+    events_arr = np.array(log, dtype=float).reshape(len(log), 7)
+    table = build_table(el, S, t_eval, Z, V, LF, LL, LR, np.zeros(n, dtype=np.int64), LD, W, events_arr)
+    how = " + ".join(sorted({"minimal-coordinates-lagrange" if r else "body-coordinates-ode" for r in minimal}
+                            | ({"body-coordinates-ode"} if unilateral else set())))
     meta = {
-        "solver": {"method": f"{how}+{method}" + (", contact changes as events" if compliant else ""), "rtol": rtol,
-                   "atol": atol, "nfev": int(nfev), "pieces": len(pieces)},
+        "solver": {"method": f"{how}+{method}" + (", contact changes as events" if compliant or unilateral else ""),
+                   "rtol": rtol, "atol": atol, "nfev": int(nfev), "pieces": len(pieces)},
+        **({"contact_events": event_records(el, events_arr)} if unilateral else {}),
         "model": model.to_dict(),
         "status": "END_TIME",
         "message": f"reference integration to t = {t_end:.4f} s",

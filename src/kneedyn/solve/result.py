@@ -14,6 +14,7 @@ from ..atomic import write_text, write_with
 from ..errors import InputError, KneedynError
 from ..model.assembly import (Elements, System, contact_histories, damping_dissipation, gravity_potential, kinetic_energy,
                               strain_energy_history)
+from ..model.contact import ContactLaw
 from ..model.patella import PATELLA_COLUMNS, patella_outputs
 from .status import Status
 
@@ -33,7 +34,7 @@ def table_layout(el: Elements) -> list[tuple[str, str]]:
     for c in el.contacts:
         if c.law.unknowns:
             cols += [(c.columns[1], "m"), (c.columns[2], "m"), (c.columns[0], "N")]
-        if c.law.compliant:
+        if c.law.separates:
             cols += [(gap_column(c), "m"), (in_contact_column(c), "1")]
     for b in el.bodies:
         cols += [(b.velocity_columns[0], "m/s"), (b.velocity_columns[1], "m/s"), (b.velocity_columns[2], "deg/s")]
@@ -46,7 +47,7 @@ def table_layout(el: Elements) -> list[tuple[str, str]]:
     cols += [("KE", "J"), ("U_lig", "J")]
     if any(c.law.compliant for c in el.contacts):
         cols.append(("U_contact", "J"))
-    if any(c.law.rate_dependent for c in el.contacts):
+    if any(c.law.dissipative for c in el.contacts):
         cols.append(("E_contact", "J"))
     if any(g != 0.0 for g in el.gravity):
         cols.append(("U_grav", "J"))
@@ -75,11 +76,14 @@ def column_units(el: Elements) -> dict[str, str]:
     return dict(table_layout(el))
 
 
-def build_table(el: Elements, S: System, time: np.ndarray, Z, V, LF, LL, LR, IT, LD, W) -> pd.DataFrame:
+def build_table(el: Elements, S: System, time: np.ndarray, Z, V, LF, LL, LR, IT, LD, W, events=None) -> pd.DataFrame:
     """The result table from a solver's arrays (SI; angles in degrees); W is the external work [J].
 
     Z (n, unknowns), V (n, 3 per body), LF, LL, LR (n, force elements: tension, length,
-    lengthening rate), IT (n) Newton iterations, LD (n, body loads: magnitudes)."""
+    lengthening rate), IT (n) Newton iterations, LD (n, body loads: magnitudes); ``events``
+    (k, 7) the rigid-unilateral pairs' lift-offs and impacts
+    (:data:`kneedyn.solve.newmark.EVENT_FIELDS`): they say when such a pair is in contact and
+    what its impacts dissipated."""
     cols: dict[str, np.ndarray] = {"time": np.asarray(time, dtype=np.float64)}
     for k, b in enumerate(el.bodies):
         i = 3 * k
@@ -94,13 +98,18 @@ def build_table(el: Elements, S: System, time: np.ndarray, Z, V, LF, LL, LR, IT,
             cols[c.columns[1]] = Z[:, iz + 1]
             cols[c.columns[2]] = Z[:, iz + 2]
             cols[c.columns[0]] = Z[:, iz]
+    time = cols["time"]
+    events = np.zeros((0, 7)) if events is None else np.asarray(events)
     compliant = any(c.law.compliant for c in el.contacts)
-    if compliant:
+    if any(c.law.separates for c in el.contacts):
         gap, u_contact, p_contact = contact_histories(S, np.ascontiguousarray(Z), np.ascontiguousarray(V))
         for m, c in enumerate(el.contacts):
             if c.law.compliant:
                 cols[gap_column(c)] = gap[:, m]
                 cols[in_contact_column(c)] = (gap[:, m] < 0.0).astype(np.int8)  # 1: the profiles overlap
+            elif c.law.separates:  # rigid-unilateral: apart between a lift-off (or a rebound) and the next impact
+                cols[gap_column(c)] = gap[:, m]
+                cols[in_contact_column(c)] = unilateral_contact(events, m, time)
     for k, b in enumerate(el.bodies):
         i = 3 * k
         cols[b.velocity_columns[0]] = V[:, i]
@@ -121,9 +130,14 @@ def build_table(el: Elements, S: System, time: np.ndarray, Z, V, LF, LL, LR, IT,
     cols["U_lig"] = strain_energy_history(S, np.ascontiguousarray(LL))
     if compliant:
         cols["U_contact"] = u_contact
-    if any(c.law.rate_dependent for c in el.contacts):
-        t = cols["time"]
-        cols["E_contact"] = np.concatenate(([0.0], np.cumsum(0.5 * (p_contact[1:] + p_contact[:-1]) * np.diff(t))))
+    if any(c.law.dissipative for c in el.contacts):
+        e = np.zeros(time.shape[0])
+        if any(c.law.rate_dependent for c in el.contacts):
+            e[1:] = np.cumsum(0.5 * (p_contact[1:] + p_contact[:-1]) * np.diff(time))
+        if events.shape[0]:  # each impact's loss from its time on
+            loss = np.concatenate(([0.0], np.cumsum(events[:, 6])))
+            e = e + loss[np.searchsorted(events[:, 0], time, side="right")]
+        cols["E_contact"] = e
     if S.has_gravity:
         cols["U_grav"] = gravity_potential(S, Z)
     if any(f.law.rate_dependent for f in el.forces):
@@ -131,6 +145,56 @@ def build_table(el: Elements, S: System, time: np.ndarray, Z, V, LF, LL, LR, IT,
     cols["W_ext"] = W
     cols["iterations"] = IT
     return pd.DataFrame(cols)
+
+
+EVENT_KINDS = ("lift-off", "impact-rebound", "impact-contact")  #: the event kinds' names, by code
+
+
+def unilateral_contact(events: np.ndarray, pair: int, time: np.ndarray) -> np.ndarray:
+    """1 at the times a rigid-unilateral pair is in contact (as at the start), 0 while it is apart:
+    apart from a lift-off or a rebounding impact to the next impact that ends in contact. A
+    row at an event's time has the state after it."""
+    ev = events[events[:, 2] == pair] if events.shape[0] else events
+    if not ev.shape[0]:
+        return np.ones(time.shape[0], dtype=np.int8)
+    state = np.concatenate(([1], ev[:, 1] == 2)).astype(np.int8)
+    return state[np.searchsorted(ev[:, 0], time, side="right")]
+
+
+def event_records(el: Elements, events: np.ndarray | None) -> list[dict[str, Any]]:
+    """The contact events as records: time [s], kind, pair, gap [m], approach [m/s], impulse [N s],
+    dissipated energy [J]."""
+    if events is None:
+        return []
+    return [{"time_s": float(e[0]), "kind": EVENT_KINDS[int(e[1])], "pair": el.contacts[int(e[2])].name,
+             "gap_m": float(e[3]), "approach_m_per_s": float(e[4]), "impulse_N_s": float(e[5]), "dissipated_J": float(e[6])}
+            for e in events]
+
+
+def separation_summary(el: Elements, events: np.ndarray | None, t_end: float) -> dict[str, dict[str, Any]]:
+    """Per rigid-unilateral pair: how often it lifted off and struck, and its spells apart (count,
+    longest [s], total [s]; a spell still open at the end lasts to it)."""
+    out = {}
+    events = np.zeros((0, 7)) if events is None else events
+    for m, c in enumerate(el.contacts):
+        if c.law != ContactLaw.RIGID_UNILATERAL:
+            continue
+        ev = events[events[:, 2] == m]
+        spells, since = [], None
+        for t, kind in ev[:, :2]:
+            if since is not None:  # an impact ends the spell apart
+                spells.append(t - since)
+                since = None
+            if kind != 2:  # a lift-off or a rebound starts one
+                since = t
+        open_at_end = since is not None
+        if open_at_end:
+            spells.append(t_end - since)
+        out[c.name] = {"lift_offs": int((ev[:, 1] == 0).sum()), "impacts": int((ev[:, 1] > 0).sum()),
+                       "spells_apart": len(spells), "longest_apart_s": float(max(spells, default=0.0)),
+                       "total_apart_s": float(sum(spells)), "apart_at_end": open_at_end,
+                       "dissipated_J": float(ev[:, 6].sum())}
+    return out
 
 
 # ---------------------------------------------------------------- scalar outputs

@@ -17,6 +17,7 @@ class Status(IntEnum):
     SINGULAR = 8
     TROCHLEA_DOMAIN = 9
     PATELLA_DOMAIN = 10
+    CONTACT_CHATTER = 11
 
     @property
     def completed(self) -> bool:
@@ -47,4 +48,5 @@ DESCRIPTION = {
     Status.CONTACT_TENSION: "the contact would have to pull (N < 0) and unilateral contact was requested",
     Status.NON_FINITE: "the solution became non-finite",
     Status.SINGULAR: "the Newton matrix became singular",
+    Status.CONTACT_CHATTER: "a rigid-unilateral contact lifted off and struck again more often than a step can hold (chatter)",
 }
