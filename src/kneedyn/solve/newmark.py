@@ -392,7 +392,7 @@ def _event_value(S, k, z):
 
 
 #: a piece of a step shorter than this fraction of dt is a Taylor step, x + s v + s^2/2 a, with
-#: the multipliers and abscissae of its start: Newmark's acceleration 4/s^2 (x - x_n) - ... would
+#: the abscissae of its start and consistent multipliers: Newmark's acceleration 4/s^2 (x - x_n) - ... would
 #: carry a round-off of 4 eps |x| / s^2 (4e-3 m/s^2 at s = 1e-7 s), and its O(s^3) error is far
 #: below the step's own
 _SHORT = 1e-3
@@ -411,7 +411,12 @@ def _trial(S, W, zs, t0, s, rtol, atol, max_iter, dt):
     for i in range(nq):
         z[i] = W.xn[i] + s * W.vn[i] + 0.5 * s * s * W.an[i]
     load_magnitudes(S, t0 + s, W.mags)
-    if s < _SHORT * dt:
+    if s < _SHORT * dt:  # the multipliers: consistent with the Taylor state (a load may have jumped at t0)
+        vel = np.empty(nq)
+        for i in range(nq):
+            vel[i] = W.vn[i] + s * W.an[i]
+        consistent_state(S, z, vel, W.mags, np.empty(nq), np.empty(z.shape[0]), W.v, W.acc, W.Q, W.C, W.cs, W.force,
+                         W.length, W.rate)
         return 0, 0, 0.0
     floors = atol.copy()
     grow = max(1.0, (dt / s) ** 2)
@@ -445,6 +450,29 @@ def _locate(S, W, k, zs, t0, h, f0, f1, rtol, atol, max_iter, dt):
     fhi = f1
     side = 0
     tol = atol[S.ct_z[k]] if S.ct_open[k] == 0 else 1e-13
+    if f0 <= tol:
+        # the start lies on the event's surface (another event just happened there: a rebound
+        # leaves the gap at 0): the crossing sought is the next one, after the value has been
+        # positive; halving the step finds a positive value, or none (no opening at all: the
+        # event is at the start)
+        found = False
+        s = h
+        for _ in range(40):
+            s *= 0.5
+            code, it, info = _trial(S, W, zs, t0, s, rtol, atol, max_iter, dt)
+            if code != 0:
+                return code, info
+            f = _event_value(S, k, W.z)
+            if f > tol:
+                lo = s
+                flo = f
+                found = True
+                break
+            if f < 0.0:
+                hi = s
+                fhi = f
+        if not found:
+            return 0, 0.0
     for _ in range(80):
         s = hi - fhi * (hi - lo) / (fhi - flo)
         if not (s > lo and s < hi):
@@ -488,8 +516,9 @@ def _record(EV, nev, t, kind, k, g, approach, impulse, loss):
 @jit
 def _restart(S, W, t, EV, nev):
     """Consistent accelerations and multipliers after an event at t (:func:`consistent_state`); a
-    pair that would have to pull there parts at once (its lift-off recorded)."""
-    load_magnitudes(S, t, W.mags)
+    pair that would have to pull there parts at once (its lift-off recorded). The loads take their
+    right limits: the motion goes on from t (an event may fall on a load's jump)."""
+    load_magnitude_limits(S, t, W.left, W.mags)
     for _ in range(S.ct_law.shape[0] + 1):
         consistent_state(S, W.z, W.vn, W.mags, W.an, W.dz, W.v, W.acc, W.Q, W.C, W.cs, W.force, W.length, W.rate)
         again = False
