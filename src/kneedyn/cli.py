@@ -653,12 +653,17 @@ def verify_table(report: dict) -> Table:
             ("Δxc [mm]", None, "{:.1e}"), ("Δx'c [mm]", None, "{:.1e}"), ("ΔN [N]", None, "{:.2f}"),
             ("ΔN/peak", "d_N_rel", "{:.2%}"), ("ΔF_lig [N]", None, "{:.2f}"), ("ΔF/peak", "d_Flig_rel", "{:.2%}"),
             ("order", "order", "{:.3f}"), ("energy", "energy_rel", "{:.1e}"), ("wall NM/ref [s]", None, "{}")]
+    events = any(r.get("events") for r in report["cases"])
+    if events:  # a rigid-unilateral knee: its lift-offs and impacts against the reference's
+        cols.insert(-1, ("events, Δt [s]", "d_event_time_s", "{}"))
     for label, _, _ in cols:
         tab.add_column(escape(label), justify="right")
     for r in report["cases"]:
         cells = [r["case"], r["status"].lower().replace("_", " ").replace("flexion ", ""), r["d_flexion_deg"], r["d_xc_mm"], r["d_xpc_mm"], r["d_N_N"],
                  r["d_N_rel"], r["d_Flig_N"], r["d_Flig_rel"], r["order"], r["energy_rel"],
                  f"{r['wall_newmark_s']:.3f}/{r['wall_reference_s']:.3f}"]
+        if events:
+            cells.insert(-1, f"{r.get('events', 0)}, {r.get('d_event_time_s', 0.0):.1e}")
         text = []
         for (_label, key, fmt), v in zip(cols, cells):
             cell = fmt.format(v)

@@ -43,6 +43,10 @@ class Tolerances:
     #: at dt = 1e-5 s, 0.46 % at 5e-6 s), and the trapezoidal rule's two-step multiplier ripple,
     #: which the patella's 50-300 Hz rocking feeds, stays on the tibiofemoral N (0.5 %)
     force_rel_patella: float = 2e-2
+    #: max |t_Newmark - t_reference| [s] of a rigid-unilateral contact's lift-offs and impacts (the
+    #: same sequence of them is required): impacts agree to 2e-6 s, lift-offs to 2e-5 s, where
+    #: Newmark's N, a fixed-step value, crosses zero with the slope of N
+    event_time_s: float = 5e-5
 
 
 def energy_accounted(t) -> np.ndarray:
@@ -95,7 +99,9 @@ def verify_case(model: KneeModel, name: str, load: Load, dt: float | None = None
     nm = _run(model, load, dt, t_end)
     w1 = time.perf_counter()
     t = nm.table
-    ref = simulate_reference(model, **_drive(model, load), t_eval=t["time"].to_numpy()).table
+    ref_result = simulate_reference(model, **_drive(model, load), t_eval=t["time"].to_numpy())
+    ref = ref_result.table
+    nm_ref_events = ref_result.metadata.get("contact_events", [])
     w2 = time.perf_counter()
     ligs = [f"F_{n}" for n in nm.ligament_names] + (["F_PT"] if "F_PT" in t else [])
     dflex = float(np.abs(t["flexion"] - ref["flexion"]).max())
@@ -106,8 +112,18 @@ def verify_case(model: KneeModel, name: str, load: Load, dt: float | None = None
     for b in load.breakpoints():
         if abs(float(load(b - 1e-9)) - float(load(b + 1e-9))) > 0.0:
             keep &= np.abs(time_s - b) > 0.5 * dt
-    t, ref = t[keep], ref[keep]
     contacts = ["N"] + (["N_pf"] if "N_pf" in t else [])  # the patellofemoral contact too
+    events = nm.metadata.get("contact_events", [])
+    if events:
+        # a rigid-unilateral knee: N is compared after the trapezoidal rule's period-2 ripple, which
+        # each impact that ends in contact excites, is averaged out, (N_k-1 + 2 N_k + N_k+1)/4,
+        # away from the rows next to an event, where N jumps (docs/model.md)
+        n = t["N"].to_numpy()
+        t = t.assign(N=np.concatenate((n[:1], (n[:-2] + 2 * n[1:-1] + n[2:]) / 4, n[-1:])))
+        for x in events:
+            keep &= np.abs(time_s - x["time_s"]) > 2.5 * dt
+        keep[[0, -1]] = False
+    t, ref = t[keep], ref[keep]
     dNs = {c: float(np.abs(t[c] - ref[c]).max()) for c in contacts}
     rel = {c: dNs[c] / float(ref[c].abs().max()) for c in contacts}
     worst = max(rel, key=rel.get)
@@ -126,6 +142,8 @@ def verify_case(model: KneeModel, name: str, load: Load, dt: float | None = None
         "d_N_N": dN,
         "d_N_rel": rel[worst],
         "worst_contact": worst,
+        "events": len(events),
+        "d_event_time_s": _event_time_difference(events, nm_ref_events),
         "d_Flig_N": max(dlig.values()) if dlig else 0.0,
         "d_Flig_rel": (max(dlig.values()) / peak_lig) if dlig else 0.0,
         "worst_ligament": max(dlig, key=dlig.get)[2:] if dlig else "",
@@ -136,9 +154,18 @@ def verify_case(model: KneeModel, name: str, load: Load, dt: float | None = None
     }
 
 
+def _event_time_difference(a: list[dict], b: list[dict]) -> float:
+    """The largest difference [s] between the times of the same events of two runs (inf when
+    their sequences of kinds differ; 0 without events)."""
+    if [x["kind"] for x in a] != [x["kind"] for x in b]:
+        return math.inf
+    return max((abs(x["time_s"] - y["time_s"]) for x, y in zip(a, b)), default=0.0)
+
+
 def check(row: dict, tol: Tolerances, patella: bool = False) -> dict[str, bool]:
     force = tol.force_rel_patella if patella else tol.force_rel
     return {
+        "d_event_time_s": row.get("d_event_time_s", 0.0) <= tol.event_time_s,
         "d_flexion_deg": row["d_flexion_deg"] <= tol.flexion_deg,
         "d_N_rel": row["d_N_rel"] <= force,
         "d_Flig_rel": row["d_Flig_rel"] <= force,
@@ -151,8 +178,8 @@ def run_verify(model: KneeModel, quick: bool = False, tol: Tolerances = Toleranc
     """Every case, its figures and its pass/fail checks."""
     from ..model.contact import ContactLaw
 
-    if model.contact.law != ContactLaw.RIGID:  # the tibiofemoral contact
-        raise InputError("model", f"kneedyn verify's cases and tolerances are those of the rigid contact; this model's "
+    if model.contact.law not in (ContactLaw.RIGID, ContactLaw.RIGID_UNILATERAL):  # the tibiofemoral contact
+        raise InputError("model", f"kneedyn verify's cases and tolerances are those of the rigid contacts; this model's "
                          f"contact is {model.contact.law.key}, whose impacts a fixed step cannot resolve to 0.2 % of the "
                          "force: compare it with kneedyn.solve.reference.simulate_reference (body coordinates, impacts as "
                          "events), as tests/integration/test_contact.py does.")
@@ -162,6 +189,7 @@ def run_verify(model: KneeModel, quick: bool = False, tol: Tolerances = Toleranc
             row = verify_case(model, name, load, t_end=t_end)
         except KneedynError as exc:  # a case that cannot be compared fails, the others still run
             row = {"case": name, "status": "ERROR", "error": str(exc), "t_end_s": 0.0, "d_flexion_deg": math.inf,
+                   "events": 0, "d_event_time_s": math.inf,
                    "d_xc_mm": math.inf, "d_xpc_mm": math.inf, "d_N_N": math.inf, "d_N_rel": math.inf, "d_Flig_N": math.inf,
                    "d_Flig_rel": math.inf, "worst_ligament": "", "order": math.nan, "energy_rel": math.inf,
                    "wall_newmark_s": 0.0, "wall_reference_s": 0.0}
