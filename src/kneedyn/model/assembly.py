@@ -418,7 +418,6 @@ def add_framed_contact(S, k, z, v, cs, Q, R, K, C, with_tangent):
     K = P K_local T with T = d(local)/d(femur) = diag(R^T, 1, I) and P = diag(R, 1, I)."""
     fr = S.prof_frame
     pi = S.ct_prof[k, 0]
-    pj = S.ct_prof[k, 1]
     bj = S.ct_body[k]
     b = 3 * bj
     iz = S.ct_z[k]

@@ -546,7 +546,6 @@ def _contact_events(S, W, zs, t0, t1, rtol, atol, max_iter, dt, EV, nev):
     force at the start (the external work of the pieces). Returns (code, info, nev, h of the
     last piece (0: the step ended on an event), iterations, external work of the earlier pieces).
     """
-    nq = S.nq
     nc = S.ct_law.shape[0]
     its = 0
     work = 0.0
