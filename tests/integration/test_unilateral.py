@@ -160,3 +160,36 @@ def test_unilateral_contact_in_a_model_file(tmp_path, paper_model):
     assert sep["lift_offs"] == 1 and sep["impacts"] == 1 and 0.02 < sep["longest_apart_s"] < 0.03
     assert kneedyn.KneeModel.from_dict(res.metadata["model"]).contact == model.contact
     assert res.metadata["units"]["gap"] == "m" and res.metadata["units"]["E_contact"] == "J"
+
+
+def test_hertz_impact_closed_form():
+    """A body thrown off the flat and pushed back strikes it at v = 0.589 m/s in free flight (no gravity, at 0.08 s): a
+    Hertz contact N = K delta^1.5 reaches delta_max = (5 m v^2 / (4 K))^(2/5) and lasts
+    t_c = 2 I (5/4)^(2/5) (m^2 / (K^2 v))^(1/5), I = Gamma(7/5) Gamma(1/2) / Gamma(9/10), i.e.
+    3.2181 (m^2 / (K^2 v))^(1/5) (the issue's 3.2145 is 0.11 % low); both to 1e-4 relative at
+    dt = 1e-6 s (1,200 steps per contact), the crossings of the gap interpolated between rows;
+    and the rebound speed is v (an elastic law)."""
+    import dataclasses
+
+    from scipy.special import gamma
+
+    k, t_back = 1e9, 0.04
+    el = bouncing_body(0.0)
+    pair = dataclasses.replace(el.contacts[0], law=ContactLaw.HERTZ, params=(k, 1.5, 0.0, 0.0))
+    up = el.loads[0]
+    down = BodyLoad("F_down", RectangularPulse(6.0 * MASS * G, T_OFF - T_ON, t_back), direction=(0.0, 1.0))
+    el = dataclasses.replace(el, contacts=(pair,), loads=(up, down), gravity=(0.0, 0.0))
+    v = 3.0 * G * (T_OFF - T_ON)  # the push's impulse / m; the pull back has twice the impulse
+    raw = integrate_elements(el, settings=SolverSettings(t_end=0.09, dt=1e-6, stop_flexion_deg=None))
+    tab = raw.table()
+    t, gap = tab["time"].to_numpy(), tab["gap"].to_numpy()
+    inside = np.flatnonzero((gap < 0.0) & (t > t_back))
+    i0, i1 = inside[0], inside[-1]
+    t_in = t[i0 - 1] + gap[i0 - 1] / (gap[i0 - 1] - gap[i0]) * (t[i0] - t[i0 - 1])
+    t_out = t[i1] + gap[i1] / (gap[i1] - gap[i1 + 1]) * (t[i1 + 1] - t[i1])
+    delta_max = (5 * MASS * v * v / (4 * k)) ** 0.4
+    coeff = 2 * gamma(1.4) * gamma(0.5) / gamma(0.9) * 1.25**0.4
+    assert coeff == pytest.approx(3.2181, abs=1e-4)
+    assert -gap.min() == pytest.approx(delta_max, rel=1e-4)
+    assert t_out - t_in == pytest.approx(coeff * (MASS**2 / (k * k * v)) ** 0.2, rel=1e-4)
+    assert tab["vy0"].iloc[-1] == pytest.approx(v, rel=1e-4)  # flying off at v, away from the flat

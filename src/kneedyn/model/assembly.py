@@ -496,6 +496,9 @@ def pair_gap_rate(S, m, z, v):
     return g, rate
 
 
+_HERTZ = int(ContactLaw.HERTZ)
+
+
 @jit_inline
 def pair_constrained(S, k):
     """Pair ``k`` holds its profiles together now: the rigid law, or a rigid-unilateral pair in contact."""
@@ -512,15 +515,15 @@ def add_pair(S, k, bj, iz, z, v, cs, Q, R, K, C, with_tangent):
     nc = S.prof_n
     pi = S.ct_prof[k, 0]
     pj = S.ct_prof[k, 1]
-    law = S.ct_law[k]
     if pair_constrained(S, k):
         add_rigid_contact(c, pi, nc[pi], pj, nc[pj], bj, iz, z, cs, Q, R, K, with_tangent)
-    elif law == ContactLaw.RIGID_UNILATERAL:
-        add_compliant_contact(c, pi, nc[pi], pj, nc[pj], bj, iz, z, v, cs, Q, R, K, C, ContactLaw.HERTZ, 0.0, 1.5, 0.0,
-                              0.0, 0.0, with_tangent)
-    else:
-        add_compliant_contact(c, pi, nc[pi], pj, nc[pj], bj, iz, z, v, cs, Q, R, K, C, law, S.ct_par[k, 0],
-                              S.ct_par[k, 1], S.ct_par[k, 2], S.ct_par[k, 3], S.ct_mem[k], with_tangent)
+        return
+    law = S.ct_law[k]
+    k_h, e_h, c_h, chi = S.ct_par[k, 0], S.ct_par[k, 1], S.ct_par[k, 2], S.ct_par[k, 3]
+    if law == ContactLaw.RIGID_UNILATERAL:  # apart: Hertz with no stiffness (one inlined copy of the compliant law)
+        law, k_h, e_h, c_h, chi = _HERTZ, 0.0, 1.5, 0.0, 0.0
+    add_compliant_contact(c, pi, nc[pi], pj, nc[pj], bj, iz, z, v, cs, Q, R, K, C, law, k_h, e_h, c_h, chi, S.ct_mem[k],
+                          with_tangent)
 
 
 @jit_inline

@@ -533,7 +533,7 @@ def _restart(S, W, t, EV, nev):
 
 
 @jit
-def _contact_events(S, W, zs, t0, t1, rtol, atol, max_iter, dt, EV, nev):
+def _contact_events(S, W, zs, t0, t1, fresh, rtol, atol, max_iter, dt, EV, nev):
     """The lift-offs and impacts of the rigid-unilateral pairs within the step (t0, t1), whose
     solution W.z has just converged from the start (W.xn, W.vn, W.an; algebraic unknowns ``zs``).
 
@@ -543,7 +543,8 @@ def _contact_events(S, W, zs, t0, t1, rtol, atol, max_iter, dt, EV, nev):
     along the common normal (:func:`kneedyn.model.contact.impact_impulse`) and closes the pair,
     or leaves it open to rebound; the multipliers and accelerations restart consistent
     (:func:`_restart`), and the rest of the step is solved. W.qs holds the loads' generalized
-    force at the start (the external work of the pieces). Returns (code, info, nev, h of the
+    force at the start (the external work of the pieces), unless ``fresh`` (a step not split by
+    load jumps: it is computed here, at the first event). Returns (code, info, nev, h of the
     last piece (0: the step ended on an event), iterations, external work of the earlier pieces).
     """
     nc = S.ct_law.shape[0]
@@ -575,6 +576,10 @@ def _contact_events(S, W, zs, t0, t1, rtol, atol, max_iter, dt, EV, nev):
                 s_first = s
         if first < 0:
             return 0, 0.0, nev, h, its, work
+        if fresh:  # the loads at the step's start (right limits), for the external work of its pieces
+            load_magnitude_limits(S, t0, W.left, W.right)
+            load_forces(S, W.xn, W.right, W.qs, W.cs)
+            fresh = False
         # the step to the event
         if s_first > 0.0:
             code, it, info = _trial(S, W, zs, t0, s_first, rtol, atol, max_iter, dt)
@@ -823,10 +828,9 @@ def _run(S, W, dt, nsteps, i_angle, alpha_stop, stop_turning, turn_tol, unilater
             if not substep:
                 for i in range(n):
                     W.zs[i] = Z[step, i]
-                load_magnitude_limits(S, step * dt, left, right)
-                load_forces(S, xn, right, qs, cs)
             nev0 = nev
-            code, info, nev, h_last, its2, work2 = _contact_events(S, W, W.zs, t - h, t, rtol, atol, max_iter, dt, EV, nev)
+            code, info, nev, h_last, its2, work2 = _contact_events(S, W, W.zs, t - h, t, not substep, rtol, atol, max_iter,
+                                                                   dt, EV, nev)
             its += its2
             if code != 0:
                 return code, step, step + 1, info, turn_row, nev
