@@ -227,7 +227,13 @@ def run(
         ct = result.metadata["contact_tension"]
         out.print(f"[yellow]note:[/] the bilateral contact carried tension (N < 0) for {ct['steps']} steps "
                   f"between t = {ct['first_time_s']:.4f} and {ct['last_time_s']:.4f} s, most negative N = {ct['min_N']:.3g} N; "
-                  "use --unilateral to make this an error.", highlight=False)
+                  "use --unilateral to make this an error, or a rigid-unilateral contact (--preset "
+                  "moeinzadeh1983-unilateral) to let the tibia lift off there.", highlight=False)
+    for name, sep in result.metadata.get("separations", {}).items():
+        out.print(f"{name}: {sep['lift_offs']} lift-off(s), {sep['impacts']} impact(s), longest spell apart "
+                  f"{1e3 * sep['longest_apart_s']:.1f} ms{' (apart at the end)' if sep['apart_at_end'] else ''}, "
+                  f"{sep['dissipated_J']:.3g} J dissipated; each event is in the result's metadata (contact_events).",
+                  highlight=False)
     for w in result.metadata.get("warnings", []):
         err.print(f"[yellow]warning:[/] {escape(w)}", highlight=False)
     if failed is not None:

@@ -193,3 +193,21 @@ def test_hertz_impact_closed_form():
     assert -gap.min() == pytest.approx(delta_max, rel=1e-4)
     assert t_out - t_in == pytest.approx(coeff * (MASS**2 / (k * k * v)) ** 0.2, rel=1e-4)
     assert tab["vy0"].iloc[-1] == pytest.approx(v, rel=1e-4)  # flying off at v, away from the flat
+
+
+def test_cli_runs_the_unilateral_preset_and_lists_its_events(tmp_path):
+    import json
+
+    from typer.testing import CliRunner
+
+    from kneedyn.cli import app
+    from kneedyn.solve.result import read_metadata
+
+    out = tmp_path / "uni.csv"
+    r = CliRunner().invoke(app, ["run", "--preset", "moeinzadeh1983-unilateral", "--t-end", "0.1", "--out", str(out)])
+    assert r.exit_code == 0, r.output
+    assert "tibiofemoral: 1 lift-off(s), 1 impact(s), longest spell apart 23.2 ms" in r.output
+    meta = read_metadata(out)
+    assert [e["kind"] for e in meta["contact_events"]] == ["lift-off", "impact-contact"]
+    assert meta["model"]["contact"] == {"law": "rigid-unilateral", "restitution": 0.0}
+    json.dumps(meta)  # the metadata is plain JSON
