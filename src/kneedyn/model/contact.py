@@ -15,8 +15,12 @@ overlapping), and N is the law's force of the penetration delta = -g (and, for
 so applying N at either contact point gives the same moment). The rows are the rigid law's,
 recombined (:func:`add_compliant_contact`).
 
+The ``rigid-unilateral`` law is the rigid one while it pushes and, apart, the compliant rows with
+no force; the stepper locates its lift-offs and impacts in time and applies
+:func:`impact_impulse` (:mod:`kneedyn.solve.newmark`).
+
 A new law is a member of :class:`ContactLaw` and a branch in
-:func:`kneedyn.model.assembly.add_contacts` that calls its function here.
+:func:`kneedyn.model.assembly.add_pair` that calls its function here.
 """
 
 from __future__ import annotations

@@ -346,7 +346,9 @@ def simulate_reference(
     ``t_eval`` [s] are the output times (default: every 1e-4 s); output comes from the
     integrator's dense output. The integration restarts at every load breakpoint, and at every
     change of a compliant pair's contact (its gap crossing zero: a lift-off or an impact, an
-    event located by the integrator), where a restitution law records its approach rate.
+    event located by the integrator), where a restitution law records its approach rate, and at
+    every lift-off (N = 0) and impact (gap = 0) of a rigid-unilateral pair, where its body
+    changes coordinates (:func:`_unilateral_switch`; the events are in the metadata).
     ``loads``: further body loads, as for :func:`kneedyn.simulate`.
     """
     from ..model.assembly import build_system
