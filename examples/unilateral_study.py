@@ -29,7 +29,7 @@ def main() -> None:
         print(f"| {r['load']} | {r['contact']} | {r['status'].lower().replace('_', ' ')} | {turn} | {r['peak_N_N']:.0f} | "
               f"{r['min_N_N']:.1f} | {r['peak_F_AC_N']:.0f} | {r['lift_offs']} | {r['longest_apart_ms']:.1f} | "
               f"{r['widest_gap_mm']:.3f} | {r['impacts'] if r['contact'].startswith('rigid') else '–'} |")
-    save(contact_comparison_figure(results, [name for name, _ in loads], MODELS), FIG / "contact-laws", formats=("png",))
+    save(contact_comparison_figure(results, [name for name, _ in loads]), FIG / "contact-laws", formats=("png",))
 
 
 if __name__ == "__main__":

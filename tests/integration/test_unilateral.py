@@ -211,3 +211,28 @@ def test_cli_runs_the_unilateral_preset_and_lists_its_events(tmp_path):
     assert [e["kind"] for e in meta["contact_events"]] == ["lift-off", "impact-contact"]
     assert meta["model"]["contact"] == {"law": "rigid-unilateral", "restitution": 0.0}
     json.dumps(meta)  # the metadata is plain JSON
+
+
+def test_ripple_mean_removes_a_period_two_ripple():
+    from kneedyn.solve.result import ripple_mean
+
+    k = np.arange(50, dtype=float)
+    trend = 3.0 + 0.5 * k + 0.01 * k**2
+    out = ripple_mean(trend + 2.0 * (-1.0) ** k)
+    assert np.abs(out[1:-1] - (trend[1:-1] + 0.005)).max() < 1e-12  # a quadratic's mean: + x''/4
+    assert ripple_mean(np.array([1.0, 2.0])).tolist() == [1.0, 2.0]
+
+
+def test_the_contact_comparison_and_its_figure(paper_model):
+    """The study's rows say what each contact law did, and the figure has a column per load."""
+    from kneedyn.plots.contact import contact_comparison_figure
+    from kneedyn.studies.contact_compare import contact_comparison
+
+    uni = paper_model.replace(contact=TibiofemoralContact(ContactLaw.RIGID_UNILATERAL, restitution=0.0))
+    table, results = contact_comparison([paper_model, uni], [("rect 60 N", kneedyn.RectangularPulse(60.0, 0.05))], t_end=0.1)
+    rigid, lifted = table.iloc[0], table.iloc[1]
+    assert rigid["min_N_N"] == pytest.approx(-3.475, abs=1e-3) and rigid["lift_offs"] == 0
+    assert lifted["min_N_N"] == 0.0 and lifted["lift_offs"] == 1 and lifted["impacts"] == 1
+    assert lifted["longest_apart_ms"] == pytest.approx(23.19, abs=0.01) and 0.11 < lifted["widest_gap_mm"] < 0.13
+    fig = contact_comparison_figure(results, ["rect 60 N"])
+    assert len(fig.axes) == 2 and fig.axes[0].get_title() == "rect 60 N"

@@ -147,6 +147,16 @@ def build_table(el: Elements, S: System, time: np.ndarray, Z, V, LF, LL, LR, IT,
     return pd.DataFrame(cols)
 
 
+def ripple_mean(x: np.ndarray) -> np.ndarray:
+    """(x_k-1 + 2 x_k + x_k+1) / 4 of a multiplier's history (the first and last rows as they are):
+    the trapezoidal rule's period-2 ripple on a constraint's force averaged out, second order
+    like the rule (docs/model.md, "The ripple after an impact")."""
+    x = np.asarray(x, dtype=np.float64)
+    if x.size < 3:
+        return x.copy()
+    return np.concatenate((x[:1], (x[:-2] + 2.0 * x[1:-1] + x[2:]) / 4.0, x[-1:]))
+
+
 EVENT_KINDS = ("lift-off", "impact-rebound", "impact-contact")  #: the event kinds' names, by code
 
 

@@ -13,7 +13,6 @@ from typing import Sequence
 import numpy as np
 import pandas as pd
 
-from ..model.contact import ContactLaw
 from ..model.knee import KneeModel
 from ..model.loads import Load
 from ..simulate import simulate
@@ -47,10 +46,10 @@ def contact_comparison(models: Sequence[KneeModel], loads: Sequence[tuple[str, L
                        **simulate_keywords) -> tuple[pd.DataFrame, dict]:
     """Each model on each (name, load) as the external force, to the turning point (or the -6 deg
     limit, or t_end [s]). Returns the table of outputs (one row per run; units in the column
-    names) and the results by (load name, model name)."""
+    names) and the results by (load name, the model's position in ``models``)."""
     rows, results = [], {}
     for lname, load in loads:
-        for m in models:
+        for j, m in enumerate(models):
             res = simulate(m, load, t_end=t_end, stop_at_turning_point=True, throw=False, **simulate_keywords)
             t = res.table
             turn = res.metadata.get("turning_point") or {}
@@ -63,9 +62,6 @@ def contact_comparison(models: Sequence[KneeModel], loads: Sequence[tuple[str, L
                 "lift_offs": lifts, "longest_apart_ms": 1e3 * longest, "widest_gap_mm": 1e3 * widest,
                 "impacts": len([e for e in res.metadata.get("contact_events", []) if e["kind"] != "lift-off"]),
             })
-            results[(lname, m.name)] = res
+            results[(lname, j)] = res
     return pd.DataFrame(rows), results
 
-
-def is_unilateral(model: KneeModel) -> bool:
-    return model.contact.law == ContactLaw.RIGID_UNILATERAL

@@ -21,6 +21,7 @@ from ..model.loads import Load, pulse
 from ..paper_cases import EXPSINE, PAPER_SHAPES, RECT
 from ..simulate import simulate
 from ..solve.reference import simulate_reference
+from ..solve.result import ripple_mean
 
 
 @dataclass(frozen=True)
@@ -118,8 +119,7 @@ def verify_case(model: KneeModel, name: str, load: Load, dt: float | None = None
         # a rigid-unilateral knee: N is compared after the trapezoidal rule's period-2 ripple, which
         # each impact that ends in contact excites, is averaged out, (N_k-1 + 2 N_k + N_k+1)/4,
         # away from the rows next to an event, where N jumps (docs/model.md)
-        n = t["N"].to_numpy()
-        t = t.assign(N=np.concatenate((n[:1], (n[:-2] + 2 * n[1:-1] + n[2:]) / 4, n[-1:])))
+        t = t.assign(N=ripple_mean(t["N"].to_numpy()))
         for x in events:
             keep &= np.abs(time_s - x["time_s"]) > 2.5 * dt
         keep[[0, -1]] = False
