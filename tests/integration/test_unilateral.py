@@ -236,3 +236,11 @@ def test_the_contact_comparison_and_its_figure(paper_model):
     assert lifted["longest_apart_ms"] == pytest.approx(23.19, abs=0.01) and 0.11 < lifted["widest_gap_mm"] < 0.13
     fig = contact_comparison_figure(results, ["rect 60 N"])
     assert len(fig.axes) == 2 and fig.axes[0].get_title() == "rect 60 N"
+
+
+def test_a_sweep_cannot_vary_the_stiffness_of_a_rigid_unilateral_contact(paper_model):
+    from kneedyn.studies.parameters import base_value
+
+    uni = paper_model.replace(contact=TibiofemoralContact(ContactLaw.RIGID_UNILATERAL, restitution=0.0))
+    with pytest.raises(InputError, match="contact is rigid-unilateral: give it"):
+        base_value(uni, {}, "contact.stiffness")

@@ -47,8 +47,9 @@ def _patella_value(model: KneeModel, path: str) -> float:
         if p.contact.foundation:
             raise InputError(path, "an elastic-foundation contact's stiffness follows from its layer, which sweeps do not "
                              "vary yet.")
-        if p.contact.law == ContactLaw.RIGID:
-            raise InputError(path, "the patellofemoral contact is rigid: it has no stiffness or dissipation to vary.")
+        if p.contact.law in (ContactLaw.RIGID, ContactLaw.RIGID_UNILATERAL):
+            raise InputError(path, f"the patellofemoral contact is {p.contact.law.key}: it has no stiffness or dissipation "
+                             "to vary.")
         return getattr(p.contact, fld)
     else:  # start
         return p.start[0] if fld == "trochlea_u" else p.start[1]
@@ -93,9 +94,9 @@ def base_value(model: KneeModel, load: dict[str, Any], path: str) -> float:
     if head == "start" and rest in (["femur_x"], ["tibia_x"]):
         return getattr(model.start, rest[0])
     if head == "contact" and rest in (["stiffness"], ["exponent"], ["dissipation"]):
-        if model.contact.law == ContactLaw.RIGID:
-            raise InputError(path, "the model's contact is rigid: give it [contact] law = \"hertz\" in its model file "
-                             "to vary its stiffness or exponent.")
+        if model.contact.law in (ContactLaw.RIGID, ContactLaw.RIGID_UNILATERAL):
+            raise InputError(path, f"the model's contact is {model.contact.law.key}: give it [contact] law = \"hertz\" "
+                             "in its model file to vary its stiffness or exponent.")
         if model.contact.foundation:
             raise InputError(path, f"an {model.contact.law.key} contact's stiffness follows from its layer (modulus, "
                              "poisson, thickness, width), which sweeps do not vary yet.")
