@@ -244,3 +244,17 @@ def test_a_sweep_cannot_vary_the_stiffness_of_a_rigid_unilateral_contact(paper_m
     uni = paper_model.replace(contact=TibiofemoralContact(ContactLaw.RIGID_UNILATERAL, restitution=0.0))
     with pytest.raises(InputError, match="contact is rigid-unilateral: give it"):
         base_value(uni, {}, "contact.stiffness")
+
+
+def test_a_sweep_run_of_a_rigid_unilateral_knee():
+    """A sweep's run (the worker's function, no cluster) takes a rigid-unilateral model: its
+    contact never pulls, so its least N is 0 where the bilateral knee's is -3.5 N."""
+    from kneedyn.simulate import SolverSettings
+    from kneedyn.studies.sweep import RunSpec, evaluate_run
+
+    model = kneedyn.load_preset("moeinzadeh1983-unilateral")
+    rs = RunSpec(model, {"shape": "rect", "amplitude": 60.0, "duration": 0.05}, ("ligaments.AC.stiffness",),
+                 SolverSettings(t_end=0.1, stop_flexion_deg=None), "knee", ("min_N", "peak_N"), None)
+    row = evaluate_run(rs, 0, np.array([model.ligament("AC").stiffness]))
+    assert row["ok"], row["error"]
+    assert row["min_N"] == 0.0 and row["peak_N"] > 0.0
