@@ -258,3 +258,18 @@ def test_a_sweep_run_of_a_rigid_unilateral_knee():
     row = evaluate_run(rs, 0, np.array([model.ligament("AC").stiffness]))
     assert row["ok"], row["error"]
     assert row["min_N"] == 0.0 and row["peak_N"] > 0.0
+
+
+def test_restitution_is_a_sweep_parameter(paper_model):
+    """``contact.restitution`` [1] varies a rigid-unilateral (or restitution-law) contact's e; the
+    bilateral contact has none, and says so."""
+    from kneedyn.studies.parameters import base_value, parameter_unit, with_values
+
+    uni = kneedyn.load_preset("moeinzadeh1983-unilateral")
+    assert base_value(uni, {}, "contact.restitution") == 0.0 and parameter_unit("contact.restitution") == "1"
+    bouncy, _ = with_values(uni, {}, ("contact.restitution",), (0.5,))
+    assert bouncy.contact == TibiofemoralContact(ContactLaw.RIGID_UNILATERAL, restitution=0.5)
+    with pytest.raises(InputError, match="has no restitution"):
+        base_value(paper_model, {}, "contact.restitution")
+    with pytest.raises(InputError, match="restitution 0 <= e <= 1"):
+        with_values(uni, {}, ("contact.restitution",), (1.5,))

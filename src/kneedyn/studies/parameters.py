@@ -93,6 +93,12 @@ def base_value(model: KneeModel, load: dict[str, Any], path: str) -> float:
         return getattr(model.tibia, rest[0])
     if head == "start" and rest in (["femur_x"], ["tibia_x"]):
         return getattr(model.start, rest[0])
+    if head == "contact" and rest == ["restitution"]:
+        if model.contact.restitution is None:
+            raise InputError(path, f"the model's contact ({model.contact.law.key}) has no restitution: it belongs to "
+                             "law = \"rigid-unilateral\", \"lankarani-nikravesh\", \"flores\" or a hunt-crossley "
+                             "contact given one.")
+        return model.contact.restitution
     if head == "contact" and rest in (["stiffness"], ["exponent"], ["dissipation"]):
         if model.contact.law in (ContactLaw.RIGID, ContactLaw.RIGID_UNILATERAL):
             raise InputError(path, f"the model's contact is {model.contact.law.key}: give it [contact] law = \"hertz\" "
@@ -169,7 +175,7 @@ def with_values(model: KneeModel, load: dict[str, Any], paths, values) -> tuple[
 
 
 _FIELD_UNITS = {"stiffness": "N/m^2", "prestrain": "1", "tibia_x": "m", "tibia_y": "m", "femur_x": "m", "femur_y": "m",
-                "mass": "kg", "inertia": "kg m^2", "amplitude": "N", "duration": "s", "decay": "1", "exponent": "1", "dissipation": "s/m"}
+                "mass": "kg", "inertia": "kg m^2", "amplitude": "N", "duration": "s", "decay": "1", "exponent": "1", "dissipation": "s/m", "restitution": "1"}
 
 
 def parameter_unit(path: str) -> str:
