@@ -16,7 +16,8 @@ from .model.contact import ContactLaw
 from .model.knee import KneeModel
 from .model.loads import BodyLoad, Load, ZeroLoad, paper_force, paper_moment
 from .solve.newmark import EVENT_FIELDS, NewtonSettings, newmark_run
-from .solve.result import Result, SimulationFailed, build_table, column_units, event_records, separation_summary, summarize
+from .solve.result import (EVENT_KINDS, Result, SimulationFailed, build_table, column_units, event_records,
+                           separation_summary, summarize)
 from .solve.status import DESCRIPTION, Status
 
 
@@ -165,7 +166,7 @@ def simulate(
     }
     if raw.system.has_unilateral:
         meta["contact_events"] = raw.event_list()
-        meta["contact_event_fields"] = {"time_s": "s", "kind": "lift-off | impact-rebound | impact-contact", "pair": "name",
+        meta["contact_event_fields"] = {"time_s": "s", "kind": " | ".join(EVENT_KINDS), "pair": "name",
                                         "gap_m": "m", "approach_m_per_s": "m/s (penetration rate; < 0 parting)",
                                         "impulse_N_s": "N s", "dissipated_J": "J"}
         meta["separations"] = separation_summary(raw.elements, raw.events, float(raw.time[-1]))

@@ -33,6 +33,7 @@ from ..model.contact import (SETTLE_SPEED, ContactLaw, contact_pose, damped_hert
 from ..model.knee import KneeModel
 from ..model.loads import Load, ZeroLoad, paper_force, paper_moment
 from ..model.profiles import poly_eval
+from .newmark import IMPACT_CONTACT, IMPACT_REBOUND, LIFT_OFF
 
 
 @jit
@@ -272,7 +273,7 @@ def _unilateral_switch(S, b, k, t, y, state, rhs, layout, log):
     new = minimal.copy()
     if minimal[b]:
         new[b] = 0
-        log.append((t, 0, k, 0.0, out[k, 4], 0.0, 0.0))
+        log.append((t, LIFT_OFF, k, 0.0, out[k, 4], 0.0, 0.0))
         return _pack(S, new, y, pose, vel, state, layout)
     pf, pt = S.ct_prof[k]
     fr = S.prof_frame
@@ -286,7 +287,7 @@ def _unilateral_switch(S, b, k, t, y, state, rhs, layout, log):
     close = e * approach < SETTLE_SPEED
     p, loss = impact_impulse(0.0 if close else e, approach, 1.0 / m + arm * arm / inertia)
     vel[3 * b: 3 * b + 3] += p * np.array([gx / m, gy / m, arm / inertia])
-    log.append((t, 2 if close else 1, k, gap, approach, p, loss))
+    log.append((t, IMPACT_CONTACT if close else IMPACT_REBOUND, k, gap, approach, p, loss))
     if not close:
         return _pack(S, new, y, pose, vel, state, layout)
     new[b] = 1
@@ -294,7 +295,7 @@ def _unilateral_switch(S, b, k, t, y, state, rhs, layout, log):
     rhs(t, y_new)
     if out[k, 0] >= 0.0:
         return y_new
-    log.append((t, 0, k, 0.0, 0.0, 0.0, 0.0))  # the contact would pull: the bodies part at once
+    log.append((t, LIFT_OFF, k, 0.0, 0.0, 0.0, 0.0))  # the contact would pull: the bodies part at once
     new[b] = 0
     state["args"] = (state["args"][0], pair, minimal, off, *state["args"][4:])
     return _pack(S, new, y, pose, vel, state, layout)

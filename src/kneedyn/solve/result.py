@@ -16,6 +16,7 @@ from ..model.assembly import (Elements, System, contact_histories, damping_dissi
                               strain_energy_history)
 from ..model.contact import ContactLaw
 from ..model.patella import PATELLA_COLUMNS, patella_outputs
+from .newmark import IMPACT_CONTACT, LIFT_OFF
 from .status import Status
 
 METADATA_KEY = "kneedyn"
@@ -157,7 +158,8 @@ def ripple_mean(x: np.ndarray) -> np.ndarray:
     return np.concatenate((x[:1], (x[:-2] + 2.0 * x[1:-1] + x[2:]) / 4.0, x[-1:]))
 
 
-EVENT_KINDS = ("lift-off", "impact-rebound", "impact-contact")  #: the event kinds' names, by code
+#: the event kinds' names, by code (:data:`kneedyn.solve.newmark.LIFT_OFF`, ``IMPACT_REBOUND``, ``IMPACT_CONTACT``)
+EVENT_KINDS = ("lift-off", "impact-rebound", "impact-contact")
 
 
 def unilateral_contact(events: np.ndarray, pair: int, time: np.ndarray) -> np.ndarray:
@@ -167,7 +169,7 @@ def unilateral_contact(events: np.ndarray, pair: int, time: np.ndarray) -> np.nd
     ev = events[events[:, 2] == pair] if events.shape[0] else events
     if not ev.shape[0]:
         return np.ones(time.shape[0], dtype=np.int8)
-    state = np.concatenate(([1], ev[:, 1] == 2)).astype(np.int8)
+    state = np.concatenate(([1], ev[:, 1] == IMPACT_CONTACT)).astype(np.int8)
     return state[np.searchsorted(ev[:, 0], time, side="right")]
 
 
@@ -195,12 +197,12 @@ def separation_summary(el: Elements, events: np.ndarray | None, t_end: float) ->
             if since is not None:  # an impact ends the spell apart
                 spells.append(t - since)
                 since = None
-            if kind != 2:  # a lift-off or a rebound starts one
+            if kind != IMPACT_CONTACT:  # a lift-off or a rebound starts one
                 since = t
         open_at_end = since is not None
         if open_at_end:
             spells.append(t_end - since)
-        out[c.name] = {"lift_offs": int((ev[:, 1] == 0).sum()), "impacts": int((ev[:, 1] > 0).sum()),
+        out[c.name] = {"lift_offs": int((ev[:, 1] == LIFT_OFF).sum()), "impacts": int((ev[:, 1] != LIFT_OFF).sum()),
                        "spells_apart": len(spells), "longest_apart_s": float(max(spells, default=0.0)),
                        "total_apart_s": float(sum(spells)), "apart_at_end": open_at_end,
                        "dissipated_J": float(ev[:, 6].sum())}
