@@ -172,6 +172,13 @@ def run(
     unilateral: Annotated[bool, typer.Option(help="Stop with an error if the contact would have to pull.")] = False,
     out_file: Annotated[Optional[Path], typer.Option("--out", help="Write the full series (.csv, .parquet, or .mot for OpenSim).")] = None,
     plot: Annotated[Optional[Path], typer.Option(help="Draw flexion, forces and contact points (.png, .svg or .pdf).")] = None,
+    adaptive: Annotated[bool, typer.Option(help="Error-controlled steps (the same Newmark step, its length chosen); "
+                                           "--dt is then the first step.")] = False,
+    tol: Annotated[Optional[float], typer.Option(help="With --adaptive: the local error per step [m and rad] (default "
+                                                 "2e-8: the paper's cases within 0.01 deg and 0.5 % of the reference).")] = None,
+    output_dt: Annotated[Optional[float], typer.Option(help="With --adaptive: rows on this uniform grid [s] instead of at "
+                                                       "the accepted steps.")] = None,
+    max_step: Annotated[Optional[float], typer.Option(help="With --adaptive: the longest step [s].")] = None,
 ) -> None:
     """Simulate one load case and print a summary."""
     from .model.loads import LoadShape
@@ -209,9 +216,15 @@ def run(
     check_figure_path(plot, "--plot")
     if out_file is not None and out_file.suffix.lower() not in (".csv", ".parquet", ".pq", ".mot"):
         raise KneedynError(f"--out: the output file must end in .csv, .parquet or .mot (OpenSim), got {out_file.name!r}.")
+    if not adaptive:
+        for name, value in (("--tol", tol), ("--output-dt", output_dt), ("--max-step", max_step)):
+            if value is not None:
+                raise KneedynError(f"{name} applies to error-controlled steps only: add --adaptive, or leave {name} out.")
+    stepping = {"adaptive": True, "output_dt": output_dt, "max_step": max_step,
+                **({"tol": tol} if tol is not None else {})} if adaptive else {}
     try:
         result = simulate(knee, force=force, moment=moment, loads=extra, t_end=t_end, dt=dt, stop_flexion_deg=stop_flexion,
-                          stop_at_turning_point=stop_at_turning, unilateral=unilateral)
+                          stop_at_turning_point=stop_at_turning, unilateral=unilateral, **stepping)
         failed = None
     except SimulationFailed as exc:
         result, failed = exc.result, exc
@@ -234,6 +247,10 @@ def run(
                   f"{1e3 * sep['longest_apart_s']:.1f} ms{' (apart at the end)' if sep['apart_at_end'] else ''}, "
                   f"{sep['dissipated_J']:.3g} J dissipated; each event is in the result's metadata (contact_events).",
                   highlight=False)
+    if adaptive:
+        st = result.metadata["solver"]["adaptive"]["steps"]
+        out.print(f"adaptive steps: {st['accepted']} accepted, {st['rejected']} rejected, from "
+                  f"{st['smallest_step_s']:.3g} to {st['largest_step_s']:.3g} s", highlight=False)
     for w in result.metadata.get("warnings", []):
         err.print(f"[yellow]warning:[/] {escape(w)}", highlight=False)
     if failed is not None:

@@ -15,6 +15,7 @@ from .model.assembly import Elements, System, Unknown, assemble_once, build_syst
 from .model.contact import ContactLaw
 from .model.knee import KneeModel
 from .model.loads import BodyLoad, Load, ZeroLoad, paper_force, paper_moment
+from .solve.adaptive import CONTROL, DEFAULT_TOL, FULL, STAT_FIELDS, adaptive_run, resample
 from .solve.newmark import EVENT_FIELDS, NewtonSettings, newmark_run
 from .solve.result import (EVENT_KINDS, Result, SimulationFailed, build_table, column_units, event_records,
                            separation_summary, summarize)
@@ -37,18 +38,32 @@ class SolverSettings:
     turning_tolerance_deg: float = 2.0
     unilateral: bool = False
     newton: NewtonSettings = NewtonSettings()
+    #: error-controlled steps (:mod:`kneedyn.solve.adaptive`): dt is then the first step's length
+    adaptive: bool = False
+    tol: float = DEFAULT_TOL  #: the local error per adaptive step [m for translations, rad for rotations]
+    output_dt: float | None = None  #: adaptive output on this uniform grid [s]; None: at the accepted steps
+    max_step: float | None = None  #: the longest adaptive step [s]; None: no limit but t_end
+    min_step: float = 1e-9  #: the shortest adaptive step [s]: a step that fails there stops the run
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.dt) and self.dt > 0.0):
             raise InputError("dt", f"the time step must be a finite number > 0 s, got {self.dt}.")
         if not (math.isfinite(self.t_end) and self.t_end > 0.0):
             raise InputError("t_end", f"the end time must be a finite number > 0 s, got {self.t_end}.")
+        if not self.adaptive:
+            for name in ("output_dt", "max_step"):
+                if getattr(self, name) is not None:
+                    raise InputError(name, f"{name} applies to error-controlled steps only: give adaptive=True "
+                                     f"(kneedyn run --adaptive), or leave {name} out.")
         if self.stop_flexion_deg is not None and not math.isfinite(self.stop_flexion_deg):
             raise InputError("stop_flexion", f"the flexion limit must be a finite angle in degrees, got {self.stop_flexion_deg}.")
         if not (math.isfinite(self.turning_tolerance_deg) and self.turning_tolerance_deg > 0.0):
             raise InputError("turning_tolerance_deg", f"must be a positive angle in degrees, got {self.turning_tolerance_deg}.")
         if not (0.0 < self.newton.rtol < 1.0) or self.newton.max_iter < 1:
             raise InputError("newton", "Newton settings need 0 < rtol < 1 and max_iter >= 1.")
+        if self.adaptive:
+            self._check_adaptive()
+            return
         if self.steps < 1:
             raise InputError("t_end", f"the end time {self.t_end} s is shorter than one time step {self.dt} s.")
         if abs(self.steps * self.dt - self.t_end) > 1e-9 * self.t_end:
@@ -58,19 +73,44 @@ class SolverSettings:
             raise InputError("dt", f"t_end / dt = {self.steps:,} steps is more than {MAX_STEPS:,} (the result arrays alone "
                              f"would need about {self.steps * 200 / 2**30:.0f} GB); use a larger dt or a shorter t_end.")
 
+    def _check_adaptive(self) -> None:
+        if not (math.isfinite(self.tol) and self.tol > 0.0):
+            raise InputError("tol", f"the local error tolerance must be a finite number > 0 (m and rad), got {self.tol}.")
+        if not (math.isfinite(self.min_step) and 0.0 < self.min_step <= self.dt):
+            raise InputError("min_step", f"the shortest step must be > 0 s and at most the first step dt = {self.dt:g} s, "
+                             f"got {self.min_step}.")
+        if self.max_step is not None and not (math.isfinite(self.max_step) and self.max_step >= self.dt):
+            raise InputError("max_step", f"the longest step must be a finite number of seconds, at least the first step "
+                             f"dt = {self.dt:g} s, got {self.max_step}.")
+        if self.output_dt is not None:
+            if not (math.isfinite(self.output_dt) and self.output_dt > 0.0):
+                raise InputError("output_dt", f"the output interval must be a finite number > 0 s, got {self.output_dt}.")
+            if self.t_end / self.output_dt > MAX_STEPS:
+                raise InputError("output_dt", f"t_end / output_dt = {self.t_end / self.output_dt:,.0f} rows is more than "
+                                 f"{MAX_STEPS:,}; use a larger output_dt.")
+
     @property
     def steps(self) -> int:
         return int(round(self.t_end / self.dt))
 
     def describe(self) -> dict[str, Any]:
         """What result files record."""
-        return {
+        out = {
             "method": "newmark-average-acceleration+newton-raphson",
             "dt_s": float(self.dt), "t_end_s": float(self.t_end), "steps_requested": self.steps,
             "stop_flexion_deg": self.stop_flexion_deg, "stop_at_turning_point": bool(self.stop_at_turning_point),
             "turning_tolerance_deg": float(self.turning_tolerance_deg),
             "unilateral": bool(self.unilateral), "newton": asdict(self.newton),
         }
+        if self.adaptive:
+            out["method"] += "+error-controlled-steps (zienkiewicz-xie)"
+            del out["dt_s"], out["steps_requested"]
+            out["adaptive"] = {"tol": float(self.tol), "first_step_s": float(self.dt), "min_step_s": float(self.min_step),
+                               "max_step_s": None if self.max_step is None else float(self.max_step),
+                               "output": "accepted steps" if self.output_dt is None else
+                               "uniform grid by the steps' cubic Hermite interpolant",
+                               "output_dt_s": None if self.output_dt is None else float(self.output_dt)}
+        return out
 
 
 def _tension_record(time_s: np.ndarray, nforce: np.ndarray) -> dict[str, Any]:
@@ -104,6 +144,10 @@ def simulate(
     turning_tolerance_deg: float = 2.0,
     unilateral: bool = False,
     newton: NewtonSettings = NewtonSettings(),
+    adaptive: bool = False,
+    tol: float = DEFAULT_TOL,
+    output_dt: float | None = None,
+    max_step: float | None = None,
     throw: bool = True,
 ) -> Result:
     """Simulate the knee from its starting configuration at rest.
@@ -128,6 +172,13 @@ def simulate(
         from being taken for the reversal.
     unilateral : treat contact tension (N < 0) as a stopping error instead of recording it.
     newton : Newton-Raphson settings (the paper's 0.01 % increment rule by default).
+    adaptive : error-controlled steps (:mod:`kneedyn.solve.adaptive`): the same Newmark step, its
+        length chosen so that the Zienkiewicz-Xie estimate of each step's local error stays below
+        ``tol`` [m for translations, rad for rotations]; ``dt`` is then the first step. The
+        default tol keeps the paper's cases within 0.01 deg of flexion and 0.5 % of the peak
+        forces of the reference. Fixed steps of dt are the default: the paper's method.
+    output_dt : with ``adaptive``, rows on this uniform grid [s] (the steps' cubic Hermite
+        interpolant) instead of at the accepted steps. max_step : the longest adaptive step [s].
     throw : raise :class:`SimulationFailed` (with ``.result`` holding the rows computed) when the
         run stops for a failure (Newton, non-finite values, contact tension with
         ``unilateral``); with ``False`` the status is only recorded. A contact point leaving its
@@ -145,7 +196,8 @@ def simulate(
         dt = getattr(model, "recommended_dt", None) or DEFAULT_DT
     settings = SolverSettings(t_end=t_end, dt=dt, stop_flexion_deg=stop_flexion_deg,
                               stop_at_turning_point=stop_at_turning_point, turning_tolerance_deg=turning_tolerance_deg,
-                              unilateral=unilateral, newton=newton)
+                              unilateral=unilateral, newton=newton, adaptive=adaptive, tol=tol, output_dt=output_dt,
+                              max_step=max_step)
     raw = integrate(model, force, moment, loads=loads, settings=settings)
     table = raw.table()
     meta: dict[str, Any] = {
@@ -159,7 +211,7 @@ def simulate(
                   "flexion_deg": math.degrees(raw.start[2]) - 180.0, "N_N": float(raw.nforce[0])},
         "units": column_units(raw.elements),
         "status": raw.status.name,
-        "steps": raw.rows - 1,
+        "steps": raw.settings["adaptive"]["steps"]["accepted"] if adaptive else raw.rows - 1,
         "stopped_at_s": float(table["time"].iloc[-1]),
         "contact_tension": _tension_record(table["time"].to_numpy(), raw.nforce),
         "newton_iterations": {"total": int(raw.IT.sum()), "max": int(raw.IT.max())},
@@ -206,6 +258,7 @@ class RawRun:
     LD: np.ndarray  #: (rows, body loads) magnitudes
     WE: np.ndarray  #: work of the steps split at load jumps or contact events (NaN elsewhere)
     events: np.ndarray = None  #: (events, 7) the rigid-unilateral pairs' lift-offs and impacts (:data:`EVENT_FIELDS`)
+    T: np.ndarray = None  #: (rows) the rows' times [s] of an adaptive run (None: the fixed grid k dt)
 
     def event_list(self) -> list[dict[str, Any]]:
         """The contact events as records (what the result's metadata lists)."""
@@ -213,7 +266,17 @@ class RawRun:
 
     @property
     def time(self) -> np.ndarray:
+        if self.T is not None:
+            return self.T
         return np.arange(self.rows) * self.settings["dt_s"]
+
+    @property
+    def step(self) -> float:
+        """The (longest) step [s]: what the stiffness check compares with the stiffest mode."""
+        if "adaptive" in self.settings:
+            h = self.settings["adaptive"]["steps"]["largest_step_s"]
+            return h if math.isfinite(h) else self.settings["adaptive"]["first_step_s"]
+        return self.settings["dt_s"]
 
     @property
     def flexion_deg(self) -> np.ndarray:
@@ -227,7 +290,7 @@ class RawRun:
     def turning(self) -> dict[str, float] | None:
         if self.turn_row < 0:
             return None
-        return {"time": float(self.turn_row * self.settings["dt_s"]), "flexion": float(self.flexion_deg[self.turn_row])}
+        return {"time": float(self.time[self.turn_row]), "flexion": float(self.flexion_deg[self.turn_row])}
 
     def table(self):
         """The result table (:func:`kneedyn.solve.result.build_table`), with the external work."""
@@ -243,7 +306,7 @@ class RawRun:
         stiffness of the tension-stiffening laws is largest; a warning sentence when
         omega_max dt exceeds :data:`OMEGA_DT_LIMIT`.
         """
-        dt = self.settings["dt_s"]
+        dt = self.step
         rows = {0, *(int(np.argmax(self.LF[:, k])) for k in range(self.LF.shape[1]))}
         best, at = 0.0, 0
         for r in sorted(rows):
@@ -251,10 +314,11 @@ class RawRun:
             if w > best:  # a NaN (an unevaluable state) never wins
                 best, at = w, r
         wdt = best * dt
-        out: dict[str, Any] = {"omega_max_rad_s": best, "at_s": at * dt, "omega_max_dt": wdt, "limit_omega_dt": OMEGA_DT_LIMIT,
+        t_at = float(self.time[at])
+        out: dict[str, Any] = {"omega_max_rad_s": best, "at_s": t_at, "omega_max_dt": wdt, "limit_omega_dt": OMEGA_DT_LIMIT,
                                "period_error_estimate": wdt * wdt / 12.0, "warning": ""}
         if wdt > OMEGA_DT_LIMIT:
-            out["warning"] = (f"the stiffest mode (omega = {best:.4g} rad/s at t = {at * dt:.4g} s) has omega dt = {wdt:.3g} > "
+            out["warning"] = (f"the stiffest mode (omega = {best:.4g} rad/s at t = {t_at:.4g} s) has omega dt = {wdt:.3g} > "
                               f"{OMEGA_DT_LIMIT:g}: its period is resolved by {2 * math.pi / wdt:.1f} steps (error about "
                               f"{100 * wdt * wdt / 12:.2g} %); the results may miss the documented accuracy: reduce dt "
                               f"below {OMEGA_DT_LIMIT / best:.3g} s.")
@@ -308,6 +372,8 @@ def integrate_elements(el: Elements, *, settings: SolverSettings = SolverSetting
     by_name = {ld.name: ld.history for ld in el.loads}
     force, moment = by_name.get("F_ext", ZeroLoad()), by_name.get("M_ext", ZeroLoad())
     S = build_system(el)
+    if settings.adaptive:
+        return _integrate_adaptive(el, S, settings, force, moment)
     nsteps, dt, newton = settings.steps, settings.dt, settings.newton
     n, nq, nf, nl = S.kind.shape[0], S.nq, len(el.forces), len(el.loads)
     z0 = el.start_vector()
@@ -342,6 +408,82 @@ def integrate_elements(el: Elements, *, settings: SolverSettings = SolverSetting
     return RawRun(el, S, force, moment, settings.describe(), tuple(el.bodies[0].pose), status, rows, int(turn_row), message,
                   wall, Z[:rows], V[:rows], LF[:rows], LL[:rows], LR[:rows], IT[:rows], LD[:rows], WE[:rows],
                   EV[: min(nev, EV.shape[0])].copy())
+
+
+def _integrate_adaptive(el: Elements, S: System, settings: SolverSettings, force: Load, moment: Load) -> RawRun:
+    """:func:`integrate_elements` with error-controlled steps (:func:`kneedyn.solve.adaptive.adaptive_run`)."""
+    newton, h0 = settings.newton, settings.dt
+    n, nq, nf, nl = S.kind.shape[0], S.nq, len(el.forces), len(el.loads)
+    z0 = el.start_vector()
+    stop_flexion_deg = settings.stop_flexion_deg
+    alpha_stop = math.pi + math.radians(stop_flexion_deg) if stop_flexion_deg is not None else -np.inf
+    h_max = settings.t_end if settings.max_step is None else min(settings.max_step, settings.t_end)
+    atol = newton_floors(newton, S, z0, h0)
+    rows = max(1024, int(4 * settings.t_end / h0))  # enough for most runs; doubled and rerun when not
+    t_wall = time.perf_counter()
+    while True:
+        T, IT, WE = np.zeros(rows), np.zeros(rows, dtype=np.int64), np.zeros(rows)
+        Z, V, A = np.zeros((rows, n)), np.zeros((rows, nq)), np.zeros((rows, nq))
+        LF, LL, LR, LD = np.zeros((rows, nf)), np.zeros((rows, nf)), np.zeros((rows, nf)), np.zeros((rows, nl))
+        EV = np.zeros((EVENT_CAPACITY if S.has_unilateral else 0, len(EVENT_FIELDS)))
+        ST = np.zeros(len(STAT_FIELDS))
+        code, last, info, turn_row, nev = adaptive_run(
+            S, z0, float(settings.t_end), float(h0), float(settings.min_step), float(h_max), float(settings.tol),
+            np.array(CONTROL, dtype=np.float64), np.ones(nq), 2,
+            alpha_stop, bool(settings.stop_at_turning_point), math.radians(settings.turning_tolerance_deg),
+            bool(settings.unilateral), float(newton.rtol), atol, int(newton.max_iter),
+            T, Z, V, A, LF, LL, LR, IT, LD, WE, EV, ST)
+        if code != FULL:
+            break
+        rows *= 2
+    wall = time.perf_counter() - t_wall
+    status = Status(code)
+    stats = dict(zip(STAT_FIELDS, (float(x) for x in ST)))
+    for key in ("accepted", "rejected", "rejected_iterations", "restarts"):
+        stats[key] = int(stats[key])
+    k = last + 1
+    T, Z, V, A, LF, LL, LR, IT, LD, WE = T[:k], Z[:k], V[:k], A[:k], LF[:k], LL[:k], LR[:k], IT[:k], LD[:k], WE[:k]
+    message = _message_adaptive(status, float(T[-1]), math.degrees(Z[-1, 2]) - 180.0, k, stats["time_s"], info,
+                                stop_flexion_deg)
+    described = settings.describe()
+    described["adaptive"]["steps"] = stats
+    turning_time = float(T[turn_row]) if turn_row >= 0 else None
+    if settings.output_dt is not None:  # the uniform grid, by the steps' own interpolant
+        t_out = np.arange(int(math.floor(T[-1] / settings.output_dt * (1 + 1e-12))) + 1) * settings.output_dt
+        if t_out[-1] < T[-1]:
+            t_out = np.append(t_out, T[-1])
+        m = t_out.size
+        Zo, Vo, Ao = np.zeros((m, n)), np.zeros((m, nq)), np.zeros((m, nq))
+        LFo, LLo, LRo, LDo = np.zeros((m, nf)), np.zeros((m, nf)), np.zeros((m, nf)), np.zeros((m, nl))
+        resample(S, np.ascontiguousarray(T), np.ascontiguousarray(Z), np.ascontiguousarray(V), np.ascontiguousarray(A),
+                 t_out, Zo, Vo, Ao, LFo, LLo, LRo, LDo)
+        # the iterations of the steps each row closes; the work by the trapezoidal rule on the grid
+        done = np.concatenate(([0], np.cumsum(IT)))[np.searchsorted(T, t_out, side="right")]
+        IT_o = np.diff(done, prepend=0).astype(np.int64)
+        turn_out = int(np.argmin(np.abs(t_out - turning_time))) if turning_time is not None else -1
+        T, Z, V, A, LF, LL, LR, IT, LD, WE = t_out, Zo, Vo, Ao, LFo, LLo, LRo, IT_o, LDo, np.full(m, np.nan)
+        turn_row = turn_out
+    run = RawRun(el, S, force, moment, described, tuple(el.bodies[0].pose), status, T.size, int(turn_row), message,
+                 wall, Z, V, LF, LL, LR, IT, LD, WE, EV[: min(nev, EV.shape[0])].copy(), T=T)
+    return run
+
+
+def _message_adaptive(status: Status, t_last: float, flex_last: float, n_rows: int, t_fail: float, info: float,
+                      stop_flexion: float | None) -> str:
+    base = DESCRIPTION[status]
+    if status == Status.END_TIME:
+        return f"The run {base} at t = {t_last:.6f} s."
+    if status == Status.FLEXION_LIMIT:
+        return f"The run {base} of {stop_flexion:g} deg at t = {t_last:.6f} s."
+    if status == Status.TURNING_POINT:
+        return f"The run {base} at t = {t_last:.6f} s, flexion {flex_last:.2f} deg."
+    if status == Status.NEWTON_FAILED:
+        return (f"Newton-Raphson did not converge at the shortest step allowed (min_step) near t = {t_fail:.6f} s, "
+                f"largest residual {info:.3g}; the {n_rows} rows before it are kept.")
+    if status == Status.CONTACT_TENSION:
+        return (f"The contact would have to pull at t = {t_fail:.6f} s (N = {info:.3g} N) and unilateral contact was "
+                f"requested; the {n_rows} rows before it are kept.")
+    return f"The run stopped near t = {t_fail:.6f} s: {base}; the {n_rows} rows before it are kept."
 
 
 #: the largest omega_max dt the documented accuracy allows: 31 steps per period of the stiffest

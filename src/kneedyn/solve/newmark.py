@@ -533,47 +533,85 @@ def _restart(S, W, t, EV, nev):
 
 
 @jit
+def first_event(S, W, zs, t0, h, rtol, atol, max_iter, dt):
+    """The earliest crossing within the step of length ``h`` from t0, whose solution W.z has just
+    converged from (W.xn, W.vn, W.an; algebraic unknowns ``zs``), of the rigid-unilateral pairs'
+    event values (:func:`_event_value`), located by :func:`_locate`. Returns (code, s, pair):
+    pair -1 when none crossed; W.z is kept; a failed trial's (code, info, -1)."""
+    first = -1
+    s_first = h
+    for k in range(S.ct_law.shape[0]):
+        if S.ct_law[k] != ContactLaw.RIGID_UNILATERAL:
+            continue
+        f1 = _event_value(S, k, W.z)
+        if S.ct_open[k] == 0:
+            if f1 >= -atol[S.ct_z[k]]:
+                continue
+        elif f1 >= -1e-12:
+            continue
+        f0 = _event_value(S, k, zs)
+        zend = W.z.copy()
+        code, s = _locate(S, W, k, zs, t0, h, f0, f1, rtol, atol, max_iter, dt)
+        W.z[:] = zend
+        if code != 0:
+            return code, s, -1
+        if first < 0 or s < s_first:
+            first = k
+            s_first = s
+    return 0, s_first, first
+
+
+@jit
+def apply_event(S, W, k, t, EV, nev):
+    """Pair ``k``'s event at time t, the state (W.z, W.xn, W.vn) on its surface: a lift-off opens
+    the pair (N = 0 from then on); an impact applies Newton's impact law along the common normal
+    (:func:`kneedyn.model.contact.impact_impulse`) to W.vn and closes the pair, or leaves it open
+    to rebound. The event is recorded, and the multipliers and accelerations restart consistent
+    (:func:`_restart`). Returns the number of events."""
+    g, approach = pair_gap_rate(S, k, W.z, W.vn)
+    if S.ct_open[k] == 0:
+        S.ct_open[k] = 1
+        nev = _record(EV, nev, t, LIFT_OFF, k, g, approach, 0.0, 0.0)
+    else:
+        b = 3 * S.ct_body[k]
+        nx, ny, arm = pair_normal_arm(S, k, W.z)
+        w = (nx * nx + ny * ny) / S.mass[b] + arm * arm / S.mass[b + 2]
+        approach = max(approach, 0.0)
+        e = S.ct_par[k, 0]
+        kind = IMPACT_REBOUND
+        if e * approach < SETTLE_SPEED:
+            e = 0.0
+            kind = IMPACT_CONTACT
+            S.ct_open[k] = 0
+        p, loss = impact_impulse(e, approach, w)
+        W.vn[b] += p * nx / S.mass[b]
+        W.vn[b + 1] += p * ny / S.mass[b + 1]
+        W.vn[b + 2] += p * arm / S.mass[b + 2]
+        nev = _record(EV, nev, t, kind, k, g, approach, p, loss)
+    return _restart(S, W, t, EV, nev)
+
+
+@jit
 def _contact_events(S, W, zs, t0, t1, fresh, rtol, atol, max_iter, dt, EV, nev):
     """The lift-offs and impacts of the rigid-unilateral pairs within the step (t0, t1), whose
     solution W.z has just converged from the start (W.xn, W.vn, W.an; algebraic unknowns ``zs``).
 
     While some pair's event value (N in contact, the gap apart) has crossed zero at the step's
-    end, the earliest crossing is located (:func:`_locate`), the step is taken to it, and there
-    a lift-off opens the pair (N = 0 from then on) and an impact applies Newton's impact law
-    along the common normal (:func:`kneedyn.model.contact.impact_impulse`) and closes the pair,
-    or leaves it open to rebound; the multipliers and accelerations restart consistent
-    (:func:`_restart`), and the rest of the step is solved. W.qs holds the loads' generalized
+    end, the earliest crossing is located (:func:`first_event`), the step is taken to it, the
+    event applied there (:func:`apply_event`), and the rest of the step is solved. W.qs holds the loads' generalized
     force at the start (the external work of the pieces), unless ``fresh`` (a step not split by
     load jumps: it is computed here, at the first event). Returns (code, info, nev, h of the
     last piece (0: the step ended on an event), iterations, external work of the earlier pieces).
     """
-    nc = S.ct_law.shape[0]
     its = 0
     work = 0.0
     h = t1 - t0
     for _ in range(EVENTS_PER_STEP):
         if h <= 0.0:
             return 0, 0.0, nev, 0.0, its, work
-        first = -1
-        s_first = h
-        for k in range(nc):
-            if S.ct_law[k] != ContactLaw.RIGID_UNILATERAL:
-                continue
-            f1 = _event_value(S, k, W.z)
-            if S.ct_open[k] == 0:
-                if f1 >= -atol[S.ct_z[k]]:
-                    continue
-            elif f1 >= -1e-12:
-                continue
-            f0 = _event_value(S, k, zs)
-            zend = W.z.copy()
-            code, s = _locate(S, W, k, zs, t0, h, f0, f1, rtol, atol, max_iter, dt)
-            W.z[:] = zend
-            if code != 0:
-                return code, s, nev, h, its, work
-            if first < 0 or s < s_first:
-                first = k
-                s_first = s
+        code, s_first, first = first_event(S, W, zs, t0, h, rtol, atol, max_iter, dt)
+        if code != 0:
+            return code, s_first, nev, h, its, work
         if first < 0:
             return 0, 0.0, nev, h, its, work
         if fresh:  # the loads at the step's start (right limits), for the external work of its pieces
@@ -592,28 +630,7 @@ def _contact_events(S, W, zs, t0, t1, fresh, rtol, atol, max_iter, dt, EV, nev):
         else:
             W.z[:] = zs
         t0 += s_first
-        k = first
-        g, approach = pair_gap_rate(S, k, W.z, W.vn)
-        if S.ct_open[k] == 0:
-            S.ct_open[k] = 1
-            nev = _record(EV, nev, t0, LIFT_OFF, k, g, approach, 0.0, 0.0)
-        else:
-            b = 3 * S.ct_body[k]
-            nx, ny, arm = pair_normal_arm(S, k, W.z)
-            w = (nx * nx + ny * ny) / S.mass[b] + arm * arm / S.mass[b + 2]
-            approach = max(approach, 0.0)
-            e = S.ct_par[k, 0]
-            kind = IMPACT_REBOUND
-            if e * approach < SETTLE_SPEED:
-                e = 0.0
-                kind = IMPACT_CONTACT
-                S.ct_open[k] = 0
-            p, loss = impact_impulse(e, approach, w)
-            W.vn[b] += p * nx / S.mass[b]
-            W.vn[b + 1] += p * ny / S.mass[b + 1]
-            W.vn[b + 2] += p * arm / S.mass[b + 2]
-            nev = _record(EV, nev, t0, kind, k, g, approach, p, loss)
-        nev = _restart(S, W, t0, EV, nev)
+        nev = apply_event(S, W, first, t0, EV, nev)
         for i in range(W.z.shape[0]):
             zs[i] = W.z[i]
         h = t1 - t0
