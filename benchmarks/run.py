@@ -13,7 +13,8 @@
    compiled kernel, after warm-up: the stepper alone and the full ``simulate`` (table included);
 2. the same case with the minimal-coordinate reference solver at its verification tolerance,
    producing the same table on the same time grid;
-3. a sweep (the shipped Sobol study, ``n`` chosen for the requested number of runs) on a Dask
+3. adaptive against fixed steps on the paper's four cases (:mod:`benchmarks.adaptive`);
+4. a sweep (the shipped Sobol study, ``n`` chosen for the requested number of runs) on a Dask
    LocalCluster with one worker process per core: runs per second, ms per run, client memory.
 """
 
@@ -113,6 +114,10 @@ def main() -> None:
     print(f"  reference (DOP853, rtol 1e-11, same table)  {r_med * 1e3:8.2f} ms median")
     print(f"  speed ratio reference/kernel   {r_med / k_med:6.1f}x   (reference/simulate {r_med / s_med:.1f}x); "
           f"max |d flexion| = {dflex:.2e} deg")
+
+    from adaptive import adaptive_figures  # benchmarks/adaptive.py, beside this file
+
+    figures["adaptive"] = adaptive_figures()
 
     for runs in args.runs:
         for mode in args.modes:

@@ -439,7 +439,7 @@ def _integrate_adaptive(el: Elements, S: System, settings: SolverSettings, force
     wall = time.perf_counter() - t_wall
     status = Status(code)
     stats = dict(zip(STAT_FIELDS, (float(x) for x in ST)))
-    for key in ("accepted", "rejected", "rejected_iterations", "restarts"):
+    for key in ("accepted", "rejected", "rejected_iterations"):
         stats[key] = int(stats[key])
     k = last + 1
     T, Z, V, A, LF, LL, LR, IT, LD, WE = T[:k], Z[:k], V[:k], A[:k], LF[:k], LL[:k], LR[:k], IT[:k], LD[:k], WE[:k]

@@ -1,25 +1,26 @@
 """Error-controlled steps for the paper's method: the same Newmark step, its length chosen.
 
 Each step is the average-acceleration Newmark step with Newton-Raphson of :mod:`.newmark`
-(:func:`kneedyn.solve.newmark.newton_solve`: the same discrete equations, the same assembly),
-only its length h varies. After a step converges its local error is estimated by the
-Zienkiewicz-Xie estimate, the difference between the Newmark displacement and that of a
-third-order Taylor expansion: for beta = 1/4,
+(:func:`kneedyn.solve.newmark.newton_solve`: the same discrete equations, the same assembly);
+only its length h varies.
 
-    e_i = (beta - 1/6) h^2 (a_i,n+1 - a_i,n) = h^2 / 12 (a_i,n+1 - a_i,n)
-
-(Zienkiewicz & Xie, Earthq. Eng. Struct. Dyn. 20 (1991) 871-887), in m for the translations and
-rad for the rotations. A step with max_i |e_i| > tol is rejected and retried shorter; after an
-accepted one the next length is h (0.9 (tol / err)^(1/3)), within [0.2 h, 2 h]; a proposal
-within 20 % above h keeps h (fewer changes of step, each of which excites the trapezoidal
-rule's period-2 ripple on the multipliers).
-
-Steps land exactly on the loads' jumps (the step ends on the left limits, the accelerations then
-take the jump of the external load, as the fixed stepper's sub-steps do), on the end time and on
-the flexion limit (located by regula falsi on the step's length); the rigid-unilateral contact's
-lift-offs and impacts end a step where they happen (:func:`kneedyn.solve.newmark.first_event`,
-:func:`kneedyn.solve.newmark.apply_event`), and an impact writes two rows at its time: before
-the impulse and after it.
+- **Estimate.** After a step converges its local error is the Zienkiewicz-Xie estimate, the
+  difference between the Newmark displacement and a third-order Taylor expansion; for
+  beta = 1/4, e_i = (beta - 1/6) h^2 (a_i,n+1 - a_i,n) = h^3/12 x_i^(3) + O(h^4) (Zienkiewicz &
+  Xie, Earthq. Eng. Struct. Dyn. 20 (1991) 871-887), in m for the translations and rad for the
+  rotations. x^(3) is taken from the positions' third divided difference (:func:`_local_error`):
+  a constrained body's accelerations carry the trapezoidal rule's period-2 ripple.
+- **Control.** A step with max_i |e_i| > tol is rejected and retried shorter; after an accepted
+  one the next length is h 0.9 (tol / err)^(1/3), at most 1.5 h (:data:`CONTROL`).
+- **Consistent start of every step** (:func:`restart`): the normal velocity of each rigid pair
+  is set to the trapezoidal rule's own offset for the next step, and the accelerations and
+  multipliers to those consistent with the equations of motion. The rows record them.
+- **Landing.** Steps land exactly on the loads' jumps (the step ends on the left limits and the
+  motion restarts consistent with the right ones), on the end time and on the flexion limit
+  (regula falsi on the step's length). The rigid-unilateral contact's lift-offs (located on the
+  consistent N) and impacts end a step where they happen
+  (:func:`kneedyn.solve.newmark.first_event`, :func:`kneedyn.solve.newmark.apply_event`); an
+  impact writes two rows at its time, before the impulse and after it.
 """
 
 from __future__ import annotations
@@ -44,12 +45,13 @@ FULL = -1
 DEFAULT_TOL = 2e-8
 #: the step controller (``control`` of :func:`adaptive_run`): the safety factor on the proposed
 #: step; the largest growth after an accepted step; the largest reduction after a rejected one; a
-#: proposal between the next two factors keeps the step (fewer changes: each restarts the
-#: accelerations and multipliers); 1 to control the error per unit step (err / h, the global
-#: error's budget spread over time) instead of per step
-CONTROL = (0.9, 2.0, 0.2, 0.8, 1.25, 0.0)
+#: proposal between the next two factors keeps the step; 1 to control the error per unit step
+#: (err h0 / h) instead of per step. Measured on the paper's cases (docs/performance.md): a
+#: growth of 2 rejected twice as many steps as 1.5, and a dead band (0.8, 1.25) only cost
+#: rejections, as every step restarts consistent anyway
+CONTROL = (0.9, 1.5, 0.2, 1.0, 1.0, 0.0)
 #: the fields of the run's step statistics (``ST``)
-STAT_FIELDS = ("accepted", "rejected", "smallest_step_s", "largest_step_s", "time_s", "rejected_iterations", "restarts")
+STAT_FIELDS = ("accepted", "rejected", "smallest_step_s", "largest_step_s", "time_s", "rejected_iterations")
 
 
 @jit
@@ -62,7 +64,7 @@ def adaptive_run(S, z0, t_end, h0, h_min, h_max, tol, control, weight, i_angle, 
     The outputs are those of :func:`kneedyn.solve.newmark.newmark_run`, one row per accepted step
     (and two at an impact), with the rows' times in T; WE holds every step's external work.
     ``atol``: the Newton floors at a step of ``h0`` (the multipliers' grow as (h0/h)^2, like the
-    inertia term's round-off). ST (7) receives the statistics (:data:`STAT_FIELDS`). Returns
+    inertia term's round-off). ST (6) receives the statistics (:data:`STAT_FIELDS`). Returns
     ``(status, last_row, info, turning_row, number of events)``; status :data:`FULL` when the
     rows ran out.
     """
@@ -81,20 +83,12 @@ def adaptive_run(S, z0, t_end, h0, h_min, h_max, tol, control, weight, i_angle, 
 
 @jit
 def _write_row(S, W, r, t, its, work, T, Z, V, A, LF, LL, LR, IT, LD, WE):
-    """Row r of the outputs: the state (W.z, W.vn) at time t, with the multipliers and
-    accelerations consistent with it (:func:`consistent_state`, evaluated on copies: the steps go
-    on from Newmark's own). The trapezoidal rule's own multipliers carry a period-2 ripple that
-    every change of step excites (several % of N after a few hundred steps); the consistent ones
-    are those of the reference to 0.03 % in the paper's rectangular cases."""
-    zc = W.z.copy()
-    ac = np.empty(S.nq)
-    consistent_state(S, zc, W.vn, W.mags, ac, np.empty(zc.shape[0]), W.v, W.acc, W.Q, W.C, W.cs, W.force, W.length,
-                     W.rate)
+    """Row r of the outputs: the state (W.z, W.vn, W.an) at time t."""
     for i in range(W.z.shape[0]):
-        Z[r, i] = zc[i]
+        Z[r, i] = W.z[i]
     for i in range(S.nq):
         V[r, i] = W.vn[i]
-        A[r, i] = ac[i]
+        A[r, i] = W.an[i]
     element_state(S, W.z, W.vn, W.cs, W.force, W.length, W.rate)
     for k in range(LF.shape[1]):
         LF[r, k] = W.force[k]
@@ -140,15 +134,26 @@ def _local_error(S, z, xn, vn, an, h, t, T, Z, row, smooth, weight):
 
 
 @jit
+def _holds_together(S):
+    """Some pair holds its profiles together (a rigid one, or a closed rigid-unilateral one): only
+    then do the trapezoidal rule's multipliers ripple and the steps need :func:`restart`."""
+    for k in range(S.ct_law.shape[0]):
+        if S.ct_z[k] >= 0 and pair_constrained(S, k):
+            return True
+    return False
+
+
+@jit
 def restart(S, W, zp, vp, h_old, h_new):
-    """The state (W.z, W.vn, W.an) made consistent where the step changes from ``h_old`` (the step
-    just taken, from the row (zp, vp)) to ``h_new``.
+    """The state (W.z, W.vn, W.an) made consistent at the start of a step of ``h_new``, after one
+    of ``h_old`` from the row (zp, vp).
 
     The trapezoidal rule holds a rigid pair's profiles together at the position level only: its
     normal velocity carries an offset of its own, (h/2) times the constraint's curvature along
     the motion, which the mean of the rates at a step's two ends measures. At a change of step
     the offset no longer fits, and the difference alternates from step to step and makes the
-    accelerations' and multipliers' period-2 ripple grow by 4/h of it each step. So the
+    accelerations' and multipliers' period-2 ripple grow by 4/h of it each step (measured: 15 N
+    per step in rect 180 N, 1,900 N by its -6 deg limit). So the
     velocities of each body held to the femur by a rigid pair (unframed) are set along the
     common normal to the offset scaled to the new step (an M^-1-orthogonal change, a plastic
     impulse, :func:`kneedyn.model.contact.impact_impulse`), and then the accelerations and
@@ -239,7 +244,6 @@ def _adaptive(S, W, t_end, h0, h_min, h_max, tol, control, weight, i_angle, alph
     ST[3] = np.nan
     ST[4] = 0.0
     ST[5] = 0.0
-    ST[6] = 0.0
     load_magnitudes(S, 0.0, W.mags)
     initial_state(S, z, W.mags, an, W.dz, W.v, W.acc, W.Q, W.C, W.cs, W.force, W.length, W.rate)
     for i in range(nq):
@@ -257,7 +261,6 @@ def _adaptive(S, W, t_end, h0, h_min, h_max, tol, control, weight, i_angle, alph
     t = 0.0
     h = h0
     restarted = True  # the algebraic unknowns' history starts afresh (the start, an event)
-    restarts = 0
     order = 2.0 if per_unit else 3.0  # the estimate's power of h
     smooth = 1  # rows of smooth motion up to the current one (since the start, an event or a jump)
     zero_events = 0  # events in a row at one time
@@ -318,7 +321,7 @@ def _adaptive(S, W, t_end, h0, h_min, h_max, tol, control, weight, i_angle, alph
         if S.has_unilateral:
             for i in range(n):
                 zs[i] = Z[row, i]
-            code, s_ev, ev = first_event(S, W, zs, t, hs, rtol, floors, max_iter, hs)
+            code, s_ev, ev = first_event(S, W, zs, t, hs, rtol, floors, max_iter, hs, True)
             if code != 0:
                 ST[4] = t + hs
                 return code, row, s_ev, turn_row, nev
@@ -405,12 +408,8 @@ def _adaptive(S, W, t_end, h0, h_min, h_max, tol, control, weight, i_angle, alph
         elif fac < keep_low or fac > keep_high:
             h_next = h_ctrl * fac
         h_next = min(max(h_next, h_min), h_max)
-        if (h_next != hs or stop) and not restarted:
-            # a change of step: the accelerations and multipliers restart consistent with the
-            # state, as the trapezoidal rule's period-2 ripple on a constrained body's
-            # accelerations would otherwise be scaled by the step ratio's square at each change
+        if not restarted and _holds_together(S):  # every step starts consistent (an event and a jump have restarted already)
             restart(S, W, Z[row], V[row], hs, h_next)
-            restarts += 1
         h = h_next
         row += 1
         _write_row(S, W, row, t, its, work, T, Z, V, A, LF, LL, LR, IT, LD, WE)
@@ -420,7 +419,6 @@ def _adaptive(S, W, t_end, h0, h_min, h_max, tol, control, weight, i_angle, alph
         ST[2] = h_small
         ST[3] = h_large
         ST[4] = t
-        ST[6] = restarts
         if turn_row < 0:
             if z[i_angle] < alpha_min:
                 alpha_min = z[i_angle]

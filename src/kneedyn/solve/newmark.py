@@ -391,6 +391,20 @@ def _event_value(S, k, z):
     return pair_gap_rate(S, k, z, z)[0]
 
 
+@jit
+def _event_value_now(S, W, k, consistent):
+    """:func:`_event_value` at the trial solution W.z; with ``consistent``, N of a closed pair is
+    the multiplier consistent with W.z and its velocities W.v (:func:`consistent_state`) rather
+    than the trapezoidal rule's own, whose error after one step from a consistent start shifts
+    the lift-off (the adaptive stepper's steps are long)."""
+    if consistent and S.ct_open[k] == 0:
+        zc = W.z.copy()
+        consistent_state(S, zc, W.v.copy(), W.mags, np.empty(S.nq), np.empty(zc.shape[0]), W.v, W.acc, W.Q, W.C, W.cs,
+                         W.force, W.length, W.rate)
+        return zc[S.ct_z[k]]
+    return _event_value(S, k, W.z)
+
+
 #: a piece of a step shorter than this fraction of dt is a Taylor step, x + s v + s^2/2 a, with
 #: the abscissae of its start and consistent multipliers: Newmark's acceleration 4/s^2 (x - x_n) - ... would
 #: carry a round-off of 4 eps |x| / s^2 (4e-3 m/s^2 at s = 1e-7 s), and its O(s^3) error is far
@@ -439,7 +453,7 @@ def _advance_piece(S, W, s, dt):
 
 
 @jit
-def _locate(S, W, k, zs, t0, h, f0, f1, rtol, atol, max_iter, dt):
+def _locate(S, W, k, zs, t0, h, f0, f1, rtol, atol, max_iter, dt, consistent):
     """The time s in (0, h] after t0 where pair ``k``'s event value (:func:`_event_value`) crosses
     zero, by the Illinois variant of regula falsi on the step length: f0 >= 0 at the start, f1 < 0
     at h. Returns (code, s), s on the side not yet crossed (N >= 0 in contact, the gap >= 0 apart);
@@ -462,7 +476,7 @@ def _locate(S, W, k, zs, t0, h, f0, f1, rtol, atol, max_iter, dt):
             code, it, info = _trial(S, W, zs, t0, s, rtol, atol, max_iter, dt)
             if code != 0:
                 return code, info
-            f = _event_value(S, k, W.z)
+            f = _event_value_now(S, W, k, consistent)
             if f > tol:
                 lo = s
                 flo = f
@@ -480,7 +494,7 @@ def _locate(S, W, k, zs, t0, h, f0, f1, rtol, atol, max_iter, dt):
         code, it, info = _trial(S, W, zs, t0, s, rtol, atol, max_iter, dt)
         if code != 0:
             return code, info
-        f = _event_value(S, k, W.z)
+        f = _event_value_now(S, W, k, consistent)
         if f < 0.0:
             hi = s
             fhi = f
@@ -533,17 +547,18 @@ def _restart(S, W, t, EV, nev):
 
 
 @jit
-def first_event(S, W, zs, t0, h, rtol, atol, max_iter, dt):
+def first_event(S, W, zs, t0, h, rtol, atol, max_iter, dt, consistent):
     """The earliest crossing within the step of length ``h`` from t0, whose solution W.z has just
     converged from (W.xn, W.vn, W.an; algebraic unknowns ``zs``), of the rigid-unilateral pairs'
     event values (:func:`_event_value`), located by :func:`_locate`. Returns (code, s, pair):
-    pair -1 when none crossed; W.z is kept; a failed trial's (code, info, -1)."""
+    pair -1 when none crossed; W.z is kept; a failed trial's (code, info, -1). ``consistent``:
+    N by :func:`_event_value_now`'s consistent multiplier (the adaptive stepper)."""
     first = -1
     s_first = h
     for k in range(S.ct_law.shape[0]):
         if S.ct_law[k] != ContactLaw.RIGID_UNILATERAL:
             continue
-        f1 = _event_value(S, k, W.z)
+        f1 = _event_value_now(S, W, k, consistent)
         if S.ct_open[k] == 0:
             if f1 >= -atol[S.ct_z[k]]:
                 continue
@@ -551,7 +566,7 @@ def first_event(S, W, zs, t0, h, rtol, atol, max_iter, dt):
             continue
         f0 = _event_value(S, k, zs)
         zend = W.z.copy()
-        code, s = _locate(S, W, k, zs, t0, h, f0, f1, rtol, atol, max_iter, dt)
+        code, s = _locate(S, W, k, zs, t0, h, f0, f1, rtol, atol, max_iter, dt, consistent)
         W.z[:] = zend
         if code != 0:
             return code, s, -1
@@ -609,7 +624,7 @@ def _contact_events(S, W, zs, t0, t1, fresh, rtol, atol, max_iter, dt, EV, nev):
     for _ in range(EVENTS_PER_STEP):
         if h <= 0.0:
             return 0, 0.0, nev, 0.0, its, work
-        code, s_first, first = first_event(S, W, zs, t0, h, rtol, atol, max_iter, dt)
+        code, s_first, first = first_event(S, W, zs, t0, h, rtol, atol, max_iter, dt, False)
         if code != 0:
             return code, s_first, nev, h, its, work
         if first < 0:
