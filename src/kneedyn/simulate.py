@@ -320,8 +320,8 @@ class RawRun:
         if wdt > OMEGA_DT_LIMIT:
             out["warning"] = (f"the stiffest mode (omega = {best:.4g} rad/s at t = {t_at:.4g} s) has omega dt = {wdt:.3g} > "
                               f"{OMEGA_DT_LIMIT:g}: its period is resolved by {2 * math.pi / wdt:.1f} steps (error about "
-                              f"{100 * wdt * wdt / 12:.2g} %); the results may miss the documented accuracy: reduce dt "
-                              f"below {OMEGA_DT_LIMIT / best:.3g} s.")
+                              f"{100 * wdt * wdt / 12:.2g} %); the results may miss the documented accuracy: reduce "
+                              f"{'max_step' if 'adaptive' in self.settings else 'dt'} below {OMEGA_DT_LIMIT / best:.3g} s.")
         return out
 
     def summary(self) -> dict[str, Any]:
@@ -478,8 +478,9 @@ def _message_adaptive(status: Status, t_last: float, flex_last: float, n_rows: i
     if status == Status.TURNING_POINT:
         return f"The run {base} at t = {t_last:.6f} s, flexion {flex_last:.2f} deg."
     if status == Status.NEWTON_FAILED:
-        return (f"Newton-Raphson did not converge at the shortest step allowed (min_step) near t = {t_fail:.6f} s, "
-                f"largest residual {info:.3g}; the {n_rows} rows before it are kept.")
+        return (f"Newton-Raphson did not converge near t = {t_fail:.6f} s (a step could not be shortened further, "
+                f"or a step to a contact event or the flexion limit failed), largest residual {info:.3g}; the {n_rows} "
+                f"rows before it are kept.")
     if status == Status.CONTACT_TENSION:
         return (f"The contact would have to pull at t = {t_fail:.6f} s (N = {info:.3g} N) and unilateral contact was "
                 f"requested; the {n_rows} rows before it are kept.")
