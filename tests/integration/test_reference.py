@@ -136,3 +136,18 @@ def test_blankevoort_spring_closed_form():
         i = int(s.argmax())
         assert s[i] == pytest.approx(s_max, rel=rel)
         assert t["time"].iloc[i] == pytest.approx(t_star, abs=atol_t)
+
+
+def test_the_reference_table_of_a_compliant_knee_follows_its_integration():
+    """The compliant knee in rect 180 N to its -6 deg limit, on Newmark's rows: the reference's
+    closest points at the output rows start from each integration piece's start. Searched from
+    where the integration had left them, they locked onto a far branch (gaps of 40-160 m, N = 0)
+    for every row up to 0.1 s, while the integration itself was right. Every row's gap is now a
+    penetration below 1 mm, and N agrees with Newmark's to 1 % of its peak (the impacts at a
+    fixed 1e-4 s step: 0.6 %)."""
+    m = kneedyn.load_preset("moeinzadeh1983-compliant")
+    load = kneedyn.RectangularPulse(180.0, 0.05)
+    t = kneedyn.simulate(m, force=load, t_end=0.6, stop_at_turning_point=True).table
+    ref = simulate_reference(m, force=load, t_eval=t["time"].to_numpy()).table
+    assert ref["gap"].abs().max() < 1e-3
+    assert np.abs(t["N"] - ref["N"]).max() <= 0.01 * ref["N"].abs().max()

@@ -422,12 +422,13 @@ def simulate_reference(
         while t0 < hi - 1e-15:
             watch = bool(events) and t0 >= quiet_until - 1e-15
             end = hi if watch or not events else min(hi, quiet_until)
+            start_guess = guess.copy()  # the closest points at the piece's start: its rows' search starts there
             sol = solve_ivp(lambda t, yy: rhs(t, yy)[: yy.shape[0]], (t0, end), y, method=method, rtol=rtol, atol=atol,
                             dense_output=True, events=events if watch else None)
             if sol.status < 0:
                 raise KneedynError(f"the reference integration failed at t = {sol.t[-1]:.6f} s: {sol.message}")
             nfev += sol.nfev
-            pieces.append((t0, sol.t[-1], sol.sol, v_in.copy(), state["args"]))
+            pieces.append((t0, sol.t[-1], sol.sol, v_in.copy(), state["args"], start_guess))
             y = sol.y[:, -1].copy()
             t_next = float(sol.t[-1])
             if sol.status == 1:  # a gap crossed zero: a lift-off or an impact
@@ -447,7 +448,11 @@ def simulate_reference(
     V = np.zeros((n, nq))
     LF, LL, LR, LD = np.zeros((n, nf)), np.zeros((n, nf)), np.zeros((n, nf)), np.zeros((n, nl))
     W = np.zeros(n)
-    for lo, hi, f, vin, args in pieces:  # each piece with its own coordinates; a later piece wins at a shared end
+    for lo, hi, f, vin, args, start_guess in pieces:  # each piece with its own coordinates; a later piece wins at a shared end
+        # the closest-point search follows the rows in time from the piece's start: from where the
+        # integration left it (its end), it can lock onto a far branch of the profiles and follow
+        # it (a compliant knee's table was wrong up to 0.1 s in rect 180 N, its integration right)
+        guess[:] = start_guess
         for k in np.flatnonzero((t_eval >= lo) & (t_eval <= hi)):
             v_in[:] = vin
             yk = f(float(t_eval[k]))
