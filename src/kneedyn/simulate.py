@@ -148,6 +148,7 @@ def simulate(
     tol: float = DEFAULT_TOL,
     output_dt: float | None = None,
     max_step: float | None = None,
+    min_step: float = 1e-9,
     throw: bool = True,
 ) -> Result:
     """Simulate the knee from its starting configuration at rest.
@@ -178,7 +179,8 @@ def simulate(
         default tol keeps the paper's cases within 0.01 deg of flexion and 0.5 % of the peak
         forces of the reference. Fixed steps of dt are the default: the paper's method.
     output_dt : with ``adaptive``, rows on this uniform grid [s] (the steps' cubic Hermite
-        interpolant) instead of at the accepted steps. max_step : the longest adaptive step [s].
+        interpolant) instead of at the accepted steps. max_step, min_step : the longest adaptive
+        step [s], and the shortest (a step that fails there stops the run).
     throw : raise :class:`SimulationFailed` (with ``.result`` holding the rows computed) when the
         run stops for a failure (Newton, non-finite values, contact tension with
         ``unilateral``); with ``False`` the status is only recorded. A contact point leaving its
@@ -197,7 +199,7 @@ def simulate(
     settings = SolverSettings(t_end=t_end, dt=dt, stop_flexion_deg=stop_flexion_deg,
                               stop_at_turning_point=stop_at_turning_point, turning_tolerance_deg=turning_tolerance_deg,
                               unilateral=unilateral, newton=newton, adaptive=adaptive, tol=tol, output_dt=output_dt,
-                              max_step=max_step)
+                              max_step=max_step, min_step=min_step)
     raw = integrate(model, force, moment, loads=loads, settings=settings)
     table = raw.table()
     meta: dict[str, Any] = {

@@ -202,3 +202,18 @@ def test_cli_runs_adaptive_and_refuses_tol_without_it(tmp_path):
     r = CliRunner().invoke(app, ["run", "--tol", "1e-7", "--t-end", "0.1"])
     assert r.exit_code != 0 and "--tol applies to error-controlled steps only" in r.output
     assert "Traceback" not in r.output
+
+
+def test_a_sweep_run_takes_adaptive_steps(paper):
+    """A study's [solver] takes every keyword of simulate: a sweep's run (the worker's own
+    function, no cluster) with adaptive steps gives the adaptive run's summary."""
+    from kneedyn.studies.sweep import RunSpec, evaluate_run
+
+    settings = SolverSettings(t_end=0.3, stop_at_turning_point=True, adaptive=True)
+    rs = RunSpec(paper, {"shape": "rect", "amplitude": 60.0, "duration": 0.05}, ("ligaments.AC.stiffness",),
+                 settings, "knee", ("peak_N", "turning_time"), None)
+    row = evaluate_run(rs, 0, np.array([paper.ligament("AC").stiffness]))
+    assert row["ok"], row["error"]
+    direct = kneedyn.simulate(paper, force=PAPER_CASES["rect 60 N 0.05 s"], t_end=0.3, stop_at_turning_point=True,
+                              adaptive=True).summary()
+    assert row["peak_N"] == direct["peak_N"] and row["turning_time"] == direct["turning_time"]
