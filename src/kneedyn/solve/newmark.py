@@ -613,9 +613,9 @@ def _contact_events(S, W, zs, t0, t1, fresh, rtol, atol, max_iter, dt, EV, nev):
 
     While some pair's event value (N in contact, the gap apart) has crossed zero at the step's
     end, the earliest crossing is located (:func:`first_event`), the step is taken to it, the
-    event applied there (:func:`apply_event`), and the rest of the step is solved. W.qs holds the loads' generalized
-    force at the start (the external work of the pieces), unless ``fresh`` (a step not split by
-    load jumps: it is computed here, at the first event). Returns (code, info, nev, h of the
+    event applied there (:func:`apply_event`), and the rest of the step is solved. W.qs holds
+    the loads' generalized force at the start (the external work of the pieces), unless
+    ``fresh`` (a step not split by load jumps: it is computed here, at the first event). Returns (code, info, nev, h of the
     last piece (0: the step ended on an event), iterations, external work of the earlier pieces).
     """
     its = 0
