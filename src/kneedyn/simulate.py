@@ -473,12 +473,8 @@ def _integrate_adaptive(el: Elements, S: System, settings: SolverSettings, force
 def _message_adaptive(status: Status, t_last: float, flex_last: float, n_rows: int, t_fail: float, info: float,
                       stop_flexion: float | None) -> str:
     base = DESCRIPTION[status]
-    if status == Status.END_TIME:
-        return f"The run {base} at t = {t_last:.6f} s."
-    if status == Status.FLEXION_LIMIT:
-        return f"The run {base} of {stop_flexion:g} deg at t = {t_last:.6f} s."
-    if status == Status.TURNING_POINT:
-        return f"The run {base} at t = {t_last:.6f} s, flexion {flex_last:.2f} deg."
+    if status.completed:
+        return _completed_message(status, f"{t_last:.6f}", flex_last, stop_flexion)
     if status == Status.NEWTON_FAILED:
         return (f"Newton-Raphson did not converge near t = {t_fail:.6f} s (a step could not be shortened further, "
                 f"or a step to a contact event or the flexion limit failed), largest residual {info:.3g}; the {n_rows} "
@@ -544,16 +540,22 @@ def newton_floors(newton: NewtonSettings, S: System, z0: np.ndarray, dt: float) 
     return atol
 
 
+def _completed_message(status: Status, t_text: str, flex_last: float, stop_flexion: float | None) -> str:
+    """The sentence for a run that stopped as asked (the end time, the flexion limit, the turning point)."""
+    base = DESCRIPTION[status]
+    if status == Status.FLEXION_LIMIT:
+        return f"The run {base} of {stop_flexion:g} deg at t = {t_text} s."
+    if status == Status.TURNING_POINT:
+        return f"The run {base} at t = {t_text} s, flexion {flex_last:.2f} deg."
+    return f"The run {base} at t = {t_text} s."
+
+
 def _message(status: Status, t_last: float, flex_last: float, n_rows: int, fail_step: int, dt: float, info: float,
              stop_flexion: float | None) -> str:
     base = DESCRIPTION[status]
     d = max(4, math.ceil(-math.log10(dt) - 1e-9))  # enough digits to locate the step
-    if status == Status.END_TIME:
-        return f"The run {base} at t = {t_last:.{d}f} s."
-    if status == Status.FLEXION_LIMIT:
-        return f"The run {base} of {stop_flexion:g} deg at t = {t_last:.{d}f} s."
-    if status == Status.TURNING_POINT:
-        return f"The run {base} at t = {t_last:.{d}f} s, flexion {flex_last:.2f} deg."
+    if status.completed:
+        return _completed_message(status, f"{t_last:.{d}f}", flex_last, stop_flexion)
     t_fail = fail_step * dt
     if status == Status.NEWTON_FAILED:
         return (f"Newton-Raphson did not converge at step {fail_step} (t = {t_fail:.{d}f} s), "

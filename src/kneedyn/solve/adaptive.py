@@ -34,7 +34,7 @@ from ..model.assembly import (borrowed, borrowed_array, check_contacts, element_
 from ..model.contact import ContactLaw, impact_impulse
 from .newmark import (_CHATTER, _FDOM, _FLEX, _MULT, _PDOM, _TDOM, _TENSION, _TRDOM, _TURN, EVENTS_PER_STEP, Work,
                       _advance_piece, _borrowed_work, _step_work, _trial, apply_event, consistent_state, first_event,
-                      initial_state, newton_solve)
+                      illinois_point, illinois_update, initial_state, newton_solve)
 from .status import Status
 
 _END = int(Status.END_TIME)
@@ -190,9 +190,7 @@ def _land_on_angle(S, W, zs, t0, h, target, i_angle, rtol, floors, max_iter):
     for _ in range(60):
         if fhi == 0.0 or hi - lo <= 1e-12 * h:
             break
-        s = hi - fhi * (hi - lo) / (fhi - flo)
-        if not (s > lo and s < hi):
-            s = 0.5 * (lo + hi)
+        s = illinois_point(lo, flo, hi, fhi)
         code, it, info = _trial(S, W, zs, t0, s, rtol, floors, max_iter, h)
         its += it
         if code != 0:
@@ -200,18 +198,7 @@ def _land_on_angle(S, W, zs, t0, h, target, i_angle, rtol, floors, max_iter):
         f = W.z[i_angle] - target
         if abs(f) <= 1e-13:
             return 0, s, its, 0.0
-        if f < 0.0:
-            hi = s
-            fhi = f
-            if side == -1:
-                flo *= 0.5
-            side = -1
-        else:
-            lo = s
-            flo = f
-            if side == 1:
-                fhi *= 0.5
-            side = 1
+        lo, flo, hi, fhi, side = illinois_update(lo, flo, hi, fhi, side, s, f)
     s = hi  # the side at or past the limit: the run stops on it
     code, it, info = _trial(S, W, zs, t0, s, rtol, floors, max_iter, h)
     return code, s, its + it, info

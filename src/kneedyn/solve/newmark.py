@@ -452,6 +452,36 @@ def _advance_piece(S, W, s, dt):
         W.vn[i] += s * W.an[i]
 
 
+@jit_inline
+def illinois_point(lo, flo, hi, fhi):
+    """The next trial of the Illinois variant of regula falsi on the bracket (lo, hi), whose
+    values flo >= 0 > fhi: the secant's root, or the midpoint should it fall outside."""
+    s = hi - fhi * (hi - lo) / (fhi - flo)
+    if not (s > lo and s < hi):
+        s = 0.5 * (lo + hi)
+    return s
+
+
+@jit_inline
+def illinois_update(lo, flo, hi, fhi, side, s, f):
+    """The bracket after the value f at s (f < 0 replaces hi, else lo); the end kept twice in a
+    row has its value halved (Illinois), which keeps the convergence superlinear. Returns (lo,
+    flo, hi, fhi, side)."""
+    if f < 0.0:
+        hi = s
+        fhi = f
+        if side == -1:
+            flo *= 0.5
+        side = -1
+    else:
+        lo = s
+        flo = f
+        if side == 1:
+            fhi *= 0.5
+        side = 1
+    return lo, flo, hi, fhi, side
+
+
 @jit
 def _locate(S, W, k, zs, t0, h, f0, f1, rtol, atol, max_iter, dt, consistent):
     """The time s in (0, h] after t0 where pair ``k``'s event value (:func:`_event_value`) crosses
@@ -488,27 +518,14 @@ def _locate(S, W, k, zs, t0, h, f0, f1, rtol, atol, max_iter, dt, consistent):
         if not found:
             return 0, 0.0
     for _ in range(80):
-        s = hi - fhi * (hi - lo) / (fhi - flo)
-        if not (s > lo and s < hi):
-            s = 0.5 * (lo + hi)
+        s = illinois_point(lo, flo, hi, fhi)
         code, it, info = _trial(S, W, zs, t0, s, rtol, atol, max_iter, dt)
         if code != 0:
             return code, info
         f = _event_value_now(S, W, k, consistent)
-        if f < 0.0:
-            hi = s
-            fhi = f
-            if side == -1:
-                flo *= 0.5
-            side = -1
-        else:
-            lo = s
-            flo = f
-            if side == 1:
-                fhi *= 0.5
-            side = 1
-            if f <= tol:
-                break
+        lo, flo, hi, fhi, side = illinois_update(lo, flo, hi, fhi, side, s, f)
+        if 0.0 <= f <= tol:
+            break
         if hi - lo <= 1e-12 * dt:
             break
     return 0, lo
