@@ -16,7 +16,7 @@ from kneedyn.solve.adaptive import DEFAULT_TOL
 from kneedyn.solve.reference import simulate_reference
 from kneedyn.studies.verify import energy_accounted
 
-from .test_unilateral import T_OFF, T_ON, bouncing_body, closed_form_impacts
+from .test_unilateral import T_OFF, assert_bounces, bouncing_body, closed_form_impacts
 
 PAPER_CASES = {
     "rect 60 N 0.05 s": kneedyn.RectangularPulse(60.0, 0.05),
@@ -132,13 +132,8 @@ def test_a_bouncing_body_s_impacts_are_located_exactly(e):
     t_end = round(expected[-1][0] + 0.02, 4)
     raw = integrate_elements(bouncing_body(e), settings=SolverSettings(t_end=t_end, dt=1e-4, stop_flexion_deg=None,
                                                                        adaptive=True))
-    assert raw.status == kneedyn.Status.END_TIME, raw.message
-    ev = raw.event_list()
-    assert [x["kind"] for x in ev] == ["lift-off"] + ["impact-rebound"] * (len(expected) - 1) + ["impact-contact"]
-    assert abs(ev[0]["time_s"] - T_ON) <= 1e-9
-    for got, (t, v) in zip(ev[1:], expected):
-        assert abs(got["time_s"] - t) <= 1e-9
-        assert got["approach_m_per_s"] == pytest.approx(v, rel=1e-8, abs=1e-9)
+    assert_bounces(raw, expected, approach_rel=1e-8)
+    for got in raw.event_list()[1:]:
         rows = np.flatnonzero(raw.time == got["time_s"])
         assert rows.size == 2  # before and after the impulse
         assert raw.V[rows[0], 1] != raw.V[rows[1], 1]

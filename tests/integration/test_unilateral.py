@@ -50,6 +50,19 @@ def closed_form_impacts(e: float):
     return out
 
 
+def assert_bounces(raw, expected, approach_rel: float) -> None:
+    """The run ended at its end time with the closed form's events: the lift-off at the push's
+    start and each impact to 1e-9 s, the approach speeds to ``approach_rel`` (1e-9 m/s for the
+    slow last bounces)."""
+    assert raw.status == kneedyn.Status.END_TIME, raw.message
+    ev = raw.event_list()
+    assert [x["kind"] for x in ev] == ["lift-off"] + ["impact-rebound"] * (len(expected) - 1) + ["impact-contact"]
+    assert abs(ev[0]["time_s"] - T_ON) <= 1e-9
+    for got, (t, v) in zip(ev[1:], expected):
+        assert abs(got["time_s"] - t) <= 1e-9
+        assert got["approach_m_per_s"] == pytest.approx(v, rel=approach_rel, abs=1e-9)
+
+
 @pytest.mark.parametrize("e", [0.0, 0.6])
 def test_a_bouncing_body_follows_the_closed_form(e):
     """Lift-off at the push's start, flight, impacts: each event's time to 1e-9 s and its approach
@@ -58,13 +71,8 @@ def test_a_bouncing_body_follows_the_closed_form(e):
     expected = closed_form_impacts(e)
     t_end = round(expected[-1][0] + 0.02, 4)
     raw = integrate_elements(bouncing_body(e), settings=SolverSettings(t_end=t_end, dt=1e-4, stop_flexion_deg=None))
-    assert raw.status == kneedyn.Status.END_TIME, raw.message
-    ev = raw.event_list()
-    assert [x["kind"] for x in ev] == ["lift-off"] + ["impact-rebound"] * (len(expected) - 1) + ["impact-contact"]
-    assert abs(ev[0]["time_s"] - T_ON) <= 1e-9
-    for got, (t, v) in zip(ev[1:], expected):
-        assert abs(got["time_s"] - t) <= 1e-9
-        assert got["approach_m_per_s"] == pytest.approx(v, rel=1e-9, abs=1e-9)
+    assert_bounces(raw, expected, approach_rel=1e-9)
+    for got, (_, v) in zip(raw.event_list()[1:], expected):
         e_eff = e if got["kind"] == "impact-rebound" else 0.0
         assert got["impulse_N_s"] == pytest.approx((1 + e_eff) * MASS * v, rel=1e-9, abs=1e-9)
         assert got["dissipated_J"] == pytest.approx(0.5 * (1 - e_eff**2) * MASS * v * v, rel=1e-9)

@@ -32,9 +32,9 @@ from ..model.assembly import (borrowed, borrowed_array, check_contacts, element_
                               load_magnitude_limits, load_magnitudes, next_load_jump, pair_constrained, pair_gap_rate,
                               pair_normal_arm, update_contact_memory)
 from ..model.contact import ContactLaw, impact_impulse
-from .newmark import (_CHATTER, _FDOM, _FLEX, _MULT, _PDOM, _TDOM, _TENSION, _TRDOM, _TURN, EVENTS_PER_STEP, Work,
+from .newmark import (_CHATTER, _FDOM, _FLEX, _MULT, _PDOM, _TDOM, _TENSION, _TRDOM, _TURN, EVENTS_PER_STEP,
                       _advance_piece, _borrowed_work, _step_work, _trial, apply_event, consistent_state, first_event,
-                      illinois_point, illinois_update, initial_state, newton_solve)
+                      illinois_point, illinois_update, initial_state, new_work, newton_solve)
 from .status import Status
 
 _END = int(Status.END_TIME)
@@ -68,15 +68,7 @@ def adaptive_run(S, z0, t_end, h0, h_min, h_max, tol, control, weight, i_angle, 
     ``(status, last_row, info, turning_row, number of events)``; status :data:`FULL` when the
     rows ran out.
     """
-    n = z0.shape[0]
-    nq = S.nq
-    nf = LF.shape[1]
-    nl = LD.shape[1]
-    W = Work(z0.copy(), np.zeros(n), np.zeros((n, n)), np.zeros(n), np.zeros(nq), np.zeros(nq), np.zeros(nq),
-             np.zeros((n, nq)), np.zeros((nq // 3, 2)), np.zeros(nf), np.zeros(nf), np.zeros(nf), np.zeros(nq), np.zeros(nq),
-             np.zeros(nq), np.zeros(nq), np.zeros(nq), np.zeros(nl), np.zeros(nl), np.zeros(nl), np.zeros(nq), np.zeros(nq),
-             np.zeros(nq), np.zeros(n))
-    S.ct_open[:] = 0  # every pair starts in contact
+    W = new_work(S, z0, LF.shape[1], LD.shape[1])
     return _adaptive(S, W, t_end, h0, h_min, h_max, tol, control, weight, i_angle, alpha_stop, stop_turning, turn_tol, unilateral,
                      rtol, atol, max_iter, T, Z, V, A, LF, LL, LR, IT, LD, WE, EV, ST)
 

@@ -715,6 +715,19 @@ def _borrowed_work(W):
 
 
 @jit
+def new_work(S, z0, nf, nl):
+    """A run's work space (:class:`Work`), from the state z0, for ``nf`` force elements and ``nl``
+    body loads; every pair starts in contact (``S.ct_open`` reset)."""
+    n = z0.shape[0]
+    nq = S.nq
+    S.ct_open[:] = 0
+    return Work(z0.copy(), np.zeros(n), np.zeros((n, n)), np.zeros(n), np.zeros(nq), np.zeros(nq), np.zeros(nq),
+                np.zeros((n, nq)), np.zeros((nq // 3, 2)), np.zeros(nf), np.zeros(nf), np.zeros(nf), np.zeros(nq),
+                np.zeros(nq), np.zeros(nq), np.zeros(nq), np.zeros(nq), np.zeros(nl), np.zeros(nl), np.zeros(nl),
+                np.zeros(nq), np.zeros(nq), np.zeros(nq), np.zeros(n))
+
+
+@jit
 def newmark_run(S, z0, dt, nsteps, i_angle, alpha_stop, stop_turning, turn_tol, unilateral, rtol, atol, max_iter,
                 Z, V, A, LF, LL, LR, IT, LD, WE, EV):
     """Integrate from the state z0 at rest for ``nsteps`` steps of ``dt`` [s].
@@ -731,15 +744,7 @@ def newmark_run(S, z0, dt, nsteps, i_angle, alpha_stop, stop_turning, turn_tol, 
     hysteresis keeps the fast anterior-posterior rocking that rides on the extension from being
     taken for the reversal. ``turning_row`` is -1 when none was confirmed.
     """
-    n = z0.shape[0]
-    nq = S.nq
-    nf = LF.shape[1]
-    nl = LD.shape[1]
-    W = Work(z0.copy(), np.zeros(n), np.zeros((n, n)), np.zeros(n), np.zeros(nq), np.zeros(nq), np.zeros(nq),
-             np.zeros((n, nq)), np.zeros((nq // 3, 2)), np.zeros(nf), np.zeros(nf), np.zeros(nf), np.zeros(nq), np.zeros(nq),
-             np.zeros(nq), np.zeros(nq), np.zeros(nq), np.zeros(nl), np.zeros(nl), np.zeros(nl), np.zeros(nq), np.zeros(nq),
-             np.zeros(nq), np.zeros(n))
-    S.ct_open[:] = 0  # every pair starts in contact
+    W = new_work(S, z0, LF.shape[1], LD.shape[1])
     out = _run(S, W, dt, nsteps, i_angle, alpha_stop, stop_turning, turn_tol, unilateral, rtol, atol, max_iter,
                Z, V, A, LF, LL, LR, IT, LD, WE, EV)
     return out
