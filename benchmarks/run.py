@@ -39,6 +39,14 @@ from kneedyn.simulate import SolverSettings, integrate
 from kneedyn.solve.reference import simulate_reference
 from kneedyn.studies.sweep import read_runs
 
+
+def read_runs_part(path: Path):
+    """One part file's run ids."""
+    import pandas as pd
+
+    return pd.read_parquet(path, columns=["run_id"])
+
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -127,21 +135,24 @@ def main() -> None:
         args.json.write_text(json.dumps(figures, indent=2))
 
 
-def study_kernel_ms(text: str, sample: int = 200) -> float:
-    """The mean single-run kernel time [ms] of the study's own runs (a sample of its design),
-    one after the other in this process: the work a sweep has to do, without any overhead."""
+def study_kernel_ms(text: str, sample: int = 200, passes: int = 3) -> float:
+    """The single-run kernel time [ms] of the study's own runs (a sample of its design), one
+    after the other in this process: the work a sweep has to do, without any overhead. The
+    median of ``passes`` passes' means (this machine's speed drifts by 10-30 % from minute to
+    minute)."""
     from kneedyn.studies.parameters import with_value
     from kneedyn.studies.study import Study, pulse_from
 
     study = Study.from_dict(tomllib.loads(text))
     rows = np.linspace(0, study.n_runs - 1, min(sample, study.n_runs)).astype(int)
-    walls = []
+    runs = []
     for i in rows:
         model, load = study.model, dict(study.load)
         for path, v in zip(study.names, study.design[i]):
             model, load = with_value(model, load, path, v)
-        walls.append(integrate(model, pulse_from(load), settings=study.spec.solver).wall)
-    return float(np.mean(walls)) * 1e3
+        runs.append((model, pulse_from(load)))
+    means = [np.mean([integrate(m, f, settings=study.spec.solver).wall for m, f in runs]) for _ in range(passes)]
+    return float(np.median(means)) * 1e3
 
 
 def sweep_figures(n_runs_asked: int, mode: str, workers: int) -> dict:
@@ -162,6 +173,7 @@ def sweep_figures(n_runs_asked: int, mode: str, workers: int) -> dict:
         if mode == "processes":
             cmd.append("--processes")
         t = time.perf_counter()
+        t_epoch = time.time()
         proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         ps = psutil.Process(proc.pid)
         peak = 0.0
@@ -173,17 +185,26 @@ def sweep_figures(n_runs_asked: int, mode: str, workers: int) -> dict:
             time.sleep(0.2)
         wall = time.perf_counter() - t
         runs = read_runs(out)
+        # the steady state: from the first part written to the last (start-up and the first
+        # chunks excluded), the runs of every part but the first
+        parts = sorted((p.stat().st_mtime, len(read_runs_part(p))) for p in (out / "runs").glob("part-*.parquet"))
     n_runs = len(runs)
     efficiency = n_runs * kernel_ms * 1e-3 / (wall * workers)
+    t_first = parts[0][0] - t_epoch
+    steady_runs = sum(n for _, n in parts[1:])
+    steady_wall = parts[-1][0] - parts[0][0]
+    steady = steady_runs * kernel_ms * 1e-3 / (steady_wall * workers) if steady_wall > 0 else float("nan")
     fig = {
         "sweep_mode": mode, "sweep_runs": n_runs, "sweep_failed": int((~runs["ok"]).sum()) if n_runs else None,
         "sweep_workers": workers, "sweep_wall_s": wall, "sweep_runs_per_s": n_runs / wall,
         "sweep_ms_per_run_wall": wall / max(n_runs, 1) * 1e3, "study_kernel_ms_per_run": kernel_ms,
         "sweep_efficiency": efficiency, "client_peak_rss_mb": peak, "sweep_exit_code": proc.returncode,
+        "first_part_s": t_first, "steady_efficiency": steady,
     }
     print(f"sweep (kneedyn sweep, {workers} worker {mode}): {n_runs} runs, {fig['sweep_failed']} failed, "
           f"{wall:.2f} s wall including start-up: {n_runs / wall:.1f} runs/s; the study's kernel {kernel_ms:.2f} ms per run: "
           f"efficiency {efficiency:.2f} (runs x kernel time / (wall x workers))")
+    print(f"  first part written {t_first:.2f} s after the start; from it to the last part: efficiency {steady:.2f}")
     print(f"  client peak resident memory {peak:.0f} MB (summaries kept; no series written)")
     return fig
 

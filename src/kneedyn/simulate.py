@@ -344,6 +344,13 @@ class RawRun:
 def integrate(model: KneeModel, force: Load | None = None, moment: Load | None = None, *,
               loads: Sequence[BodyLoad] = (), settings: SolverSettings = SolverSettings()) -> RawRun:
     """Run the compiled stepper; :func:`simulate` turns this into a :class:`Result`."""
+    return integrate_elements(model_elements(model, force, moment, loads), settings=settings)
+
+
+def model_elements(model: KneeModel, force: Load | None = None, moment: Load | None = None,
+                   loads: Sequence[BodyLoad] = ()) -> Elements:
+    """The element tables of ``model`` under the paper's ``force`` and ``moment`` and ``loads``
+    (what :func:`integrate` runs), with its checks of the arguments."""
     if not isinstance(model, KneeModel):
         raise InputError("model", f"expected a kneedyn.KneeModel (e.g. kneedyn.load_preset(\"moeinzadeh1983\")), got {type(model).__name__}.")
     force = force if force is not None else ZeroLoad()
@@ -355,15 +362,13 @@ def integrate(model: KneeModel, force: Load | None = None, moment: Load | None =
     for k, ld in enumerate(loads):
         if not isinstance(ld, BodyLoad):
             raise InputError(f"loads.{k}", f"expected a kneedyn.BodyLoad, got {type(ld).__name__}.")
-    el = model.elements((paper_force(force), paper_moment(moment), *loads))
-    return integrate_elements(el, settings=settings)
+    return model.elements((paper_force(force), paper_moment(moment), *loads))
 
 
-def integrate_elements(el: Elements, *, settings: SolverSettings = SolverSettings()) -> RawRun:
-    """Run the compiled stepper on any element tables (body 0's angle is the flexion angle).
-
-    The paper's force and moment are the loads named ``F_ext`` and ``M_ext`` (no load if absent).
-    """
+def prepare(el: Elements, settings: SolverSettings) -> tuple[System, np.ndarray, np.ndarray]:
+    """What the compiled steppers take for a run of ``el``: its compiled tables, its start
+    vector and its Newton floors (:func:`newton_floors`), after the checks of the run's settings
+    against its model."""
     names = [ld.name for ld in el.loads]
     if len(set(names)) != len(names):
         raise InputError("loads", f"load names must be unique (F_ext and M_ext are the paper's force and moment), got {names}.")
@@ -371,14 +376,28 @@ def integrate_elements(el: Elements, *, settings: SolverSettings = SolverSetting
     if settings.stop_flexion_deg is not None and settings.stop_flexion_deg >= flex0:
         raise InputError("stop_flexion", f"the flexion limit {settings.stop_flexion_deg:g} deg is not below the starting "
                          f"flexion {flex0:.2f} deg: the run would stop at once (the limit ends an extension).")
+    S = build_system(el)
+    z0 = el.start_vector()
+    return S, z0, newton_floors(settings.newton, S, z0, settings.dt)
+
+
+def alpha_stop(settings: SolverSettings) -> float:
+    """The tibial angle [rad] of the flexion limit (-inf: none)."""
+    return math.pi + math.radians(settings.stop_flexion_deg) if settings.stop_flexion_deg is not None else -np.inf
+
+
+def integrate_elements(el: Elements, *, settings: SolverSettings = SolverSettings()) -> RawRun:
+    """Run the compiled stepper on any element tables (body 0's angle is the flexion angle).
+
+    The paper's force and moment are the loads named ``F_ext`` and ``M_ext`` (no load if absent).
+    """
+    S, z0, atol = prepare(el, settings)
     by_name = {ld.name: ld.history for ld in el.loads}
     force, moment = by_name.get("F_ext", ZeroLoad()), by_name.get("M_ext", ZeroLoad())
-    S = build_system(el)
     if settings.adaptive:
-        return _integrate_adaptive(el, S, settings, force, moment)
+        return _integrate_adaptive(el, S, z0, atol, settings, force, moment)
     nsteps, dt, newton = settings.steps, settings.dt, settings.newton
     n, nq, nf, nl = S.kind.shape[0], S.nq, len(el.forces), len(el.loads)
-    z0 = el.start_vector()
     Z = np.zeros((nsteps + 1, n))
     V = np.zeros((nsteps + 1, nq))
     A = np.zeros((nsteps + 1, nq))
@@ -390,12 +409,11 @@ def integrate_elements(el: Elements, *, settings: SolverSettings = SolverSetting
     WE = np.zeros(nsteps + 1)
     EV = np.zeros((EVENT_CAPACITY if S.has_unilateral else 0, len(EVENT_FIELDS)))
     stop_flexion_deg = settings.stop_flexion_deg
-    alpha_stop = math.pi + math.radians(stop_flexion_deg) if stop_flexion_deg is not None else -np.inf
     t_wall = time.perf_counter()
     code, last, fail_step, info, turn_row, nev = newmark_run(
-        S, z0, float(dt), nsteps, 2, alpha_stop, bool(settings.stop_at_turning_point),
+        S, z0, float(dt), nsteps, 2, alpha_stop(settings), bool(settings.stop_at_turning_point),
         math.radians(settings.turning_tolerance_deg), bool(settings.unilateral),
-        float(newton.rtol), newton_floors(newton, S, z0, dt), int(newton.max_iter), Z, V, A, LF, LL, LR, IT, LD, WE, EV,
+        float(newton.rtol), atol, int(newton.max_iter), Z, V, A, LF, LL, LR, IT, LD, WE, EV,
     )
     wall = time.perf_counter() - t_wall
     status = Status(code)
@@ -412,15 +430,47 @@ def integrate_elements(el: Elements, *, settings: SolverSettings = SolverSetting
                   EV[: min(nev, EV.shape[0])].copy())
 
 
-def _integrate_adaptive(el: Elements, S: System, settings: SolverSettings, force: Load, moment: Load) -> RawRun:
+def integrate_batch(runs: Sequence[tuple[System, np.ndarray, np.ndarray]], settings: SolverSettings) -> np.ndarray | None:
+    """Runs of one model structure, each ``(S, z0, atol)`` from :func:`prepare`, with the fixed
+    stepper in one compiled call (:func:`kneedyn.solve.batch.newmark_batch`).
+
+    Returns (runs, :data:`~kneedyn.solve.batch.HEAD` + summary) floats: each run's status code,
+    last row, failing step, info, turning row, events, turning time and flexion, then its
+    :func:`~kneedyn.solve.summary.summary_vector`; the same values as one :func:`integrate_elements`
+    per run. None when the runs' tables differ in shape (models of other structures: run them one by one).
+    """
+    from .model.assembly import stack_systems
+    from .solve.batch import HEAD, newmark_batch
+    from .solve.summary import summary_width
+
+    if settings.adaptive:
+        raise ValueError("integrate_batch runs the fixed-step stepper; adaptive runs go through integrate_elements")
+    S0 = runs[0][0]
+    B = stack_systems([S for S, _, _ in runs])
+    if B is None:
+        return None
+    n, nq, nf, nl = S0.kind.shape[0], S0.nq, S0.fe_law.shape[0], S0.ld_kind.shape[0]
+    Z0 = np.array([z0 for _, z0, _ in runs])
+    ATOL = np.array([atol for _, _, atol in runs])
+    nsteps, dt, newton = settings.steps, settings.dt, settings.newton
+    m = nsteps + 1
+    OUT = np.zeros((len(runs), len(HEAD) + summary_width(nf)))
+    newmark_batch(B, Z0, ATOL, float(dt), nsteps, 2, alpha_stop(settings), bool(settings.stop_at_turning_point),
+                  math.radians(settings.turning_tolerance_deg), bool(settings.unilateral), float(newton.rtol),
+                  int(newton.max_iter), (np.arange(m) * dt).reshape(m, 1), np.zeros((m, 1)), np.zeros((m, n)),
+                  np.zeros((m, nq)), np.zeros((m, nq)), np.zeros((m, nf)), np.zeros((m, nf)), np.zeros((m, nf)),
+                  np.zeros(m, dtype=np.int64), np.zeros((m, nl)), np.zeros(m),
+                  np.zeros((EVENT_CAPACITY if S0.has_unilateral else 0, len(EVENT_FIELDS))), OUT)
+    return OUT
+
+
+def _integrate_adaptive(el: Elements, S: System, z0: np.ndarray, atol: np.ndarray, settings: SolverSettings, force: Load,
+                        moment: Load) -> RawRun:
     """:func:`integrate_elements` with error-controlled steps (:func:`kneedyn.solve.adaptive.adaptive_run`)."""
     newton, h0 = settings.newton, settings.dt
     n, nq, nf, nl = S.kind.shape[0], S.nq, len(el.forces), len(el.loads)
-    z0 = el.start_vector()
     stop_flexion_deg = settings.stop_flexion_deg
-    alpha_stop = math.pi + math.radians(stop_flexion_deg) if stop_flexion_deg is not None else -np.inf
     h_max = settings.t_end if settings.max_step is None else min(settings.max_step, settings.t_end)
-    atol = newton_floors(newton, S, z0, h0)
     rows = max(1024, int(4 * settings.t_end / h0))  # enough for most runs; doubled and rerun when not
     t_wall = time.perf_counter()
     while True:
@@ -432,7 +482,7 @@ def _integrate_adaptive(el: Elements, S: System, settings: SolverSettings, force
         code, last, info, turn_row, nev = adaptive_run(
             S, z0, float(settings.t_end), float(h0), float(settings.min_step), float(h_max), float(settings.tol),
             np.array(CONTROL, dtype=np.float64), np.ones(nq), 2,
-            alpha_stop, bool(settings.stop_at_turning_point), math.radians(settings.turning_tolerance_deg),
+            alpha_stop(settings), bool(settings.stop_at_turning_point), math.radians(settings.turning_tolerance_deg),
             bool(settings.unilateral), float(newton.rtol), atol, int(newton.max_iter),
             T, Z, V, A, LF, LL, LR, IT, LD, WE, EV, ST)
         if code != FULL:

@@ -280,6 +280,37 @@ def build_system(el: Elements) -> System:
     )
 
 
+def stack_systems(systems: list[System]) -> System | None:
+    """Systems of one structure as one: every table gains a leading run axis, and the flags
+    become (runs,) int64 arrays; :func:`system_row` takes run ``r`` back out in compiled code.
+    None when the tables' shapes differ (another structure)."""
+    S0 = systems[0]
+    if any(S.nq != S0.nq for S in systems):
+        return None
+    fields = {}
+    for name in System._fields[1:]:
+        first = getattr(S0, name)
+        if isinstance(first, np.ndarray):
+            if any(getattr(S, name).shape != first.shape for S in systems):
+                return None
+            fields[name] = np.stack([getattr(S, name) for S in systems])
+        else:
+            fields[name] = np.array([getattr(S, name) for S in systems], dtype=np.int64)
+    return System(nq=S0.nq, **fields)
+
+
+@jit_inline
+def system_row(B, r):
+    """Run ``r`` of a :func:`stack_systems` batch: views of its tables, its flags as bools."""
+    return System(
+        B.nq, B.mass[r], B.kind[r], B.prof_c[r], B.prof_n[r], B.prof_dom[r], B.prof_frame[r],
+        B.ct_law[r], B.ct_prof[r], B.ct_body[r], B.ct_par[r], B.ct_z[r], B.ct_framed[r], B.ct_mem[r], B.ct_open[r],
+        B.fe_law[r], B.fe_body[r], B.fe_pt[r], B.fe_par[r], B.fe_l0[r],
+        B.ld_kind[r], B.ld_body[r], B.ld_geom[r], B.ld_shape[r], B.ld_par[r], B.ld_tt[r], B.ld_tv[r], B.ld_toff[r],
+        B.grav[r], B.has_gravity[r] != 0, B.has_rate[r] != 0, B.has_unilateral[r] != 0,
+    )
+
+
 # ---------------------------------------------------------------- borrowed tables
 
 

@@ -18,6 +18,7 @@ from ..model.contact import ContactLaw
 from ..model.patella import PATELLA_COLUMNS, patella_outputs
 from .newmark import IMPACT_CONTACT, LIFT_OFF
 from .status import Status
+from .summary import TAIL, column, summary_vector, summary_width
 
 METADATA_KEY = "kneedyn"
 
@@ -416,22 +417,26 @@ def summarize(time: np.ndarray, flexion: np.ndarray, nforce: np.ndarray, ligamen
     ``turning_flexion`` [deg] (None without a turning point); ``reached_hyperextension`` (the run
     stopped at the flexion limit); ``contact_tension`` (N < 0 occurred); ``status``.
     """
+    names = list(ligament_forces)
+    rows = len(time)
+    lf = np.column_stack([ligament_forces[k] for k in names]) if names else np.zeros((rows, 0))
+    v = np.empty(summary_width(len(names)))
+    summary_vector(column(time), column(flexion), column(nforce), 0, np.ascontiguousarray(lf, dtype=np.float64), rows, v)
+    return summary_dict(names, v, status, turning)
+
+
+def summary_dict(names: list[str], v: np.ndarray, status: str, turning: dict[str, float] | None) -> dict[str, Any]:
+    """:func:`summarize`'s record from a :func:`~kneedyn.solve.summary.summary_vector` ``v`` of the
+    force elements ``names``, the run's ``status`` name and its turning point (None: none)."""
     out: dict[str, Any] = {}
-    for name, col in ligament_forces.items():
-        k = int(col.argmax())
-        out[f"peak_F_{name}"] = float(col[k])
-        out[f"t_peak_F_{name}"] = float(time[k])
-    k = int(nforce.argmax())
-    out["peak_N"] = float(nforce[k])
-    out["t_peak_N"] = float(time[k])
-    out["min_N"] = float(nforce.min())
-    out["end_time"] = float(time[-1])
-    out["end_flexion"] = float(flexion[-1])
-    out["min_flexion"] = float(flexion.min())
+    for k, name in enumerate(names):
+        out[f"peak_F_{name}"] = float(v[2 * k])
+        out[f"t_peak_F_{name}"] = float(v[2 * k + 1])
+    out.update(zip(TAIL, (float(x) for x in v[2 * len(names):])))
     out["turning_time"] = turning["time"] if turning else None
     out["turning_flexion"] = turning["flexion"] if turning else None
     out["reached_hyperextension"] = status == "FLEXION_LIMIT"
-    out["contact_tension"] = bool(nforce.min() < 0.0)
+    out["contact_tension"] = bool(out["min_N"] < 0.0)
     out["status"] = status
     return out
 

@@ -56,12 +56,17 @@ class RunSpec:
     series_dir: str | None
 
 
+def _row(rs: RunSpec, run_id: int, values: np.ndarray) -> dict[str, Any]:
+    """A row's head: the run's id and its parameter values."""
+    return {"run_id": int(run_id), **{n: float(v) for n, v in zip(rs.names, values)}}
+
+
 def evaluate_run(rs: RunSpec, run_id: int, values: np.ndarray) -> dict[str, Any]:
     """One run's row; failures become a row with ``ok = False`` and the reason."""
     from ..simulate import integrate, simulate
     from .parameters import with_values
 
-    row: dict[str, Any] = {"run_id": int(run_id), **{n: float(v) for n, v in zip(rs.names, values)}}
+    row = _row(rs, run_id, values)
     if rs.evaluator == "ishigami":
         from SALib.test_functions import Ishigami
 
@@ -88,9 +93,59 @@ def evaluate_run(rs: RunSpec, run_id: int, values: np.ndarray) -> dict[str, Any]
     return row
 
 
+def batched(rs: RunSpec) -> bool:
+    """Whether a chunk's runs go through one compiled call (:func:`batch_rows`): the model's
+    fixed-step runs, summaries kept, no series written, no patella (whose outputs a raw run adds)."""
+    return (rs.evaluator == "knee" and rs.series_dir is None and not rs.solver.adaptive and rs.model is not None
+            and rs.model.patella is None)
+
+
+def batch_rows(rs: RunSpec, run_ids: np.ndarray, values: np.ndarray) -> list[dict[str, Any]]:
+    """:func:`evaluate_run`'s rows for a chunk, its runs integrated and summarized in one compiled
+    call (:func:`kneedyn.simulate.integrate_batch`): the same values, without the Python around
+    every run. A run that cannot be set up, or fails, is evaluated alone for its message."""
+    from ..simulate import integrate_batch, model_elements, prepare
+    from ..solve.batch import HEAD
+    from ..solve.result import summary_dict
+    from .parameters import with_values
+
+    rows: list[dict[str, Any] | None] = [None] * len(run_ids)
+    prepared, where, names = [], [], []
+    for j, (i, v) in enumerate(zip(run_ids, values)):
+        try:
+            model, load = with_values(rs.model, rs.load, rs.names, v)
+            el = model_elements(model, **drive_keywords(model, load))
+            prepared.append(prepare(el, rs.solver))
+        except KneedynError:
+            rows[j] = evaluate_run(rs, int(i), v)
+            continue
+        where.append(j)
+        names = [f.name for f in el.forces]
+    out = integrate_batch(prepared, rs.solver) if prepared else None
+    if out is None:  # another structure in the chunk (or none left): one by one
+        for j in where:
+            rows[j] = evaluate_run(rs, int(run_ids[j]), values[j])
+    else:
+        for j, o in zip(where, out):
+            status = Status(int(o[0]))
+            if status.is_error:
+                rows[j] = evaluate_run(rs, int(run_ids[j]), values[j])
+                continue
+            turning = {"time": float(o[6]), "flexion": float(o[7])} if o[4] >= 0 else None
+            summ = summary_dict(names, o[len(HEAD):], status.name, turning)
+            row = _row(rs, run_ids[j], values[j])
+            row.update({k: summ.get(k) for k in rs.outputs})
+            row.update(status=status.name, ok=True, error="")
+            rows[j] = row
+    return rows
+
+
 def run_chunk(rs: RunSpec, run_ids: np.ndarray, values: np.ndarray) -> pd.DataFrame:
     """Evaluate a chunk of runs (a Dask task)."""
-    rows = [evaluate_run(rs, int(i), v) for i, v in zip(run_ids, values)]
+    if batched(rs):
+        rows = batch_rows(rs, run_ids, values)
+    else:
+        rows = [evaluate_run(rs, int(i), v) for i, v in zip(run_ids, values)]
     return rows_frame(rows, rs)
 
 
