@@ -43,7 +43,7 @@ $(BASE_PY):
 	git archive $(BASE) | tar -x -C .bench/$(BASE)/src
 	$(PY) -m venv .bench/$(BASE)/venv
 	$(BASE_PY) -m pip install --quiet --upgrade pip
-	$(BASE_PY) -m pip install --quiet -c constraints.txt .bench/$(BASE)/src
+	$(BASE_PY) -m pip install --quiet -c constraints.txt ".bench/$(BASE)/src[studies]"
 
 bench: $(STAMP) $(BASE_PY)
 	$(BIN)/python benchmarks/run.py --baseline $(BASE_PY) --baseline-label base-$(shell echo $(BASE) | cut -c1-7)

@@ -14,8 +14,11 @@
 2. the same case with the minimal-coordinate reference solver at its verification tolerance,
    producing the same table on the same time grid;
 3. adaptive against fixed steps on the paper's four cases (:mod:`benchmarks.adaptive`);
-4. a sweep (the shipped Sobol study, ``n`` chosen for the requested number of runs) on a Dask
-   LocalCluster with one worker process per core: runs per second, ms per run, client memory.
+4. sweeps (the shipped Sobol study, ``n`` chosen for the requested number of runs) as `kneedyn
+   sweep` runs them, in their own process, on a local Dask cluster of threads or of worker
+   processes: wall time with start-up, efficiency against the single-run kernel, the steady
+   state from the first part file to the last, the client's memory; with ``--baseline``, each
+   sweep is run by the baseline installation right after this checkout's.
 """
 
 from __future__ import annotations
@@ -127,9 +130,12 @@ def main() -> None:
 
     figures["adaptive"] = adaptive_figures()
 
+    pythons = [("this", sys.executable)] + ([(args.baseline_label, args.baseline)] if args.baseline else [])
     for runs in args.runs:
         for mode in args.modes:
-            figures.setdefault("sweeps", []).append(sweep_figures(runs, mode, args.workers))
+            for label, py in pythons:  # the baseline's sweep right after this checkout's: the same machine state
+                fig = sweep_figures(runs, mode, args.workers, py, label)
+                figures.setdefault("sweeps", []).append(fig)
     print(f"kneedyn {kneedyn.__version__}, Python {sys.version.split()[0]}, {os.cpu_count()} cores")
     if args.json:
         args.json.write_text(json.dumps(figures, indent=2))
@@ -155,9 +161,11 @@ def study_kernel_ms(text: str, sample: int = 200, passes: int = 3) -> float:
     return float(np.median(means)) * 1e3
 
 
-def sweep_figures(n_runs_asked: int, mode: str, workers: int) -> dict:
+def sweep_figures(n_runs_asked: int, mode: str, workers: int, python: str = sys.executable, label: str = "this") -> dict:
     """``kneedyn sweep`` of the shipped Sobol study with about ``n_runs_asked`` runs, in its own
-    process (start-up included), with thread or process workers."""
+    process (start-up included), with thread or process workers, run by ``python`` (this
+    checkout's, or a baseline installation's). The efficiency's kernel time is this checkout's
+    single-run kernel (the stepper's arithmetic is the same in both unless a baseline changed it)."""
     text = (ROOT / "examples" / "sobol_attachments.toml").read_text()
     n_base = max(1, n_runs_asked // 10)
     text = text.replace("n = 256 ", f"n = {n_base} ")
@@ -169,7 +177,7 @@ def sweep_figures(n_runs_asked: int, mode: str, workers: int) -> dict:
         out = Path(tmp) / "out"
         # the sweep runs as the user runs it, `kneedyn sweep`, in its own process: its resident
         # memory (the client's, without the worker processes) is sampled every 0.2 s
-        cmd = [sys.executable, "-W", "ignore", "-m", "kneedyn.cli", "sweep", str(f), "--out", str(out), "--workers", str(workers)]
+        cmd = [str(Path(python).absolute()), "-W", "ignore", "-m", "kneedyn.cli", "sweep", str(f), "--out", str(out), "--workers", str(workers)]
         if mode == "processes":
             cmd.append("--processes")
         t = time.perf_counter()
@@ -188,6 +196,9 @@ def sweep_figures(n_runs_asked: int, mode: str, workers: int) -> dict:
         # the steady state: from the first part written to the last (start-up and the first
         # chunks excluded), the runs of every part but the first
         parts = sorted((p.stat().st_mtime, len(read_runs_part(p))) for p in (out / "runs").glob("part-*.parquet"))
+    if not parts:  # e.g. a baseline installed without the studies extra
+        print(f"sweep [{label}] ({mode}): no run finished (exit code {proc.returncode}): `{' '.join(cmd)}`")
+        return {"install": label, "sweep_mode": mode, "sweep_runs": 0, "sweep_exit_code": proc.returncode}
     n_runs = len(runs)
     efficiency = n_runs * kernel_ms * 1e-3 / (wall * workers)
     t_first = parts[0][0] - t_epoch
@@ -195,13 +206,13 @@ def sweep_figures(n_runs_asked: int, mode: str, workers: int) -> dict:
     steady_wall = parts[-1][0] - parts[0][0]
     steady = steady_runs * kernel_ms * 1e-3 / (steady_wall * workers) if steady_wall > 0 else float("nan")
     fig = {
-        "sweep_mode": mode, "sweep_runs": n_runs, "sweep_failed": int((~runs["ok"]).sum()) if n_runs else None,
+        "install": label, "sweep_mode": mode, "sweep_runs": n_runs, "sweep_failed": int((~runs["ok"]).sum()) if n_runs else None,
         "sweep_workers": workers, "sweep_wall_s": wall, "sweep_runs_per_s": n_runs / wall,
         "sweep_ms_per_run_wall": wall / max(n_runs, 1) * 1e3, "study_kernel_ms_per_run": kernel_ms,
         "sweep_efficiency": efficiency, "client_peak_rss_mb": peak, "sweep_exit_code": proc.returncode,
         "first_part_s": t_first, "steady_efficiency": steady,
     }
-    print(f"sweep (kneedyn sweep, {workers} worker {mode}): {n_runs} runs, {fig['sweep_failed']} failed, "
+    print(f"sweep [{label}] (kneedyn sweep, {workers} worker {mode}): {n_runs} runs, {fig['sweep_failed']} failed, "
           f"{wall:.2f} s wall including start-up: {n_runs / wall:.1f} runs/s; the study's kernel {kernel_ms:.2f} ms per run: "
           f"efficiency {efficiency:.2f} (runs x kernel time / (wall x workers))")
     print(f"  first part written {t_first:.2f} s after the start; from it to the last part: efficiency {steady:.2f}")
