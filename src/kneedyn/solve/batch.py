@@ -5,8 +5,8 @@ own element tables; the batch only keeps one set of row arrays for all its runs 
 run to its scalar outputs (:func:`~kneedyn.solve.summary.summary_vector`) before the next one
 overwrites them. The values are those of one :func:`kneedyn.simulate.integrate` per run, bit for
 bit. What a chunk saves: the Python around every run (the raw run, its summary, the row arrays'
-allocation) and, on a threaded worker, the GIL that every run's return from compiled code waited
-for; the whole chunk's integration holds no GIL.
+allocation), and on a threaded worker the wait for the GIL after every run's compiled call; the
+whole chunk's integration holds no GIL.
 """
 
 from __future__ import annotations
@@ -20,19 +20,20 @@ from .summary import summary_vector
 
 #: a run's slots in the batch's output before its :func:`~kneedyn.solve.summary.summary_vector`
 HEAD = ("status", "last_row", "fail_step", "info", "turning_row", "events", "turning_time", "turning_flexion")
+_H = len(HEAD)
 
 
 @jit
 def newmark_batch(B, Z0, ATOL, dt, nsteps, i_angle, alpha_stop, stop_turning, turn_tol, unilateral, rtol, max_iter,
                   TIME, FLEX, Z, V, A, LF, LL, LR, IT, LD, WE, EV, OUT):
-    """Run each system ``r`` of the batch ``B`` (:func:`~kneedyn.model.assembly.stack_systems`) from the state ``Z0[r]`` with the Newton floors ``ATOL[r]`` for every
-    ``r``; row ``r`` of ``OUT`` receives :data:`HEAD`, then the run's summary vector.
+    """Run every system ``r`` of the batch ``B`` (:func:`~kneedyn.model.assembly.stack_systems`)
+    from the state ``Z0[r]`` with the Newton floors ``ATOL[r]``; row ``r`` of ``OUT`` receives
+    :data:`HEAD`, then the run's summary vector.
 
     ``TIME`` (nsteps + 1, 1) holds the grid's times k dt; ``FLEX`` (nsteps + 1, 1) is work
     space for the flexion [deg]; Z ... EV are the row arrays of :func:`newmark_run`, reused by
     every run (only the rows a run computes are read).
     """
-    h = 8
     for r in range(Z0.shape[0]):
         S = system_row(B, r)
         code, last, fail, info, turn_row, nev = newmark_run(
@@ -50,4 +51,4 @@ def newmark_batch(B, Z0, ATOL, dt, nsteps, i_angle, alpha_stop, stop_turning, tu
         o[5] = nev
         o[6] = TIME[turn_row, 0] if turn_row >= 0 else np.nan
         o[7] = FLEX[turn_row, 0] if turn_row >= 0 else np.nan
-        summary_vector(TIME, FLEX, Z, S.ct_z[0], LF, rows, o[h:])
+        summary_vector(TIME, FLEX, Z, S.ct_z[0], LF, rows, o[_H:])
