@@ -166,12 +166,13 @@ _CURVATURE_STEP = 1e-5
 
 
 @jit
-def _constraint_curvature(S, z, vel, K, rhs, mags, Q, C, cs, force, length, rate):
+def _constraint_curvature(S, z, vel, K, R0, rhs, mags, Q, C, cs, force, length, rate):
     """rhs <- -(the constraints' second time derivative at zero accelerations) in the rows of every
     pair that holds its profiles together, for the motion with body velocities ``vel``: the
     abscissae's rates follow from the velocity constraints (least squares, exact for an admissible
     velocity), and the curvature term from a central second difference of the assembly's own
-    constraint rows along (vel, abscissae's rates). ``K``: the tangent at z."""
+    constraint rows along (vel, abscissae's rates). ``K`` and ``R0``: the tangent and the residual
+    at (z, vel, zero accelerations), the difference's centre."""
     n = z.shape[0]
     nq = S.nq
     zd = np.zeros(n)
@@ -209,12 +210,10 @@ def _constraint_curvature(S, z, vel, K, rhs, mags, Q, C, cs, force, length, rate
     for i in range(n):
         zp[i] += eps * zd[i]
         zm[i] -= eps * zd[i]
-    r0 = np.zeros(n)
     rp = np.zeros(n)
     rm = np.zeros(n)
     Kw = np.zeros((n, n))
     a0 = np.zeros(nq)
-    assemble_once(S, z, vel, a0, mags, r0, Kw, C, Q, cs, force, length, rate)
     assemble_once(S, zp, vel, a0, mags, rp, Kw, C, Q, cs, force, length, rate)
     assemble_once(S, zm, vel, a0, mags, rm, Kw, C, Q, cs, force, length, rate)
     for k in range(S.ct_law.shape[0]):
@@ -222,7 +221,7 @@ def _constraint_curvature(S, z, vel, K, rhs, mags, Q, C, cs, force, length, rate
         if iz < 0 or not pair_constrained(S, k):
             continue
         for r in range(3):
-            rhs[iz + r] = -(rp[iz + r] - 2.0 * r0[iz + r] + rm[iz + r]) / (eps * eps)
+            rhs[iz + r] = -(rp[iz + r] - 2.0 * R0[iz + r] + rm[iz + r]) / (eps * eps)
 
 
 @jit
@@ -251,7 +250,7 @@ def consistent_state(S, z, vel, mags, acc, zdd, v, a0, Q, C, cs, force, length, 
     mat = np.zeros((n, n))
     assemble_once(S, z, v, a0, mags, res, mat, C, Q, cs, force, length, rate)
     rhs = np.zeros(n)
-    _constraint_curvature(S, z, vel, mat, rhs, mags, Q, C, cs, force, length, rate)
+    _constraint_curvature(S, z, vel, mat, res, rhs, mags, Q, C, cs, force, length, rate)
     for i in range(nq):
         rhs[i] = -res[i]
         for j in range(n):
