@@ -386,6 +386,15 @@ def alpha_stop(settings: SolverSettings) -> float:
     return math.pi + math.radians(settings.stop_flexion_deg) if settings.stop_flexion_deg is not None else -np.inf
 
 
+def row_arrays(S: System, rows: int, nf: int, nl: int) -> tuple[np.ndarray, ...]:
+    """The steppers' outputs for ``rows`` rows, zeroed: Z (unknowns), V, A (coordinates), LF, LL,
+    LR (force elements), IT, LD (loads), WE, and EV for the contact events."""
+    n, nq = S.kind.shape[0], S.nq
+    return (np.zeros((rows, n)), np.zeros((rows, nq)), np.zeros((rows, nq)), np.zeros((rows, nf)), np.zeros((rows, nf)),
+            np.zeros((rows, nf)), np.zeros(rows, dtype=np.int64), np.zeros((rows, nl)), np.zeros(rows),
+            np.zeros((EVENT_CAPACITY if S.has_unilateral else 0, len(EVENT_FIELDS))))
+
+
 def integrate_elements(el: Elements, *, settings: SolverSettings = SolverSettings()) -> RawRun:
     """Run the compiled stepper on any element tables (body 0's angle is the flexion angle).
 
@@ -397,17 +406,7 @@ def integrate_elements(el: Elements, *, settings: SolverSettings = SolverSetting
     if settings.adaptive:
         return _integrate_adaptive(el, S, z0, atol, settings, force, moment)
     nsteps, dt, newton = settings.steps, settings.dt, settings.newton
-    n, nq, nf, nl = S.kind.shape[0], S.nq, len(el.forces), len(el.loads)
-    Z = np.zeros((nsteps + 1, n))
-    V = np.zeros((nsteps + 1, nq))
-    A = np.zeros((nsteps + 1, nq))
-    LF = np.zeros((nsteps + 1, nf))
-    LL = np.zeros((nsteps + 1, nf))
-    LR = np.zeros((nsteps + 1, nf))
-    IT = np.zeros(nsteps + 1, dtype=np.int64)
-    LD = np.zeros((nsteps + 1, nl))
-    WE = np.zeros(nsteps + 1)
-    EV = np.zeros((EVENT_CAPACITY if S.has_unilateral else 0, len(EVENT_FIELDS)))
+    Z, V, A, LF, LL, LR, IT, LD, WE, EV = row_arrays(S, nsteps + 1, len(el.forces), len(el.loads))
     stop_flexion_deg = settings.stop_flexion_deg
     t_wall = time.perf_counter()
     code, last, fail_step, info, turn_row, nev = newmark_run(
@@ -449,7 +448,7 @@ def integrate_batch(runs: Sequence[tuple[System, np.ndarray, np.ndarray]], setti
     B = stack_systems([S for S, _, _ in runs])
     if B is None:
         return None
-    n, nq, nf, nl = S0.kind.shape[0], S0.nq, S0.fe_law.shape[0], S0.ld_kind.shape[0]
+    nf, nl = S0.fe_law.shape[0], S0.ld_kind.shape[0]
     Z0 = np.array([z0 for _, z0, _ in runs])
     ATOL = np.array([atol for _, _, atol in runs])
     nsteps, dt, newton = settings.steps, settings.dt, settings.newton
@@ -457,10 +456,8 @@ def integrate_batch(runs: Sequence[tuple[System, np.ndarray, np.ndarray]], setti
     OUT = np.zeros((len(runs), len(HEAD) + summary_width(nf)))
     newmark_batch(B, Z0, ATOL, float(dt), nsteps, 2, alpha_stop(settings), bool(settings.stop_at_turning_point),
                   math.radians(settings.turning_tolerance_deg), bool(settings.unilateral), float(newton.rtol),
-                  int(newton.max_iter), (np.arange(m) * dt).reshape(m, 1), np.zeros((m, 1)), np.zeros((m, n)),
-                  np.zeros((m, nq)), np.zeros((m, nq)), np.zeros((m, nf)), np.zeros((m, nf)), np.zeros((m, nf)),
-                  np.zeros(m, dtype=np.int64), np.zeros((m, nl)), np.zeros(m),
-                  np.zeros((EVENT_CAPACITY if S0.has_unilateral else 0, len(EVENT_FIELDS))), OUT)
+                  int(newton.max_iter), (np.arange(m) * dt).reshape(m, 1), np.zeros((m, 1)),
+                  *row_arrays(S0, m, nf, nl), OUT)
     return OUT
 
 
@@ -474,10 +471,8 @@ def _integrate_adaptive(el: Elements, S: System, z0: np.ndarray, atol: np.ndarra
     rows = max(1024, int(4 * settings.t_end / h0))  # enough for most runs; doubled and rerun when not
     t_wall = time.perf_counter()
     while True:
-        T, IT, WE = np.zeros(rows), np.zeros(rows, dtype=np.int64), np.zeros(rows)
-        Z, V, A = np.zeros((rows, n)), np.zeros((rows, nq)), np.zeros((rows, nq))
-        LF, LL, LR, LD = np.zeros((rows, nf)), np.zeros((rows, nf)), np.zeros((rows, nf)), np.zeros((rows, nl))
-        EV = np.zeros((EVENT_CAPACITY if S.has_unilateral else 0, len(EVENT_FIELDS)))
+        T = np.zeros(rows)
+        Z, V, A, LF, LL, LR, IT, LD, WE, EV = row_arrays(S, rows, nf, nl)
         ST = np.zeros(len(STAT_FIELDS))
         code, last, info, turn_row, nev = adaptive_run(
             S, z0, float(settings.t_end), float(h0), float(settings.min_step), float(h_max), float(settings.tol),
