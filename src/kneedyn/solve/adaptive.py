@@ -30,11 +30,11 @@ import numpy as np
 from .._jit import jit
 from ..model.assembly import (borrowed, borrowed_array, check_contacts, element_state, load_forces,
                               load_magnitude_limits, load_magnitudes, next_load_jump, pair_constrained, pair_gap_rate,
-                              pair_normal_arm, update_contact_memory)
+                              update_contact_memory)
 from ..model.contact import ContactLaw, impact_impulse
 from .newmark import (_CHATTER, _FDOM, _FLEX, _MULT, _PDOM, _TDOM, _TENSION, _TRDOM, _TURN, EVENTS_PER_STEP,
-                      _advance_piece, _borrowed_work, _step_work, _trial, apply_event, consistent_state, first_event,
-                      illinois_point, illinois_update, initial_state, new_work, newton_solve)
+                      _advance_piece, _borrowed_work, _step_work, _trial, add_normal_impulse, apply_event, consistent_state,
+                      first_event, illinois_point, illinois_update, initial_state, new_work, newton_solve, normal_mobility)
 from .status import Status
 
 _END = int(Status.END_TIME)
@@ -157,13 +157,8 @@ def restart(S, W, zp, vp, h_old, h_new):
             continue
         rate = pair_gap_rate(S, k, z, vn)[1]
         offset = 0.5 * (rate + pair_gap_rate(S, k, zp, vp)[1]) * (h_new / h_old) if h_old > 0.0 else 0.0
-        b = 3 * S.ct_body[k]
-        nx, ny, arm = pair_normal_arm(S, k, z)
-        w = (nx * nx + ny * ny) / S.mass[b] + arm * arm / S.mass[b + 2]
-        p = impact_impulse(0.0, rate - offset, w)[0]
-        vn[b] += p * nx / S.mass[b]
-        vn[b + 1] += p * ny / S.mass[b + 1]
-        vn[b + 2] += p * arm / S.mass[b + 2]
+        nx, ny, arm, w = normal_mobility(S, k, z)
+        add_normal_impulse(S, k, vn, impact_impulse(0.0, rate - offset, w)[0], nx, ny, arm)
     consistent_state(S, z, vn, W.mags, W.an, W.dz, W.v, W.acc, W.Q, W.C, W.cs, W.force, W.length, W.rate)
 
 

@@ -592,6 +592,25 @@ def first_event(S, W, zs, t0, h, rtol, atol, max_iter, dt, consistent):
     return 0, s_first, first
 
 
+@jit_inline
+def normal_mobility(S, k, z):
+    """Pair ``k``'s common normal (nx, ny) and moment arm at z, and w = G M^-1 G^T, the inverse
+    of the mass its body shows along the normal (what an impulse p changes the normal rate by:
+    p w)."""
+    b = 3 * S.ct_body[k]
+    nx, ny, arm = pair_normal_arm(S, k, z)
+    return nx, ny, arm, (nx * nx + ny * ny) / S.mass[b] + arm * arm / S.mass[b + 2]
+
+
+@jit_inline
+def add_normal_impulse(S, k, vel, p, nx, ny, arm):
+    """The body velocities ``vel`` after an impulse p [N s] along pair ``k``'s common normal."""
+    b = 3 * S.ct_body[k]
+    vel[b] += p * nx / S.mass[b]
+    vel[b + 1] += p * ny / S.mass[b + 1]
+    vel[b + 2] += p * arm / S.mass[b + 2]
+
+
 @jit
 def apply_event(S, W, k, t, EV, nev):
     """Pair ``k``'s event at time t, the state (W.z, W.xn, W.vn) on its surface: a lift-off opens
@@ -604,9 +623,7 @@ def apply_event(S, W, k, t, EV, nev):
         S.ct_open[k] = 1
         nev = _record(EV, nev, t, LIFT_OFF, k, g, approach, 0.0, 0.0)
     else:
-        b = 3 * S.ct_body[k]
-        nx, ny, arm = pair_normal_arm(S, k, W.z)
-        w = (nx * nx + ny * ny) / S.mass[b] + arm * arm / S.mass[b + 2]
+        nx, ny, arm, w = normal_mobility(S, k, W.z)
         approach = max(approach, 0.0)
         e = S.ct_par[k, 0]
         kind = IMPACT_REBOUND
@@ -615,9 +632,7 @@ def apply_event(S, W, k, t, EV, nev):
             kind = IMPACT_CONTACT
             S.ct_open[k] = 0
         p, loss = impact_impulse(e, approach, w)
-        W.vn[b] += p * nx / S.mass[b]
-        W.vn[b + 1] += p * ny / S.mass[b + 1]
-        W.vn[b + 2] += p * arm / S.mass[b + 2]
+        add_normal_impulse(S, k, W.vn, p, nx, ny, arm)
         nev = _record(EV, nev, t, kind, k, g, approach, p, loss)
     return _restart(S, W, t, EV, nev)
 
