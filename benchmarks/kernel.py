@@ -1,5 +1,9 @@
 """Time one 0.5 s paper case (rectangular 60 N, 0.05 s, dt = 1e-4 s: 5,000 steps); print JSON.
 
+Also, when the installation has error-controlled steps (``SolverSettings(adaptive=True)``), the
+adaptive kernel on two cases run to the turning point: the paper knee under rect 60 N and the
+compliant knee under rect 180 N (``adaptive_kernel_ms``; their rows and Newton iterations too).
+
 Uses only what every kneedyn version since 0.1.0 has (``kneedyn.simulate.integrate`` and its
 ``wall``, the compiled stepper's own time), so that ``benchmarks/run.py`` can run it in this
 checkout and in a baseline installation side by side.
@@ -41,7 +45,29 @@ def main() -> None:
         "newton_iterations": int(raw.IT.sum()),
         "kernel_ms": statistics.median(kernel) * 1e3, "kernel_ms_min": min(kernel) * 1e3,
         "integrate_ms": statistics.median(total) * 1e3, "simulate_ms": statistics.median(full) * 1e3,
+        "adaptive": adaptive_kernels(args.repeat),
     }))
+
+
+#: the adaptive cases: (preset, pulse amplitude [N]); a 0.05 s rectangular pulse, to the turning point
+ADAPTIVE_CASES = {"rect 60 N": ("moeinzadeh1983", 60.0), "compliant rect 180 N": ("moeinzadeh1983-compliant", 180.0)}
+
+
+def adaptive_kernels(repeat: int) -> dict:
+    """The adaptive kernel's median time [ms], rows and Newton iterations per case; {} when this
+    installation has no error-controlled steps or not the presets."""
+    try:
+        settings = SolverSettings(t_end=0.6, stop_at_turning_point=True, adaptive=True)
+        models = {name: (kneedyn.load_preset(p), kneedyn.RectangularPulse(f, 0.05)) for name, (p, f) in ADAPTIVE_CASES.items()}
+    except Exception:  # noqa: BLE001 - an older baseline
+        return {}
+    out = {}
+    for name, (model, pulse) in models.items():
+        raw = integrate(model, pulse, settings=settings)  # warm-up
+        walls = [integrate(model, pulse, settings=settings).wall for _ in range(repeat)]
+        out[name] = {"kernel_ms": statistics.median(walls) * 1e3, "rows": raw.rows,
+                     "newton_iterations": int(raw.IT.sum())}
+    return out
 
 
 if __name__ == "__main__":

@@ -82,6 +82,17 @@ def side_by_side(baseline: str, label: str, rounds: int) -> dict:
     for k, what in (("kernel_ms", "compiled stepper [ms]"), ("integrate_ms", "integrate() [ms]"), ("simulate_ms", "simulate() with table [ms]")):
         print(f"  {what:28s} {a[k]:14.2f} {b[k]:14.2f}   {a[k] / b[k]:5.2f}")
     print(f"  Newton iterations: {a['newton_iterations']} (this) vs {b['newton_iterations']} ({label})")
+    for case in runs["this"][0].get("adaptive", {}):
+        if case not in runs[label][0].get("adaptive", {}):
+            continue
+        for name, rs in runs.items():
+            summary[name].setdefault("adaptive", {})[case] = {
+                "kernel_ms": statistics.median(r["adaptive"][case]["kernel_ms"] for r in rs),
+                "rows": rs[0]["adaptive"][case]["rows"], "newton_iterations": rs[0]["adaptive"][case]["newton_iterations"]}
+        x, y = summary["this"]["adaptive"][case], summary[label]["adaptive"][case]
+        print(f"  {'adaptive, ' + case + ' [ms]':28s} {x['kernel_ms']:14.2f} {y['kernel_ms']:14.2f}   "
+              f"{x['kernel_ms'] / y['kernel_ms']:5.2f}   (rows {x['rows']} / {y['rows']}, Newton iterations "
+              f"{x['newton_iterations']} / {y['newton_iterations']})")
     return summary
 
 

@@ -640,6 +640,14 @@ def assemble_once(S, z, v, acc, mags, R, K, C, Q, cs, force, length, rate):
 
 
 @jit_inline
+def contact_rows(S, z, v, R, K, C, Q, cs):
+    """The contact pairs' rows of the residual R at z, the values :func:`assemble` gives them,
+    without the tangent and the rest of the assembly. Q and ``cs``: work space."""
+    body_trig(S, z, cs)
+    add_contacts(S, z, v, cs, Q, R, K, C, False)
+
+
+@jit_inline
 def applied_forces(S, q, v, mags, Q, cs, force, length, rate):
     """Generalized force Q (nq) of the force elements, body loads and gravity (no contact): the
     part of the assembly an independent formulation shares."""

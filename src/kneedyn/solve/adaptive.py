@@ -1,8 +1,8 @@
 """Error-controlled steps for the paper's method: the same Newmark step, its length chosen.
 
 Each step is the average-acceleration Newmark step with Newton-Raphson of :mod:`.newmark`
-(:func:`kneedyn.solve.newmark.newton_solve`: the same discrete equations, the same assembly);
-only its length h varies.
+(:func:`kneedyn.solve.newmark.newton_solve_hot`: the same discrete equations, the same assembly,
+the same iteration as the fixed steps' sub-steps); only its length h varies.
 
 - **Estimate.** After a step converges its local error is the Zienkiewicz-Xie estimate, the
   difference between the Newmark displacement and a third-order Taylor expansion; for
@@ -27,14 +27,15 @@ from __future__ import annotations
 
 import numpy as np
 
-from .._jit import jit
+from .._jit import jit, jit_inline
 from ..model.assembly import (borrowed, borrowed_array, check_contacts, element_state, load_forces,
                               load_magnitude_limits, load_magnitudes, next_load_jump, pair_constrained, pair_gap_rate,
                               update_contact_memory)
 from ..model.contact import ContactLaw, impact_impulse
 from .newmark import (_CHATTER, _FDOM, _FLEX, _MULT, _PDOM, _TDOM, _TENSION, _TRDOM, _TURN, EVENTS_PER_STEP,
                       _advance_piece, _borrowed_work, _step_work, _trial, add_normal_impulse, apply_event, consistent_state,
-                      first_event, illinois_point, illinois_update, initial_state, new_work, newton_solve, normal_mobility)
+                      first_event, illinois_point, illinois_update, initial_state, new_work, newton_solve_hot,
+                      normal_mobility)
 from .status import Status
 
 _END = int(Status.END_TIME)
@@ -93,7 +94,7 @@ def _write_row(S, W, r, t, its, work, T, Z, V, A, LF, LL, LR, IT, LD, WE):
     WE[r] = work
 
 
-@jit
+@jit_inline
 def _local_error(S, z, xn, vn, an, h, t, T, Z, row, smooth, weight):
     """The largest local error [m or rad] of the step of length h from t to the solution z: the
     Zienkiewicz-Xie estimate h^2/12 (a_n+1 - a_n) = h^3/12 x^(3) + O(h^4), with x^(3) from the
@@ -125,7 +126,7 @@ def _local_error(S, z, xn, vn, an, h, t, T, Z, row, smooth, weight):
     return err * h * h / 12.0
 
 
-@jit
+@jit_inline
 def _holds_together(S):
     """Some pair holds its profiles together (a rigid one, or a closed rigid-unilateral one): only
     then do the trapezoidal rule's multipliers ripple and the steps need :func:`restart`."""
@@ -266,8 +267,8 @@ def _adaptive(S, W, t_end, h0, h_min, h_max, tol, control, weight, i_angle, alph
         grow = max(1.0, (h0 / hs) ** 2)
         for i in range(n):
             floors[i] = atol[i] * grow if S.kind[i] == _MULT else atol[i]
-        code, its, info = newton_solve(S, z, xn, vn, an, hs, W.mags, rtol, floors, max_iter, W.res, W.jac, W.dz,
-                                       W.v, W.acc, W.Q, W.C, W.cs, W.force, W.length, W.rate)
+        code, its, info = newton_solve_hot(S, z, xn, vn, an, hs, W.mags, rtol, floors, max_iter, W.res, W.jac, W.dz,
+                                           W.v, W.acc, W.Q, W.C, W.cs, W.force, W.length, W.rate)
         if code != 0:
             if hs > h_min * (1.0 + 1e-9):
                 rejected += 1

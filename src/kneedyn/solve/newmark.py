@@ -23,8 +23,8 @@ from typing import NamedTuple
 import numpy as np
 from .._jit import jit, jit_inline
 
-from ..model.assembly import (Unknown, assemble, assemble_once, borrowed, borrowed_array, check_contacts, element_state,
-                              load_forces, load_magnitude_limits, load_magnitudes, next_load_jump, pair_constrained,
+from ..model.assembly import (Unknown, assemble, assemble_once, borrowed, borrowed_array, check_contacts, contact_rows,
+                              element_state, load_forces, load_magnitude_limits, load_magnitudes, next_load_jump, pair_constrained,
                               pair_gap_rate, pair_normal_arm, update_contact_memory)
 from ..model.contact import SETTLE_SPEED, ContactLaw, impact_impulse
 from .status import Status
@@ -166,13 +166,15 @@ _CURVATURE_STEP = 1e-5
 
 
 @jit
-def _constraint_curvature(S, z, vel, K, R0, rhs, mags, Q, C, cs, force, length, rate):
+def _constraint_curvature(S, z, vel, K, R0, rhs, Q, C, cs):
     """rhs <- -(the constraints' second time derivative at zero accelerations) in the rows of every
     pair that holds its profiles together, for the motion with body velocities ``vel``: the
     abscissae's rates follow from the velocity constraints (least squares, exact for an admissible
     velocity), and the curvature term from a central second difference of the assembly's own
-    constraint rows along (vel, abscissae's rates). ``K`` and ``R0``: the tangent and the residual
-    at (z, vel, zero accelerations), the difference's centre."""
+    constraint rows along (vel, abscissae's rates), evaluated alone (:func:`contact_rows`: the
+    same values, without the ligaments, the loads and the tangent). ``K`` and ``R0``: the tangent
+    and the residual at (z, vel, zero accelerations), the difference's centre. Q, C, ``cs``: work
+    space."""
     n = z.shape[0]
     nq = S.nq
     zd = np.zeros(n)
@@ -212,10 +214,9 @@ def _constraint_curvature(S, z, vel, K, R0, rhs, mags, Q, C, cs, force, length, 
         zm[i] -= eps * zd[i]
     rp = np.zeros(n)
     rm = np.zeros(n)
-    Kw = np.zeros((n, n))
-    a0 = np.zeros(nq)
-    assemble_once(S, zp, vel, a0, mags, rp, Kw, C, Q, cs, force, length, rate)
-    assemble_once(S, zm, vel, a0, mags, rm, Kw, C, Q, cs, force, length, rate)
+    Kw = np.zeros((1, 1))  # not written: no tangent
+    contact_rows(S, zp, vel, rp, Kw, C, Q, cs)
+    contact_rows(S, zm, vel, rm, Kw, C, Q, cs)
     for k in range(S.ct_law.shape[0]):
         iz = S.ct_z[k]
         if iz < 0 or not pair_constrained(S, k):
@@ -250,7 +251,7 @@ def consistent_state(S, z, vel, mags, acc, zdd, v, a0, Q, C, cs, force, length, 
     mat = np.zeros((n, n))
     assemble_once(S, z, v, a0, mags, res, mat, C, Q, cs, force, length, rate)
     rhs = np.zeros(n)
-    _constraint_curvature(S, z, vel, mat, res, rhs, mags, Q, C, cs, force, length, rate)
+    _constraint_curvature(S, z, vel, mat, res, rhs, Q, C, cs)
     for i in range(nq):
         rhs[i] = -res[i]
         for j in range(n):
@@ -276,37 +277,65 @@ def consistent_state(S, z, vel, mags, acc, zdd, v, a0, Q, C, cs, force, length, 
     return ok
 
 
-@jit_inline
-def newton_solve(S, z, xn, vn, an, h, mags, rtol, atol, max_iter, res, jac, dz, v, acc, Q, C, cs, force, length, rate):
-    """Newton-Raphson on the step of length ``h`` [s] from (xn, vn, an); z holds the predictor
-    and receives the solution. Returns (code, iterations, info): code 0 when converged, else a
-    failure status (info: the largest residual for Newton, inf for non-finite values)."""
-    c0 = 4.0 / (h * h)
-    c1 = 4.0 / h
-    n = z.shape[0]
-    it = 0
-    while it < max_iter:
-        it += 1
+def _newton_solver(system):
+    """The Newton iteration on one step, written once, for either form of the discrete equations:
+    ``system`` is :func:`newmark_system_once` (the assembly called as its own compiled function) or
+    :func:`newmark_system` (the assembly inlined into the iteration). Both give the same values."""
+
+    @jit_inline
+    def newton_solve(S, z, xn, vn, an, h, mags, rtol, atol, max_iter, res, jac, dz, v, acc, Q, C, cs, force, length, rate):
+        """Newton-Raphson on the step of length ``h`` [s] from (xn, vn, an); z holds the predictor
+        and receives the solution. Returns (code, iterations, info): code 0 when converged, else a
+        failure status (info: the largest residual for Newton, inf for non-finite values)."""
+        c0 = 4.0 / (h * h)
+        c1 = 4.0 / h
+        n = z.shape[0]
+        it = 0
+        while it < max_iter:
+            it += 1
+            system(S, z, xn, vn, an, c0, c1, h, mags, res, jac, v, acc, Q, C, cs, force, length, rate)
+            for i in range(n):
+                res[i] = -res[i]
+            if not solve_dense(jac, res, dz):
+                return _SINGULAR, it, 0.0
+            done = True
+            for i in range(n):
+                if not np.isfinite(dz[i]):
+                    return _NONFINITE, it, np.inf
+                if abs(dz[i]) > rtol * abs(z[i]) + atol[i]:
+                    done = False
+                z[i] += dz[i]
+            if done:
+                return 0, it, 0.0
+        # the residual at the last iterate (the elimination overwrote the one in res)
         newmark_system_once(S, z, xn, vn, an, c0, c1, h, mags, res, jac, v, acc, Q, C, cs, force, length, rate)
+        rnorm = 0.0
         for i in range(n):
-            res[i] = -res[i]
-        if not solve_dense(jac, res, dz):
-            return _SINGULAR, it, 0.0
-        done = True
-        for i in range(n):
-            if not np.isfinite(dz[i]):
-                return _NONFINITE, it, np.inf
-            if abs(dz[i]) > rtol * abs(z[i]) + atol[i]:
-                done = False
-            z[i] += dz[i]
-        if done:
-            return 0, it, 0.0
-    # the residual at the last iterate (the elimination overwrote the one in res)
-    newmark_system_once(S, z, xn, vn, an, c0, c1, h, mags, res, jac, v, acc, Q, C, cs, force, length, rate)
-    rnorm = 0.0
-    for i in range(n):
-        rnorm = max(rnorm, abs(res[i]))
-    return _NEWTON, it, rnorm
+            rnorm = max(rnorm, abs(res[i]))
+        return _NEWTON, it, rnorm
+
+    return newton_solve
+
+
+#: the Newton iteration of the paths that are not hot (sub-steps, contact events, landing on the
+#: flexion limit): one compiled copy of the assembly serves them all
+newton_solve = _newton_solver(newmark_system_once)
+#: the same iteration with the assembly inlined (:func:`newton_solve_hot`)
+newton_solve_inlined = _newton_solver(newmark_system)
+
+
+@jit
+def newton_solve_hot(S, z, xn, vn, an, h, mags, rtol, atol, max_iter, res, jac, dz, v, acc, Q, C, cs, force, length, rate):
+    """The adaptive steps' Newton iteration (:func:`newton_solve`'s values, bit for bit): the
+    assembly inlined into the iteration, in a compiled function of its own that takes borrowed
+    views of its tables and work arrays once per step. Measured (docs/performance.md): the
+    adaptive kernel 15 % (rect 60 N) to 50 % (the compliant knee) faster than with
+    :func:`newton_solve`. Inlined into the adaptive loop itself it was as fast but took 90 s more
+    to compile; as a function of its own without the borrowed views it was no faster than
+    :func:`newton_solve`."""
+    b = borrowed_array
+    return newton_solve_inlined(borrowed(S), b(z), b(xn), b(vn), b(an), h, b(mags), rtol, b(atol), max_iter, b(res), b(jac),
+                                b(dz), b(v), b(acc), b(Q), b(C), b(cs), b(force), b(length), b(rate))
 
 
 @jit_inline
@@ -440,7 +469,7 @@ def _trial(S, W, zs, t0, s, rtol, atol, max_iter, dt):
                         W.Q, W.C, W.cs, W.force, W.length, W.rate)
 
 
-@jit
+@jit_inline
 def _advance_piece(S, W, s, dt):
     """(W.xn, W.vn, W.an) <- the state after the piece of length ``s`` just solved by :func:`_trial`."""
     if s >= _SHORT * dt:
