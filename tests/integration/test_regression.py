@@ -42,3 +42,30 @@ def test_paper_preset_reproduces_the_pre_redesign_tables(paper_model, name):
         peak = max(np.abs(ref).max(), 1e-300)
         assert np.abs(new - ref).max() <= 1e-7 * peak, f"{col} moved by {np.abs(new - ref).max() / peak:.2e} of its peak"
     assert res.metadata["newton_iterations"] == case["newton_iterations"]
+
+
+ADAPTIVE = {k: v for k, v in json.loads((FIXTURES / "adaptive.json").read_text()).items() if not k.startswith("_")}
+
+
+@pytest.mark.parametrize("name", sorted(ADAPTIVE))
+def test_adaptive_steps_reproduce_their_fixtures(name):
+    """The error-controlled steps make the same choices as when the fixtures were written
+    (``write_adaptive.py``): every accepted and rejected step, so the same rows, iterations and
+    step lengths, and the motion within the round-off bound above."""
+    case = ADAPTIVE[name]
+    res = kneedyn.simulate(kneedyn.load_preset(case["preset"]), force=kneedyn.RectangularPulse(case["amplitude_N"], 0.05),
+                           t_end=0.6, stop_at_turning_point=True, adaptive=True)
+    old = pd.read_parquet(FIXTURES / f"{name}.parquet")
+    steps = res.metadata["solver"]["adaptive"]["steps"]
+    assert res.metadata["status"] == case["status"]
+    assert len(res.table) == len(old) == case["rows"]
+    assert res.metadata["newton_iterations"]["total"] == case["newton_iterations"]
+    for key in ("accepted", "rejected", "rejected_iterations"):
+        assert steps[key] == case["steps"][key], key
+    for key in ("smallest_step_s", "largest_step_s", "time_s"):
+        assert steps[key] == pytest.approx(case["steps"][key], rel=1e-9), key
+    for col in old.columns:
+        new = res.table[col].to_numpy(dtype=float)
+        ref = old[col].to_numpy(dtype=float)
+        peak = max(np.abs(ref).max(), 1e-300)
+        assert np.abs(new - ref).max() <= 1e-7 * peak, f"{col} moved by {np.abs(new - ref).max() / peak:.2e} of its peak"
