@@ -320,7 +320,7 @@ def _newton_solver(system):
 #: the Newton iteration of the paths that are not hot (sub-steps, contact events, landing on the
 #: flexion limit): one compiled copy of the assembly serves them all
 newton_solve = _newton_solver(newmark_system_once)
-#: the same iteration with the assembly inlined (:func:`newton_solve_hot`)
+#: the same iteration with the assembly inlined: the fixed steps' hot loop and :func:`newton_solve_hot`
 newton_solve_inlined = _newton_solver(newmark_system)
 
 
@@ -883,35 +883,12 @@ def _run(S, W, dt, nsteps, i_angle, alpha_stop, stop_turning, turn_tol, unilater
                     z[i] = 3.0 * Z[step, i] - 3.0 * Z[step - 1, i] + Z[step - 2, i]
                 else:
                     z[i] = Z[step, i]
-        # The iteration of newton_solve, written out here: called as a function (even inlined by
-        # Numba) it made the 5,000-step paper case take 12-13 ms instead of 10 ms.
-        converged = False
-        it = 0
-        rnorm = 0.0
-        while it < max_iter:
-            it += 1
-            newmark_system(S, z, xn, vn, an, c0, c1, h, mags, res, jac, wv, wacc, wQ, wC, cs, force, length, rate)
-            for i in range(n):
-                res[i] = -res[i]
-            if not solve_dense(jac, res, dz):
-                return _SINGULAR, step, step + 1, 0.0, turn_row, nev
-            done = True
-            for i in range(n):
-                if not np.isfinite(dz[i]):
-                    return _NONFINITE, step, step + 1, np.inf, turn_row, nev
-                if abs(dz[i]) > rtol * abs(z[i]) + atol[i]:
-                    done = False
-                z[i] += dz[i]
-            if done:
-                converged = True
-                break
-        if not converged:
-            # the residual at the last iterate (the elimination overwrote the one in res)
-            newmark_system_once(S, z, xn, vn, an, c0, c1, h, mags, res, jac, wv, wacc, wQ, wC, cs, force, length, rate)
-            rnorm = 0.0
-            for i in range(n):
-                rnorm = max(rnorm, abs(res[i]))
-            return _NEWTON, step, step + 1, rnorm, turn_row, nev
+        # the Newton iteration with the assembly inlined: the hot loop (same speed as the iteration
+        # written out here before, measured: docs/performance.md)
+        code, it, info = newton_solve_inlined(S, z, xn, vn, an, h, mags, rtol, atol, max_iter, res, jac, dz, wv, wacc, wQ,
+                                              wC, cs, force, length, rate)
+        if code != 0:
+            return code, step, step + 1, info, turn_row, nev
         side = check_contacts(S, z)
         if side == 1:
             return _FDOM, step, step + 1, 0.0, turn_row, nev
