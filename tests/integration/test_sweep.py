@@ -232,15 +232,19 @@ def test_ctrl_c_in_a_sweep_exits_130_quietly_and_keeps_the_finished_chunks(tmp_p
     f = tmp_path / "study.toml"
     f.write_text(text)
     out = tmp_path / "sweep"
+    # A terminal's foreground job has SIGINT at its default. A job a shell starts in the background
+    # (`pytest ... &`, nohup) ignores it, a process that starts so keeps it ignored (Python
+    # then installs no handler), and a child inherits that: give the sweep a terminal's.
     proc = subprocess.Popen([sys.executable, "-m", "kneedyn.cli", "sweep", str(f), "--out", str(out), "--workers", "2"],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     deadline = time.monotonic() + 300
     while len(list((out / "runs").glob("part-*.parquet"))) < 3 and time.monotonic() < deadline and proc.poll() is None:
         time.sleep(0.2)
     assert proc.poll() is None, "the sweep ended before it could be interrupted"
     os.killpg(proc.pid, signal.SIGINT)
     stdout, stderr = proc.communicate(timeout=120)
-    assert proc.returncode == 130, stderr
+    assert proc.returncode == 130, f"rc {proc.returncode}; stdout: {stdout[-500:]!r}; stderr: {stderr!r}"
     assert "Traceback" not in stderr and "WARNING" not in stderr and "KeyboardInterrupt" not in stderr, stderr
     assert "interrupted" in stderr and "--resume" in stderr
     runs = read_runs(out)  # every part that exists reads back whole

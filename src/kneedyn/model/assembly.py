@@ -704,6 +704,15 @@ def load_forces(S, q, mags, Q, cs):
     body_load_loop(S, q, cs, mags, Q, K, False)
 
 
+@jit
+def load_forces_once(S, q, mags, Q, cs):
+    """:func:`load_forces` as a compiled function of its own, for the paths that are not hot
+    (sub-steps, contact events, an adaptive run's start and load jumps). Numba inlines a function,
+    and all it inlines, afresh at every call site, and each site costs compile time; a call costs
+    about 0.1 us (the tables are passed one by one), so the hot loops keep theirs inlined."""
+    load_forces(S, q, mags, Q, cs)
+
+
 @jit_inline
 def element_state(S, q, v, cs, force, length, rate):
     """Each force element's tension [N], length [m] and rate [m/s] at a state, no derivatives."""
@@ -809,14 +818,15 @@ def external_work(S, pose, mags, step_work):
     q0 = np.zeros(nq)
     q1 = np.zeros(nq)
     cs = np.zeros((nq // 3, 2))
-    load_forces(S, pose[0], mags[0], q0, cs)
-    for k in range(1, n):
-        load_forces(S, pose[k], mags[k], q1, cs)
-        dw = 0.0
+    for k in range(n):
+        load_forces(S, pose[k], mags[k], q1, cs)  # inlined (a call per row costs ~0.1 us), at one site
+        if k > 0:
+            dw = 0.0
+            for i in range(nq):
+                dw += 0.5 * (q0[i] + q1[i]) * (pose[k, i] - pose[k - 1, i])
+            w[k] = w[k - 1] + (dw if np.isnan(step_work[k]) else step_work[k])
         for i in range(nq):
-            dw += 0.5 * (q0[i] + q1[i]) * (pose[k, i] - pose[k - 1, i])
             q0[i] = q1[i]
-        w[k] = w[k - 1] + (dw if np.isnan(step_work[k]) else step_work[k])
     return w
 
 

@@ -28,7 +28,7 @@ from __future__ import annotations
 import numpy as np
 
 from .._jit import jit, jit_inline
-from ..model.assembly import (borrowed, borrowed_array, check_contacts, element_state, load_forces,
+from ..model.assembly import (borrowed, borrowed_array, check_contacts, element_state, load_forces_once,
                               load_magnitude_limits, load_magnitudes, next_load_jump, pair_constrained, pair_gap_rate,
                               update_contact_memory)
 from ..model.contact import ContactLaw, impact_impulse
@@ -225,7 +225,7 @@ def _adaptive(S, W, t_end, h0, h_min, h_max, tol, control, weight, i_angle, alph
         xn[i] = z[i]
         vn[i] = 0.0
     _write_row(S, W, 0, 0.0, 0, 0.0, T, Z, V, A, LF, LL, LR, IT, LD, WE)
-    load_forces(S, xn, W.mags, W.qs, W.cs)  # the loads' generalized force at the step's start
+    load_forces_once(S, xn, W.mags, W.qs, W.cs)  # the loads' generalized force at the step's start
     floors = atol.copy()
     eps = 1e-9 * h0
     jump = next_load_jump(S, 0.0, eps)
@@ -334,7 +334,7 @@ def _adaptive(S, W, t_end, h0, h_min, h_max, tol, control, weight, i_angle, alph
             zero_events = 0
         # accept the step of length hs
         if hs > 0.0:
-            work = _step_work(S, W.qs, W.qe, W.mags, xn, z, W.cs)
+            work = _step_work(S, W.qs, W.qe, W.mags, xn, z, W.cs)  # inlined: once per step
             _advance_piece(S, W, hs, h_ctrl)
             update_contact_memory(S, z, vn)
             accepted += 1
@@ -362,7 +362,7 @@ def _adaptive(S, W, t_end, h0, h_min, h_max, tol, control, weight, i_angle, alph
             for k in range(W.left.shape[0]):
                 W.mags[k] = W.right[k]
                 W.right[k] -= W.left[k]
-            load_forces(S, z, W.right, W.qj, W.cs)
+            load_forces_once(S, z, W.right, W.qj, W.cs)
             for i in range(nq):
                 W.qs[i] += W.qj[i]
             restart(S, W, Z[row], V[row], hs, min(h, h_max))

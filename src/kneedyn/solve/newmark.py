@@ -24,8 +24,8 @@ import numpy as np
 from .._jit import jit, jit_inline
 
 from ..model.assembly import (Unknown, assemble, assemble_once, borrowed, borrowed_array, check_contacts, contact_rows,
-                              element_state, load_forces, load_magnitude_limits, load_magnitudes, next_load_jump, pair_constrained,
-                              pair_gap_rate, pair_normal_arm, update_contact_memory)
+                              element_state, load_forces, load_forces_once, load_magnitude_limits, load_magnitudes,
+                              next_load_jump, pair_constrained, pair_gap_rate, pair_normal_arm, update_contact_memory)
 from ..model.contact import SETTLE_SPEED, ContactLaw, impact_impulse
 from .status import Status
 
@@ -136,7 +136,8 @@ def newmark_system(S, z, xn, vn, an, c0, c1, h, mags, res, jac, v, acc, Q, C, cs
     """Residual ``res`` (n) and Newton matrix ``jac`` (n x n) of the discrete equations at z.
 
     ``v`` ... ``rate``: work space of the assembly (:func:`kneedyn.model.assembly.assemble`).
-    The assembly is inlined here: this is the hot loop.
+    The Newton iterations (:func:`_newton_solver`) write these three lines out, one level of
+    inlining less to compile.
     """
     _newmark_kinematics(S, z, xn, vn, an, c0, c1, h, v, acc)
     assemble(S, z, v, acc, mags, res, jac, C, Q, cs, force, length, rate)
@@ -207,22 +208,22 @@ def _constraint_curvature(S, z, vel, K, R0, rhs, Q, C, cs):
     if big == 0.0:
         return
     eps = _CURVATURE_STEP / big
-    zp = z.copy()
-    zm = z.copy()
+    # the two sides z +- eps zd, at one call site of the (inlined) contact rows: each site costs
+    # compile time
+    zpm = np.empty((2, n))
+    rpm = np.zeros((2, n))
     for i in range(n):
-        zp[i] += eps * zd[i]
-        zm[i] -= eps * zd[i]
-    rp = np.zeros(n)
-    rm = np.zeros(n)
+        zpm[0, i] = z[i] + eps * zd[i]
+        zpm[1, i] = z[i] - eps * zd[i]
     Kw = np.zeros((1, 1))  # not written: no tangent
-    contact_rows(S, zp, vel, rp, Kw, C, Q, cs)
-    contact_rows(S, zm, vel, rm, Kw, C, Q, cs)
+    for side in range(2):
+        contact_rows(S, zpm[side], vel, rpm[side], Kw, C, Q, cs)
     for k in range(S.ct_law.shape[0]):
         iz = S.ct_z[k]
         if iz < 0 or not pair_constrained(S, k):
             continue
         for r in range(3):
-            rhs[iz + r] = -(rp[iz + r] - 2.0 * R0[iz + r] + rm[iz + r]) / (eps * eps)
+            rhs[iz + r] = -(rpm[0, iz + r] - 2.0 * R0[iz + r] + rpm[1, iz + r]) / (eps * eps)
 
 
 @jit
@@ -277,10 +278,12 @@ def consistent_state(S, z, vel, mags, acc, zdd, v, a0, Q, C, cs, force, length, 
     return ok
 
 
-def _newton_solver(system):
-    """The Newton iteration on one step, written once, for either form of the discrete equations:
-    ``system`` is :func:`newmark_system_once` (the assembly called as its own compiled function) or
-    :func:`newmark_system` (the assembly inlined into the iteration). Both give the same values."""
+def _newton_solver(assembly):
+    """The Newton iteration on one step, written once, for either form of the assembly: ``assembly``
+    is :func:`assemble_once` (called as its own compiled function) or :func:`assemble` (inlined into
+    the iteration). Both give the same values. The discrete equations are those of
+    :func:`newmark_system`, written out here: each level of inlining copies the inlined code
+    again at compile time."""
 
     @jit_inline
     def newton_solve(S, z, xn, vn, an, h, mags, rtol, atol, max_iter, res, jac, dz, v, acc, Q, C, cs, force, length, rate):
@@ -293,7 +296,9 @@ def _newton_solver(system):
         it = 0
         while it < max_iter:
             it += 1
-            system(S, z, xn, vn, an, c0, c1, h, mags, res, jac, v, acc, Q, C, cs, force, length, rate)
+            _newmark_kinematics(S, z, xn, vn, an, c0, c1, h, v, acc)
+            assembly(S, z, v, acc, mags, res, jac, C, Q, cs, force, length, rate)
+            _newton_matrix(S, jac, c0, c1, C)
             for i in range(n):
                 res[i] = -res[i]
             if not solve_dense(jac, res, dz):
@@ -319,9 +324,9 @@ def _newton_solver(system):
 
 #: the Newton iteration of the paths that are not hot (sub-steps, contact events, landing on the
 #: flexion limit): one compiled copy of the assembly serves them all
-newton_solve = _newton_solver(newmark_system_once)
+newton_solve = _newton_solver(assemble_once)
 #: the same iteration with the assembly inlined: the fixed steps' hot loop and :func:`newton_solve_hot`
-newton_solve_inlined = _newton_solver(newmark_system)
+newton_solve_inlined = _newton_solver(assemble)
 
 
 @jit
@@ -362,6 +367,13 @@ def _step_work(S, qs, qe, mags, x_start, z, cs):
 
 
 @jit
+def step_work_once(S, qs, qe, mags, x_start, z, cs):
+    """:func:`_step_work` as a compiled function of its own, for the paths that are not hot (the
+    sub-steps, the contact events, the adaptive steps): one inlined copy less to compile."""
+    return _step_work(S, qs, qe, mags, x_start, z, cs)
+
+
+@jit
 def _substeps(S, z, xn, vn, an, row, mags0, jump, t_cur, t, eps, rtol, atol, max_iter,
               res, jac, dz, v, acc, Q, C, cs, force, length, rate, qs, qe, qj, left, right):
     """The sub-steps of a step (t_cur, t) that holds load jumps, out of the hot loop's way.
@@ -372,7 +384,7 @@ def _substeps(S, z, xn, vn, an, row, mags0, jump, t_cur, t, eps, rtol, atol, max
     """
     nq = S.nq
     n = z.shape[0]
-    load_forces(S, xn, mags0, qs, cs)
+    load_forces_once(S, xn, mags0, qs, cs)
     for i in range(nq, n):
         z[i] = row[i]
     its = 0
@@ -387,12 +399,12 @@ def _substeps(S, z, xn, vn, an, row, mags0, jump, t_cur, t, eps, rtol, atol, max
         its += it
         if code != 0:
             return code, info, t_cur, its, jump, work
-        work += _step_work(S, qs, qe, left, xn, z, cs)
+        work += step_work_once(S, qs, qe, left, xn, z, cs)
         _advance(S, z, xn, vn, an, h)
         update_contact_memory(S, z, vn)
         for k in range(left.shape[0]):
             right[k] -= left[k]
-        load_forces(S, z, right, qj, cs)
+        load_forces_once(S, z, right, qj, cs)
         for i in range(nq):
             an[i] += qj[i] / S.mass[i]
             qs[i] += qj[i]
@@ -691,7 +703,7 @@ def _contact_events(S, W, zs, t0, t1, fresh, rtol, atol, max_iter, dt, EV, nev):
             return 0, 0.0, nev, h, its, work
         if fresh:  # the loads at the step's start (right limits), for the external work of its pieces
             load_magnitude_limits(S, t0, W.left, W.right)
-            load_forces(S, W.xn, W.right, W.qs, W.cs)
+            load_forces_once(S, W.xn, W.right, W.qs, W.cs)
             fresh = False
         # the step to the event
         if s_first > 0.0:
@@ -699,7 +711,7 @@ def _contact_events(S, W, zs, t0, t1, fresh, rtol, atol, max_iter, dt, EV, nev):
             its += it
             if code != 0:
                 return code, info, nev, h, its, work
-            work += _step_work(S, W.qs, W.qe, W.mags, W.xn, W.z, W.cs)
+            work += step_work_once(S, W.qs, W.qe, W.mags, W.xn, W.z, W.cs)
             _advance_piece(S, W, s_first, dt)
             update_contact_memory(S, W.z, W.vn)
         else:
@@ -714,7 +726,7 @@ def _contact_events(S, W, zs, t0, t1, fresh, rtol, atol, max_iter, dt, EV, nev):
         if code != 0:
             return code, info, nev, h, its, work
         if h < _SHORT * dt:  # the step ends (nearly) on the event: a Taylor step to its end
-            work += _step_work(S, W.qs, W.qe, W.mags, W.xn, W.z, W.cs)
+            work += step_work_once(S, W.qs, W.qe, W.mags, W.xn, W.z, W.cs)
             _advance_piece(S, W, h, dt)
             h = 0.0
     return _CHATTER, 0.0, nev, h, its, work
