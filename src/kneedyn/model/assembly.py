@@ -635,8 +635,10 @@ def assemble(S, z, v, acc, mags, R, K, C, Q, cs, force, length, rate):
 def assemble_once(S, z, v, acc, mags, R, K, C, Q, cs, force, length, rate):
     """:func:`assemble` as a compiled function of its own, for the paths that are not hot (the
     initial state, sub-steps): one more inlined copy of the assembly in each of them would only
-    add compile time."""
-    assemble(S, z, v, acc, mags, R, K, C, Q, cs, force, length, rate)
+    add compile time. On borrowed views (the caller holds every array): each table read, and
+    each array handed to the inlined code, then costs no reference-count update."""
+    b = borrowed_array
+    assemble(borrowed(S), b(z), b(v), b(acc), b(mags), b(R), b(K), b(C), b(Q), b(cs), b(force), b(length), b(rate))
 
 
 @jit_inline
@@ -710,6 +712,7 @@ def load_forces_once(S, q, mags, Q, cs):
     (sub-steps, contact events, an adaptive run's start and load jumps). Numba inlines a function,
     and all it inlines, afresh at every call site, and each site costs compile time; a call costs
     about 0.1 us (the tables are passed one by one), so the hot loops keep theirs inlined."""
+    S = borrowed(S)  # the caller holds S: its tables read without reference counts
     load_forces(S, q, mags, Q, cs)
 
 

@@ -74,7 +74,7 @@ def adaptive_run(S, z0, t_end, h0, h_min, h_max, tol, control, weight, i_angle, 
                      rtol, atol, max_iter, T, Z, V, A, LF, LL, LR, IT, LD, WE, EV, ST)
 
 
-@jit
+@jit_inline
 def _write_row(S, W, r, t, its, work, T, Z, V, A, LF, LL, LR, IT, LD, WE):
     """Row r of the outputs: the state (W.z, W.vn, W.an) at time t."""
     for i in range(W.z.shape[0]):
@@ -136,7 +136,7 @@ def _holds_together(S):
     return False
 
 
-@jit
+@jit_inline
 def restart(S, W, zp, vp, h_old, h_new):
     """The state (W.z, W.vn, W.an) made consistent at the start of a step of ``h_new``, after one
     of ``h_old`` from the row (zp, vp).
@@ -168,6 +168,8 @@ def _land_on_angle(S, W, zs, t0, h, target, i_angle, rtol, floors, max_iter):
     """The step length s in (0, h] from t0 whose solution has z[i_angle] = target, by the
     Illinois variant of regula falsi (W.z at h has crossed it). Returns (code, s, iterations, info),
     W.z the solution at s."""
+    S = borrowed(S)  # the caller holds S and W: reads without reference counts
+    W = _borrowed_work(W)
     lo = 0.0
     flo = W.xn[i_angle] - target
     hi = h

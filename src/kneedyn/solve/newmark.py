@@ -147,6 +147,7 @@ def newmark_system(S, z, xn, vn, an, c0, c1, h, mags, res, jac, v, acc, Q, C, cs
 @jit
 def newmark_system_once(S, z, xn, vn, an, c0, c1, h, mags, res, jac, v, acc, Q, C, cs, force, length, rate):
     """:func:`newmark_system` calling the assembly's own compiled copy (sub-steps: not hot)."""
+    S = borrowed(S)  # the caller holds S: its tables read without reference counts
     _newmark_kinematics(S, z, xn, vn, an, c0, c1, h, v, acc)
     assemble_once(S, z, v, acc, mags, res, jac, C, Q, cs, force, length, rate)
     _newton_matrix(S, jac, c0, c1, C)
@@ -166,7 +167,7 @@ def initial_state(S, z, mags, acc, zdd, v, a0, Q, C, cs, force, length, rate):
 _CURVATURE_STEP = 1e-5
 
 
-@jit
+@jit_inline
 def _constraint_curvature(S, z, vel, K, R0, rhs, Q, C, cs):
     """rhs <- -(the constraints' second time derivative at zero accelerations) in the rows of every
     pair that holds its profiles together, for the motion with body velocities ``vel``: the
@@ -240,6 +241,7 @@ def consistent_state(S, z, vel, mags, acc, zdd, v, a0, Q, C, cs, force, length, 
     (accelerations, multipliers, abscissae's accelerations) into ``zdd``; returns False when the
     matrix is singular. ``v``, ``a0``: work space.
     """
+    S = borrowed(S)  # the caller holds S: its tables read without reference counts
     n = z.shape[0]
     nq = S.nq
     for i in range(n):
@@ -370,6 +372,7 @@ def _step_work(S, qs, qe, mags, x_start, z, cs):
 def step_work_once(S, qs, qe, mags, x_start, z, cs):
     """:func:`_step_work` as a compiled function of its own, for the paths that are not hot (the
     sub-steps, the contact events, the adaptive steps): one inlined copy less to compile."""
+    S = borrowed(S)  # the caller holds S: its tables read without reference counts
     return _step_work(S, qs, qe, mags, x_start, z, cs)
 
 
@@ -382,6 +385,7 @@ def _substeps(S, z, xn, vn, an, row, mags0, jump, t_cur, t, eps, rtol, atol, max
     external load (M da = dQ_ext), so that the trapezoidal impulse on both sides is exact.
     Returns (code, info, t_cur, iterations, next jump, external work of the sub-steps).
     """
+    S = borrowed(S)  # the caller holds S: its tables read without reference counts
     nq = S.nq
     n = z.shape[0]
     load_forces_once(S, xn, mags0, qs, cs)
@@ -437,6 +441,8 @@ def _event_value_now(S, W, k, consistent):
     the multiplier consistent with W.z and its velocities W.v (:func:`consistent_state`) rather
     than the trapezoidal rule's own, whose error after one step from a consistent start shifts
     the lift-off (the adaptive stepper's steps are long)."""
+    S = borrowed(S)  # the caller holds S and W: reads without reference counts
+    W = _borrowed_work(W)
     if consistent and S.ct_open[k] == 0:
         zc = W.z.copy()
         consistent_state(S, zc, W.v.copy(), W.mags, np.empty(S.nq), np.empty(zc.shape[0]), W.v, W.acc, W.Q, W.C, W.cs,
@@ -458,6 +464,8 @@ def _trial(S, W, zs, t0, s, rtol, atol, max_iter, dt):
     unknowns ``zs``) at time t0, into W.z (a Taylor step below ``_SHORT`` dt). The multipliers'
     Newton floors grow as (dt/s)^2, as the round-off of the inertia term does. Returns (code,
     iterations, info)."""
+    S = borrowed(S)  # the caller holds S and W: reads without reference counts
+    W = _borrowed_work(W)
     z = W.z
     nq = S.nq
     for i in range(z.shape[0]):
@@ -528,6 +536,8 @@ def _locate(S, W, k, zs, t0, h, f0, f1, rtol, atol, max_iter, dt, consistent):
     zero, by the Illinois variant of regula falsi on the step length: f0 >= 0 at the start, f1 < 0
     at h. Returns (code, s), s on the side not yet crossed (N >= 0 in contact, the gap >= 0 apart);
     a failed trial's (code, info)."""
+    S = borrowed(S)  # the caller holds S and W: reads without reference counts
+    W = _borrowed_work(W)
     lo = 0.0
     hi = h
     flo = max(f0, 0.0)
@@ -589,6 +599,8 @@ def _restart(S, W, t, EV, nev):
     """Consistent accelerations and multipliers after an event at t (:func:`consistent_state`); a
     pair that would have to pull there parts at once (its lift-off recorded). The loads take their
     right limits: the motion goes on from t (an event may fall on a load's jump)."""
+    S = borrowed(S)  # the caller holds S and W: reads without reference counts
+    W = _borrowed_work(W)
     load_magnitude_limits(S, t, W.left, W.mags)
     for _ in range(S.ct_law.shape[0] + 1):
         consistent_state(S, W.z, W.vn, W.mags, W.an, W.dz, W.v, W.acc, W.Q, W.C, W.cs, W.force, W.length, W.rate)
@@ -610,6 +622,8 @@ def first_event(S, W, zs, t0, h, rtol, atol, max_iter, dt, consistent):
     event values (:func:`_event_value`), located by :func:`_locate`. Returns (code, s, pair):
     pair -1 when none crossed; W.z is kept; a failed trial's (code, info, -1). ``consistent``:
     N by :func:`_event_value_now`'s consistent multiplier (the adaptive stepper)."""
+    S = borrowed(S)  # the caller holds S and W: reads without reference counts
+    W = _borrowed_work(W)
     first = -1
     s_first = h
     for k in range(S.ct_law.shape[0]):
@@ -659,6 +673,8 @@ def apply_event(S, W, k, t, EV, nev):
     (:func:`kneedyn.model.contact.impact_impulse`) to W.vn and closes the pair, or leaves it open
     to rebound. The event is recorded, and the multipliers and accelerations restart consistent
     (:func:`_restart`). Returns the number of events."""
+    S = borrowed(S)  # the caller holds S and W: reads without reference counts
+    W = _borrowed_work(W)
     g, approach = pair_gap_rate(S, k, W.z, W.vn)
     if S.ct_open[k] == 0:
         S.ct_open[k] = 1
@@ -690,6 +706,8 @@ def _contact_events(S, W, zs, t0, t1, fresh, rtol, atol, max_iter, dt, EV, nev):
     ``fresh`` (a step not split by load jumps: it is computed here, at the first event). Returns (code, info, nev, h of the
     last piece (0: the step ended on an event), iterations, external work of the earlier pieces).
     """
+    S = borrowed(S)  # the caller holds S and W: reads without reference counts
+    W = _borrowed_work(W)
     its = 0
     work = 0.0
     h = t1 - t0
