@@ -371,7 +371,8 @@ def _step_work(S, qs, qe, mags, x_start, z, cs):
 @jit
 def step_work_once(S, qs, qe, mags, x_start, z, cs):
     """:func:`_step_work` as a compiled function of its own, for the paths that are not hot (the
-    sub-steps, the contact events, the adaptive steps): one inlined copy less to compile."""
+    sub-steps, the contact events): fewer inlined copies to compile. The fixed and the adaptive
+    steps keep theirs inlined (a call per step measured about 0.25 us)."""
     S = borrowed(S)  # the caller holds S: its tables read without reference counts
     return _step_work(S, qs, qe, mags, x_start, z, cs)
 
