@@ -142,6 +142,12 @@ def main() -> None:
     figures["adaptive"] = adaptive_figures()
 
     pythons = [("this", sys.executable)] + ([(args.baseline_label, args.baseline)] if args.baseline else [])
+    for label, py in pythons:  # the shipped study once, not timed: the batch kernel compiled or loaded
+        with tempfile.TemporaryDirectory() as tmp:
+            warm = subprocess.run([py, "-W", "ignore", "-m", "kneedyn.cli", "sweep",
+                                   str(ROOT / "examples" / "sobol_attachments.toml"), "--out", str(Path(tmp) / "warm"),
+                                   "--workers", str(args.workers)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        print(f"warm-up sweep [{label}]: exit code {warm.returncode}")
     for runs in args.runs:
         for mode in args.modes:
             for label, py in pythons:  # the baseline's sweep right after this checkout's: the same machine state
