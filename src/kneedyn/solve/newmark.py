@@ -131,22 +131,13 @@ def _newton_matrix(S, jac, c0, c1, C):
                 jac[i, j] += g * C[i, j]
 
 
-@jit_inline
-def newmark_system(S, z, xn, vn, an, c0, c1, h, mags, res, jac, v, acc, Q, C, cs, force, length, rate):
-    """Residual ``res`` (n) and Newton matrix ``jac`` (n x n) of the discrete equations at z.
-
-    ``v`` ... ``rate``: work space of the assembly (:func:`kneedyn.model.assembly.assemble`).
-    The Newton iterations (:func:`_newton_solver`) write these three lines out, one level of
-    inlining less to compile.
-    """
-    _newmark_kinematics(S, z, xn, vn, an, c0, c1, h, v, acc)
-    assemble(S, z, v, acc, mags, res, jac, C, Q, cs, force, length, rate)
-    _newton_matrix(S, jac, c0, c1, C)
-
-
 @jit
 def newmark_system_once(S, z, xn, vn, an, c0, c1, h, mags, res, jac, v, acc, Q, C, cs, force, length, rate):
-    """:func:`newmark_system` calling the assembly's own compiled copy (sub-steps: not hot)."""
+    """Residual ``res`` (n) and Newton matrix ``jac`` (n x n) of the discrete equations at z, on
+    the assembly's own compiled copy. ``v`` ... ``rate``: work space of the assembly
+    (:func:`kneedyn.model.assembly.assemble`). The Newton iterations (:func:`_newton_solver`) write
+    these three lines out, one level of inlining less to compile; this serves their residual at
+    the last iterate and the tests."""
     S = borrowed(S)  # the caller holds S: its tables read without reference counts
     _newmark_kinematics(S, z, xn, vn, an, c0, c1, h, v, acc)
     assemble_once(S, z, v, acc, mags, res, jac, C, Q, cs, force, length, rate)
@@ -284,7 +275,7 @@ def _newton_solver(assembly):
     """The Newton iteration on one step, written once, for either form of the assembly: ``assembly``
     is :func:`assemble_once` (called as its own compiled function) or :func:`assemble` (inlined into
     the iteration). Both give the same values. The discrete equations are those of
-    :func:`newmark_system`, written out here: each level of inlining copies the inlined code
+    :func:`newmark_system_once`, written out here: each level of inlining copies the inlined code
     again at compile time."""
 
     @jit_inline
