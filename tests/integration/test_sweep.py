@@ -259,3 +259,31 @@ def test_threaded_local_sweep_equals_the_process_cluster_bit_for_bit(tmp_path, c
     run_sweep(study, tmp_path / "processes", scheduler=cluster.scheduler_address)
     a, b = read_runs(tmp_path / "threads"), read_runs(tmp_path / "processes")
     assert len(a) == 12 and a.equals(b)
+
+
+@pytest.mark.parametrize("mode", [[], ["--processes"]], ids=["threads", "processes"])
+def test_a_local_sweep_is_quiet_when_another_cluster_holds_the_dashboard_port(tmp_path, mode):
+    """Dask's scheduler serves HTTP even without a dashboard, on 8787 by default, and warns on
+    stderr when that port is taken: a local sweep must say nothing of another cluster's port."""
+    import socket
+    import subprocess
+    import sys
+
+    f = tmp_path / "study.toml"
+    f.write_text('[study]\nname = "ishigami"\nevaluator = "ishigami"\nchunk_size = 8\n'
+                 '[design]\nmethod = "sobol"\nn = 8\nseed = 1\n'
+                 '[parameters]\nx1 = { bounds = [-3.0, 3.0] }\nx2 = { bounds = [-3.0, 3.0] }\nx3 = { bounds = [-3.0, 3.0] }\n')
+    holder = socket.socket()
+    try:
+        holder.bind(("", 8787))  # if something else holds it already, it is in use all the same
+        holder.listen()
+    except OSError:
+        pass
+    try:
+        proc = subprocess.run([sys.executable, "-m", "kneedyn.cli", "sweep", str(f), "--out", str(tmp_path / "out"),
+                               "--workers", "2", *mode], capture_output=True, text=True, timeout=300)
+    finally:
+        holder.close()
+    assert proc.returncode == 0, proc.stderr
+    assert "already in use" not in proc.stderr and "Warning" not in proc.stderr, proc.stderr
+    assert len(read_runs(tmp_path / "out")) == 8 * (3 + 2)

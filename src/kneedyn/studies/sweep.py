@@ -316,14 +316,17 @@ def run_sweep(
     if scheduler is None:
         # The worker processes inherit the ignored SIGINT: Ctrl-C reaches the client alone. Their
         # warnings (a task cancelled as the cluster closes) are silenced; errors still show.
+        # No dashboard. The scheduler still serves HTTP (its health and metrics routes), on 8787
+        # unless told otherwise, and warns that the port is taken when another cluster holds it:
+        # a free port on the loopback instead.
         nw = workers or os.cpu_count() or 1
+        quiet = dict(dashboard_address=None, scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
+                     silence_logs=logging.ERROR)
         with _sigint_ignored():
             if processes:
-                cluster = LocalCluster(n_workers=nw, threads_per_worker=1, processes=True, dashboard_address=None,
-                                       host="127.0.0.1", silence_logs=logging.ERROR)
+                cluster = LocalCluster(n_workers=nw, threads_per_worker=1, processes=True, host="127.0.0.1", **quiet)
             else:
-                cluster = LocalCluster(n_workers=1, threads_per_worker=nw, processes=False, dashboard_address=None,
-                                       silence_logs=logging.ERROR)
+                cluster = LocalCluster(n_workers=1, threads_per_worker=nw, processes=False, **quiet)
         client = Client(cluster)
     else:
         try:
