@@ -18,7 +18,7 @@ from .model.loads import BodyLoad, Load, ZeroLoad, paper_force, paper_moment
 from .solve.adaptive import CONTROL, DEFAULT_TOL, FULL, STAT_FIELDS, adaptive_run, resample
 from .solve.newmark import EVENT_FIELDS, NewtonSettings, newmark_run
 from .solve.result import (EVENT_KINDS, Result, SimulationFailed, build_table, column_units, event_records,
-                           separation_summary, summarize)
+                           patella_summary, separation_summary, summarize)
 from .solve.status import DESCRIPTION, Status
 
 
@@ -330,14 +330,9 @@ class RawRun:
         """The scalar outputs (:func:`kneedyn.solve.result.summarize`) without building the table."""
         out = summarize(self.time, self.flexion_deg, self.nforce,
                         {f.name: self.LF[:, k] for k, f in enumerate(self.elements.forces)}, self.status.name, self.turning())
-        for k, c in enumerate(self.elements.contacts):
-            if c.name == "patellofemoral":
-                col = self.Z[:, int(self.system.ct_z[k])]
-                i = int(col.argmax())
-                out["peak_N_pf"], out["t_peak_N_pf"] = float(col[i]), float(self.time[i])
-        for k, ld in enumerate(self.elements.loads):
-            if ld.name == "F_quad":
-                out["peak_F_quad"] = float(self.LD[:, k].max())
+        n_pf = [self.Z[:, int(self.system.ct_z[k])] for k, c in enumerate(self.elements.contacts) if c.name == "patellofemoral"]
+        f_quad = [self.LD[:, k] for k, ld in enumerate(self.elements.loads) if ld.name == "F_quad"]
+        out.update(patella_summary(self.time, n_pf[0] if n_pf else None, f_quad[0] if f_quad else None))
         return out
 
 

@@ -245,6 +245,7 @@ def test_a_sweep_drives_the_quadriceps_and_varies_the_patella(tmp_path):
     direct = kneedyn.simulate(model, loads=(model.quadriceps(kneedyn.RectangularPulse(800.0, 0.003)),), t_end=0.003)
     s = direct.summary()
     assert row["peak_F_PT"] == s["peak_F_PT"] and row["peak_N_pf"] == s["peak_N_pf"] and row["peak_F_quad"] == 800.0
+    assert row["t_peak_N_pf"] == s["t_peak_N_pf"] > 0.0
     assert runs["peak_N_pf"].nunique() == 4  # each value moves the transient
     meta = read_metadata(next((tmp_path / "runs").glob("part-*.parquet")))
     assert meta["units"]["patella.mass"] == "kg" and meta["units"]["peak_N_pf"] == "N"

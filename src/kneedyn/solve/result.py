@@ -225,6 +225,18 @@ BOOL_OUTPUTS = frozenset(k for k, u in SCALAR_OUTPUTS.items() if u == "bool")
 PATELLA_OUTPUTS: dict[str, str] = {"peak_N_pf": "N", "t_peak_N_pf": "s", "peak_F_quad": "N"}
 
 
+def patella_summary(time: np.ndarray, n_pf: np.ndarray | None, f_quad: np.ndarray | None) -> dict[str, float]:
+    """:data:`PATELLA_OUTPUTS` from a run's time [s], its patellofemoral contact force [N] and
+    its quadriceps force [N] (None: the run has none)."""
+    out: dict[str, float] = {}
+    if n_pf is not None:
+        k = int(n_pf.argmax())
+        out["peak_N_pf"], out["t_peak_N_pf"] = float(n_pf[k]), float(time[k])
+    if f_quad is not None:
+        out["peak_F_quad"] = float(f_quad.max())
+    return out
+
+
 def known_outputs(ligaments: list[str] | tuple[str, ...], patella: bool = False) -> list[str]:
     """Every scalar output :func:`summarize` gives for a model with these ligaments (and a patella)."""
     names = [*ligaments, "PT"] if patella else list(ligaments)
@@ -283,11 +295,8 @@ class Result:
         out = summarize(df["time"].to_numpy(), df["flexion"].to_numpy(), df["N"].to_numpy(),
                         {n: df[f"F_{n}"].to_numpy() for n in names}, self.metadata["status"],
                         self.metadata.get("turning_point"))
-        if "N_pf" in df:
-            k = int(df["N_pf"].to_numpy().argmax())
-            out["peak_N_pf"], out["t_peak_N_pf"] = float(df["N_pf"].iloc[k]), float(df["time"].iloc[k])
-        if "F_quad" in df:
-            out["peak_F_quad"] = float(df["F_quad"].max())
+        out.update(patella_summary(df["time"].to_numpy(), df["N_pf"].to_numpy() if "N_pf" in df else None,
+                                   df["F_quad"].to_numpy() if "F_quad" in df else None))
         return out
 
     def save(self, path: str | Path) -> Path:
