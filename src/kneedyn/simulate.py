@@ -402,7 +402,6 @@ def integrate_elements(el: Elements, *, settings: SolverSettings = SolverSetting
         return _integrate_adaptive(el, S, z0, atol, settings, force, moment)
     nsteps, dt, newton = settings.steps, settings.dt, settings.newton
     Z, V, A, LF, LL, LR, IT, LD, WE, EV = row_arrays(S, nsteps + 1, len(el.forces), len(el.loads))
-    stop_flexion_deg = settings.stop_flexion_deg
     t_wall = time.perf_counter()
     code, last, fail_step, info, turn_row, nev = newmark_run(
         S, z0, float(dt), nsteps, 2, alpha_stop(settings), bool(settings.stop_at_turning_point),
@@ -412,16 +411,24 @@ def integrate_elements(el: Elements, *, settings: SolverSettings = SolverSetting
     wall = time.perf_counter() - t_wall
     status = Status(code)
     rows = last + 1
-    flex_last = math.degrees(Z[last, 2]) - 180.0
-    message = _message(status, last * dt, flex_last, rows, fail_step, dt, info, stop_flexion_deg)
+    message = run_message(el, settings, status, last, fail_step, info, math.degrees(Z[last, 2]) - 180.0)
+    return RawRun(el, S, force, moment, settings.describe(), tuple(el.bodies[0].pose), status, rows, int(turn_row), message,
+                  wall, Z[:rows], V[:rows], LF[:rows], LL[:rows], LR[:rows], IT[:rows], LD[:rows], WE[:rows],
+                  EV[: min(nev, EV.shape[0])].copy())
+
+
+def run_message(el: Elements, settings: SolverSettings, status: Status, last: int, fail_step: int, info: float,
+                flex_last: float) -> str:
+    """The sentence for a fixed-step run of ``el`` that ended with ``status`` at row ``last``
+    (the stepper's failing step and its ``info``; ``flex_last`` [deg], the last row's flexion)."""
+    dt = settings.dt
+    message = _message(status, last * dt, flex_last, last + 1, fail_step, dt, info, settings.stop_flexion_deg)
     crushed = [c for c in el.contacts if c.law == ContactLaw.ELASTIC_FOUNDATION_LOG]
     if status.is_error and crushed:
         message += (f" A log elastic foundation has no force once the penetration reaches its layer's thickness "
                     f"({', '.join(f'{c.name}: h = {c.params[1]:g} m' for c in crushed)}): if the last rows approach it, "
                     f"the layer was crushed; give it a larger thickness or modulus.")
-    return RawRun(el, S, force, moment, settings.describe(), tuple(el.bodies[0].pose), status, rows, int(turn_row), message,
-                  wall, Z[:rows], V[:rows], LF[:rows], LL[:rows], LR[:rows], IT[:rows], LD[:rows], WE[:rows],
-                  EV[: min(nev, EV.shape[0])].copy())
+    return message
 
 
 def integrate_batch(runs: Sequence[tuple[System, np.ndarray, np.ndarray]], settings: SolverSettings) -> np.ndarray | None:

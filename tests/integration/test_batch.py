@@ -107,3 +107,23 @@ def test_the_compiled_summary_keeps_numpys_argmax_and_min(seed):
     s = summarize(t, flex, n, {"a": lf[:, 0], "b": lf[:, 1], "c": lf[:, 2]}, "END_TIME", None)
     assert s["t_peak_N"] == t[n.argmax()] and s["min_flexion"] == flex.min()
     assert (s["min_N"] == n.min()) or (np.isnan(s["min_N"]) and np.isnan(n.min()))
+
+
+def test_newton_failures_in_a_batch_give_the_message_and_summaries_of_the_run_alone():
+    """One Newton iteration per step is too few for the larger loads: those runs fail inside the
+    compiled batch at their own steps, and their rows (the sentence with the step, the time and the
+    residual, the summaries of the rows before) equal those of each run alone."""
+    import dataclasses
+
+    from kneedyn.solve.newmark import NewtonSettings
+
+    study = mixed_study()
+    rs = spec_of(study)
+    rs = dataclasses.replace(rs, solver=dataclasses.replace(rs.solver, newton=NewtonSettings(max_iter=1)))
+    ids = np.arange(study.n_runs)
+    a = one_by_one(rs, ids, study.design)
+    b = rows_frame(batch_rows(rs, ids, study.design), rs)
+    pd.testing.assert_frame_equal(a, b, check_exact=True)
+    failed = b[b["status"] == "NEWTON_FAILED"]
+    assert len(failed) and failed["error"].str.contains("did not converge at step").all()
+    assert failed["peak_F_AC"].notna().all() and (b["status"] != "NEWTON_FAILED").any()

@@ -103,14 +103,15 @@ def batched(rs: RunSpec) -> bool:
 def batch_rows(rs: RunSpec, run_ids: np.ndarray, values: np.ndarray) -> list[dict[str, Any]]:
     """:func:`evaluate_run`'s rows for a chunk, its runs integrated and summarized in one compiled
     call (:func:`kneedyn.simulate.integrate_batch`): the same values, without the Python around
-    every run. A run that cannot be set up, or fails, is evaluated alone for its message."""
-    from ..simulate import integrate_batch, model_elements, prepare
+    every run. A failed run's row has the message of the run alone (:func:`kneedyn.simulate.run_message`);
+    a run that cannot be set up is evaluated alone for its message."""
+    from ..simulate import integrate_batch, model_elements, prepare, run_message
     from ..solve.batch import HEAD
     from ..solve.result import summary_dict
     from .parameters import with_values
 
     rows: list[dict[str, Any] | None] = [None] * len(run_ids)
-    prepared, where, names = [], [], []
+    prepared, where, els = [], [], []
     for j, (i, v) in enumerate(zip(run_ids, values)):
         try:
             model, load = with_values(rs.model, rs.load, rs.names, v)
@@ -120,22 +121,22 @@ def batch_rows(rs: RunSpec, run_ids: np.ndarray, values: np.ndarray) -> list[dic
             rows[j] = evaluate_run(rs, int(i), v)
             continue
         where.append(j)
-        names = [f.name for f in el.forces]
+        els.append(el)
     out = integrate_batch(prepared, rs.solver) if prepared else None
     if out is None:  # another structure in the chunk (or none left): one by one
         for j in where:
             rows[j] = evaluate_run(rs, int(run_ids[j]), values[j])
     else:
-        for j, o in zip(where, out):
+        names = [f.name for f in els[0].forces]
+        for j, el, o in zip(where, els, out):
             status = Status(int(o[0]))
-            if status.is_error:
-                rows[j] = evaluate_run(rs, int(run_ids[j]), values[j])
-                continue
             turning = {"time": float(o[6]), "flexion": float(o[7])} if o[4] >= 0 else None
             summ = summary_dict(names, o[len(HEAD):], status.name, turning)
             row = _row(rs, run_ids[j], values[j])
             row.update({k: summ.get(k) for k in rs.outputs})
-            row.update(status=status.name, ok=True, error="")
+            ok = not status.is_error
+            message = "" if ok else run_message(el, rs.solver, status, int(o[1]), int(o[2]), float(o[3]), summ["end_flexion"])
+            row.update(status=status.name, ok=ok, error=message)
             rows[j] = row
     return rows
 
