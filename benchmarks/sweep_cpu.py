@@ -43,10 +43,9 @@ def study_text(runs: int) -> str:
 
 def chunks_cpu(runs: int, start_at: float | None = None) -> dict[str, float]:
     """CPU per run [ms] of 20 chunks in this thread: batch alone, set-up alone, whole chunk."""
-    from kneedyn.simulate import integrate_batch, model_elements, prepare
-    from kneedyn.studies.parameters import with_values
-    from kneedyn.studies.study import Study, drive_keywords
-    from kneedyn.studies.sweep import RunSpec, run_chunk
+    from kneedyn.simulate import integrate_batch
+    from kneedyn.studies.study import Study
+    from kneedyn.studies.sweep import RunSpec, prepare_run, run_chunk
 
     study = Study.from_dict(tomllib.loads(study_text(runs)))
     rs = RunSpec(study.model, study.load, tuple(study.names), study.spec.solver, study.spec.study.evaluator,
@@ -54,12 +53,8 @@ def chunks_cpu(runs: int, start_at: float | None = None) -> dict[str, float]:
     ids = [np.arange(k * CHUNK, (k + 1) * CHUNK) for k in range(min(20, study.n_runs // CHUNK))]
     n = CHUNK * len(ids)
 
-    def setup(i):
-        out = []
-        for v in study.design[i]:
-            model, load = with_values(rs.model, rs.load, rs.names, v)
-            out.append(prepare(model_elements(model, **drive_keywords(model, load)), rs.solver))
-        return out
+    def setup(i):  # the batch's set-up of each run (every run of the study can be set up)
+        return [prepare_run(rs, v)[1] for v in study.design[i]]
 
     run_chunk(rs, ids[0], study.design[ids[0]])  # the compiled code loaded
     prepared = [setup(i) for i in ids]
@@ -131,7 +126,8 @@ def main() -> None:
         print(f"   {cpu:6.2f} s  {cpu / n * 1e3:.3f} ms per run of the sweep  {name}")
     workers = sum(cpu for name, cpu in s["threads"] if "Dask-Default-Threads" in name)
     print(f"   the worker threads together: {workers / n * 1e3:.2f} ms per run (one thread alone, part 1: {f['chunk']:.2f} ms)")
-    print(f"   steady efficiency at most batch / all CPU per run = {f['batch']:.2f} / {s['cpu'] / n * 1e3:.2f} = "
+    print(f"   efficiency at most batch / all CPU per run (the start-up's CPU included: use 10,000 runs or more) = "
+          f"{f['batch']:.2f} / {s['cpu'] / n * 1e3:.2f} = "
           f"{f['batch'] / (s['cpu'] / n * 1e3):.2f}")
     print(f"kneedyn at {ROOT}, {os.cpu_count()} cores")
 

@@ -32,13 +32,13 @@ import numpy as np
 import pandas as pd
 
 from .._version import __version__
-from ..simulate import SolverSettings
+from ..simulate import SolverSettings, model_elements, prepare
 from ..errors import InputError, KneedynError
 from ..model.knee import KneeModel
 from ..solve.result import write_parquet
 from ..solve.status import Status
 from ..solve.result import BOOL_OUTPUTS, output_unit
-from .parameters import parameter_unit
+from .parameters import parameter_unit, with_values
 from .study import Study, drive_keywords
 
 
@@ -64,7 +64,6 @@ def _row(rs: RunSpec, run_id: int, values: np.ndarray) -> dict[str, Any]:
 def evaluate_run(rs: RunSpec, run_id: int, values: np.ndarray) -> dict[str, Any]:
     """One run's row; failures become a row with ``ok = False`` and the reason."""
     from ..simulate import integrate, simulate
-    from .parameters import with_values
 
     row = _row(rs, run_id, values)
     if rs.evaluator == "ishigami":
@@ -100,23 +99,30 @@ def batched(rs: RunSpec) -> bool:
             and rs.model.patella is None)
 
 
+def prepare_run(rs: RunSpec, values: np.ndarray):
+    """A run's set-up for the batch: its element tables, and what the compiled stepper takes
+    (:func:`kneedyn.simulate.prepare`), from the base model with the run's parameter ``values``.
+    Raises :class:`~kneedyn.errors.KneedynError` for a run that cannot be set up."""
+    model, load = with_values(rs.model, rs.load, rs.names, values)
+    el = model_elements(model, **drive_keywords(model, load))
+    return el, prepare(el, rs.solver)
+
+
 def batch_rows(rs: RunSpec, run_ids: np.ndarray, values: np.ndarray) -> list[dict[str, Any]]:
     """:func:`evaluate_run`'s rows for a chunk, its runs integrated and summarized in one compiled
     call (:func:`kneedyn.simulate.integrate_batch`): the same values, without the Python around
     every run. A failed run's row has the message of the run alone (:func:`kneedyn.simulate.run_message`);
     a run that cannot be set up is evaluated alone for its message."""
-    from ..simulate import integrate_batch, model_elements, prepare, run_message
+    from ..simulate import integrate_batch, run_message
     from ..solve.batch import HEAD
     from ..solve.result import summary_dict
-    from .parameters import with_values
 
     rows: list[dict[str, Any] | None] = [None] * len(run_ids)
     prepared, where, els = [], [], []
     for j, (i, v) in enumerate(zip(run_ids, values)):
         try:
-            model, load = with_values(rs.model, rs.load, rs.names, v)
-            el = model_elements(model, **drive_keywords(model, load))
-            prepared.append(prepare(el, rs.solver))
+            el, run = prepare_run(rs, v)
+            prepared.append(run)
         except KneedynError:
             rows[j] = evaluate_run(rs, int(i), v)
             continue
