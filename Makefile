@@ -35,7 +35,7 @@ fuzz: $(TSTAMP)
 	KNEEDYN_FUZZ_EXAMPLES=300 $(BIN)/python -m pytest -q -s tests/integration/test_fuzz.py
 
 ## bench: this checkout and the baseline commit (BASE, installed in .bench/) side by side in one run
-BASE ?= 3d082f175c4195a5551dcfb9e01a53c27833e614
+BASE ?= 359700809d8d2266e7a7718eb4d55927da40037b
 BASE_PY := .bench/$(BASE)/venv/bin/python
 
 $(BASE_PY):

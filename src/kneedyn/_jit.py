@@ -50,5 +50,17 @@ _guard_cache()
 
 jit = njit(cache=True, error_model="numpy", nogil=True)
 
-#: for small helpers of the hot loop: inlined into their caller at Numba's IR level
-jit_inline = njit(cache=True, error_model="numpy", inline="always", nogil=True)
+#: for the functions only compiled code calls: no CPython or C wrapper (a System's wrapper alone
+#: took seconds to compile), and LLVM's ``alwaysinline`` (``forceinline``): LLVM inlines each
+#: into its compiled callers, as fast as Numba's IR-level inlining made the hot loop, without
+#: its cost (Numba copied the IR and reran its passes at every call site)
+jit_inner = njit(cache=True, error_model="numpy", nogil=True, forceinline=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
+
+#: for the smallest helpers (a few lines, or glue that only loops over calls): inlined at Numba's
+#: IR level, so they compile no library of their own (each library costs its LLVM optimization
+#: and machine code, whole subtree included, however small the function). Numba copies the IR at
+#: every call site, so only small functions belong here
+jit_ir = njit(cache=True, error_model="numpy", nogil=True, inline="always")
+
+#: :data:`jit_inner` with a CPython wrapper, for the few helpers tests and studies also call
+jit_inner_py = njit(cache=True, error_model="numpy", nogil=True, forceinline=True)

@@ -11,12 +11,12 @@ import numpy as np
 
 from ._version import __version__
 from .errors import InputError
-from .model.assembly import Elements, System, Unknown, assemble_once, build_system, external_work
+from .model.assembly import Elements, System, Unknown, assemble, build_system, external_work
 from .model.contact import ContactLaw
 from .model.knee import KneeModel
 from .model.loads import BodyLoad, Load, ZeroLoad, paper_force, paper_moment
-from .solve.adaptive import CONTROL, DEFAULT_TOL, FULL, STAT_FIELDS, adaptive_run, resample
-from .solve.newmark import EVENT_FIELDS, NewtonSettings, newmark_run
+from .solve.adaptive import CONTROL, DEFAULT_TOL, FULL, STAT_FIELDS, adaptive_stepper, resample
+from .solve.newmark import EVENT_FIELDS, NewtonSettings, fixed_stepper, new_work
 from .solve.result import (EVENT_KINDS, Result, SimulationFailed, build_table, column_units, event_records,
                            patella_summary, separation_summary, summarize)
 from .solve.status import DESCRIPTION, Status
@@ -403,8 +403,9 @@ def integrate_elements(el: Elements, *, settings: SolverSettings = SolverSetting
     nsteps, dt, newton = settings.steps, settings.dt, settings.newton
     Z, V, A, LF, LL, LR, IT, LD, WE, EV = row_arrays(S, nsteps + 1, len(el.forces), len(el.loads))
     t_wall = time.perf_counter()
-    code, last, fail_step, info, turn_row, nev = newmark_run(
-        S, z0, float(dt), nsteps, 2, alpha_stop(settings), bool(settings.stop_at_turning_point),
+    W = new_work(S, z0, len(el.forces), len(el.loads))  # the run's work space, held here while the stepper borrows it
+    code, last, fail_step, info, turn_row, nev = fixed_stepper(S)(
+        S, W, float(dt), nsteps, 2, alpha_stop(settings), bool(settings.stop_at_turning_point),
         math.radians(settings.turning_tolerance_deg), bool(settings.unilateral),
         float(newton.rtol), atol, int(newton.max_iter), Z, V, A, LF, LL, LR, IT, LD, WE, EV,
     )
@@ -441,7 +442,7 @@ def integrate_batch(runs: Sequence[tuple[System, np.ndarray, np.ndarray]], setti
     per run. None when the runs' tables differ in shape (models of other structures: run them one by one).
     """
     from .model.assembly import stack_systems
-    from .solve.batch import HEAD, newmark_batch
+    from .solve.batch import HEAD, batch_stepper
     from .solve.summary import summary_width
 
     if settings.adaptive:
@@ -456,7 +457,7 @@ def integrate_batch(runs: Sequence[tuple[System, np.ndarray, np.ndarray]], setti
     nsteps, dt, newton = settings.steps, settings.dt, settings.newton
     m = nsteps + 1
     OUT = np.zeros((len(runs), len(HEAD) + summary_width(nf)))
-    newmark_batch(B, Z0, ATOL, float(dt), nsteps, 2, alpha_stop(settings), bool(settings.stop_at_turning_point),
+    batch_stepper(B)(B, Z0, ATOL, float(dt), nsteps, 2, alpha_stop(settings), bool(settings.stop_at_turning_point),
                   math.radians(settings.turning_tolerance_deg), bool(settings.unilateral), float(newton.rtol),
                   int(newton.max_iter), (np.arange(m) * dt).reshape(m, 1), np.zeros((m, 1)),
                   *row_arrays(S0, m, nf, nl), OUT)
@@ -476,8 +477,9 @@ def _integrate_adaptive(el: Elements, S: System, z0: np.ndarray, atol: np.ndarra
         T = np.zeros(rows)
         Z, V, A, LF, LL, LR, IT, LD, WE, EV = row_arrays(S, rows, nf, nl)
         ST = np.zeros(len(STAT_FIELDS))
-        code, last, info, turn_row, nev = adaptive_run(
-            S, z0, float(settings.t_end), float(h0), float(settings.min_step), float(h_max), float(settings.tol),
+        W = new_work(S, z0, nf, nl)  # held here while the stepper borrows it
+        code, last, info, turn_row, nev = adaptive_stepper(S)(
+            S, W, float(settings.t_end), float(h0), float(settings.min_step), float(h_max), float(settings.tol),
             np.array(CONTROL, dtype=np.float64), np.ones(nq), 2,
             alpha_stop(settings), bool(settings.stop_at_turning_point), math.radians(settings.turning_tolerance_deg),
             bool(settings.unilateral), float(newton.rtol), atol, int(newton.max_iter),
@@ -553,7 +555,7 @@ def highest_frequency(S: System, z: np.ndarray, v: np.ndarray, mags: np.ndarray)
     n, nq, nf = z.shape[0], S.nq, S.fe_law.shape[0]
     R, K, C, Q = np.zeros(n), np.zeros((n, n)), np.zeros((n, nq)), np.zeros(nq)
     f, L, Ld = np.zeros(nf), np.zeros(nf), np.zeros(nf)
-    assemble_once(S, np.ascontiguousarray(z, dtype=np.float64), np.ascontiguousarray(v, dtype=np.float64), np.zeros(nq),
+    assemble(S, np.ascontiguousarray(z, dtype=np.float64), np.ascontiguousarray(v, dtype=np.float64), np.zeros(nq),
                   np.ascontiguousarray(mags, dtype=np.float64), R, K, C, Q, np.zeros((nq // 3, 2)), f, L, Ld)
     B = np.zeros((n, n))
     B[np.arange(nq), np.arange(nq)] = S.mass[:nq]

@@ -18,7 +18,7 @@ import kneedyn
 from kneedyn.model.assembly import ContactLaw, Elements, Unknown, assemble, build_system
 from kneedyn.model.ligaments import LigamentLaw
 from kneedyn.model.loads import BodyLoadKind
-from kneedyn.solve.newmark import initial_state, newmark_system_once
+from kneedyn.solve.newmark import initial_state, newmark_system
 
 
 from tests.element_cases import CASES, paper_elements, with_loads
@@ -101,7 +101,7 @@ def test_newton_matrix_is_the_derivative_of_the_newmark_residual(paper_model, rn
 
     def system(zz):
         res, jac = np.zeros(n), np.zeros((n, n))
-        newmark_system_once(S, zz, xn, vn, an, 4 / h**2, 4 / h, h, mags, res, jac, np.zeros(nq), np.zeros(nq),
+        newmark_system(S, zz, xn, vn, an, 4 / h**2, 4 / h, h, mags, res, jac, np.zeros(nq), np.zeros(nq),
                             np.zeros(nq), np.zeros((z.size, nq)), np.zeros((nq // 3, 2)), np.zeros(nf), np.zeros(nf),
                             np.zeros(nf))
         return res, jac

@@ -32,7 +32,7 @@ import numpy as np
 from numba.core import cgutils, types
 from numba.extending import intrinsic
 
-from .._jit import jit, jit_inline
+from .._jit import jit, jit_inner, jit_inner_py, jit_ir
 from ..errors import InputError
 from .contact import (ContactLaw, add_compliant_contact, add_rigid_contact, contact_gap, contact_rate, elastic_energy,
                       femoral_normal, hertz_force)
@@ -299,7 +299,7 @@ def stack_systems(systems: list[System]) -> System | None:
     return System(nq=S0.nq, **fields)
 
 
-@jit_inline
+@jit_ir
 def system_row(B, r):
     """Run ``r`` of a :func:`stack_systems` batch: views of its tables, its flags as bools."""
     return System(
@@ -336,7 +336,7 @@ def borrowed_array(typingctx, arr):
     return arr(arr), codegen
 
 
-@jit_inline
+@jit_ir
 def borrowed(S):
     """``S`` with every table as a borrowed view (:func:`borrowed_array`).
 
@@ -360,13 +360,18 @@ def borrowed(S):
 
 # ---------------------------------------------------------------- compiled assembly
 #
-# Every function here is inlined into its caller (``jit_inline``) and reads the tables of ``S``
+# ``with_tangent`` (and the like) are passed as ``np.bool_``, never as the literals True/False:
+# Numba compiles a function once per literal value it is called with, and the one runtime
+# branch costs nothing measurable, where a second copy of every element function costs compile
+# time.
+#
+# Every function here is inlined into its caller (``jit_inner``) and reads the tables of ``S``
 # into locals before its loops, indexing them with scalars only: a real call, or a row view of a
 # table inside a loop, costs an atomic reference-count update per array, which in the stepper's
 # hot loop is more than the physics.
 
 
-@jit_inline
+@jit_ir
 def body_trig(S, q, cs):
     """cs[b] = (cos, sin) of each body's rotation: computed once per state, read by every element."""
     for b in range(S.nq // 3):
@@ -374,7 +379,7 @@ def body_trig(S, q, cs):
         cs[b, 1] = math.sin(q[3 * b + 2])
 
 
-@jit_inline
+@jit_inner
 def add_force_elements(S, q, v, cs, Q, K, C, force, length, rate, with_tangent):
     """Every two-point element's generalized forces; its tension, length and rate into the outputs
     (the rate only when some law needs it)."""
@@ -392,7 +397,7 @@ def add_force_elements(S, q, v, cs, Q, K, C, force, length, rate, with_tangent):
         rate[m] = Ld
 
 
-@jit_inline
+@jit_ir
 def body_load_loop(S, q, cs, mags, Q, K, with_tangent):
     """Every body load at its magnitude ``mags[k]``."""
     kind = S.ld_kind
@@ -402,7 +407,7 @@ def body_load_loop(S, q, cs, mags, Q, K, with_tangent):
         add_body_load(kind[k], body[k], geom, k, mags[k], q, cs, Q, K, with_tangent)
 
 
-@jit_inline
+@jit_ir
 def add_loads(S, q, cs, mags, Q, K, with_tangent):
     """Every body load at its magnitude ``mags[k]``, then gravity at each centre of mass."""
     body_load_loop(S, q, cs, mags, Q, K, with_tangent)
@@ -414,7 +419,7 @@ def add_loads(S, q, cs, mags, Q, K, with_tangent):
             Q[3 * b + 1] += mass[3 * b] * grav[1]
 
 
-@jit_inline
+@jit_ir
 def pose_in_frame(fr, p, x, y, a):
     """A pose (x, y [m], angle [rad]) in the femur frame, expressed in the frame of profile ``p``
     (row of the table ``fr`` = ``System.prof_frame``)."""
@@ -425,7 +430,7 @@ def pose_in_frame(fr, p, x, y, a):
     return c * dx + s * dy, -s * dx + c * dy, a - fr[p, 2]
 
 
-@jit_inline
+@jit_ir
 def vector_in_frame(fr, p, ux, uy):
     """A vector's femur-frame components in the frame of profile ``p``."""
     c = fr[p, 3]
@@ -433,7 +438,7 @@ def vector_in_frame(fr, p, ux, uy):
     return c * ux + s * uy, -s * ux + c * uy
 
 
-@jit_inline
+@jit_ir
 def vector_from_frame(fr, p, ux, uy):
     """A vector's components in the frame of profile ``p`` back in the femur frame."""
     c = fr[p, 3]
@@ -441,7 +446,7 @@ def vector_from_frame(fr, p, ux, uy):
     return c * ux - s * uy, s * ux + c * uy
 
 
-@jit_inline
+@jit_inner
 def add_framed_contact(S, k, z, v, cs, Q, R, K, C, with_tangent):
     """Pair ``k``, whose femoral profile has a frame of its own: the law's function works in that
     frame on a local copy (body pose, velocity, the pair's three unknowns), and its force, rows
@@ -468,7 +473,7 @@ def add_framed_contact(S, k, z, v, cs, Q, R, K, C, with_tangent):
     vl[2] = v[b + 2]
     csl[0, 0] = cs[bj, 0] * co + cs[bj, 1] * si  # cos, sin of (theta - phi)
     csl[0, 1] = cs[bj, 1] * co - cs[bj, 0] * si
-    add_pair(S, k, 0, 3, zl, vl, csl, Ql, Rl, Kl, Cl, with_tangent)
+    add_pair(S, k, np.int64(0), np.int64(3), zl, vl, csl, Ql, Rl, Kl, Cl, with_tangent)  # int64, not literals: one compiled add_pair
     qx, qy = vector_from_frame(fr, pi, Ql[0], Ql[1])
     Q[b] += qx
     Q[b + 1] += qy
@@ -492,7 +497,7 @@ def add_framed_contact(S, k, z, v, cs, Q, R, K, C, with_tangent):
                 C[g[i], b + j] += Cl[i, j]
 
 
-@jit_inline
+@jit_inner
 def _rotate_xy(A, co, si):
     """A local block's derivatives back in the femur frame: its first two columns (d/d x, y of
     the body, times T) and its first two rows (the body's force rows, P times)."""
@@ -508,7 +513,7 @@ def _rotate_xy(A, co, si):
         A[1, j] = si * ax + co * ay
 
 
-@jit_inline
+@jit_inner
 def pair_gap_rate(S, m, z, v):
     """The gap g [m] (> 0 apart) and penetration rate [m/s] of pair ``m`` at unknowns ``z`` and
     velocities ``v``, in its femoral profile's frame."""
@@ -530,14 +535,14 @@ def pair_gap_rate(S, m, z, v):
 _HERTZ = int(ContactLaw.HERTZ)
 
 
-@jit_inline
+@jit_ir
 def pair_constrained(S, k):
     """Pair ``k`` holds its profiles together now: the rigid law, or a rigid-unilateral pair in contact."""
     law = S.ct_law[k]
     return law == ContactLaw.RIGID or (law == ContactLaw.RIGID_UNILATERAL and S.ct_open[k] == 0)
 
 
-@jit_inline
+@jit_inner
 def add_pair(S, k, bj, iz, z, v, cs, Q, R, K, C, with_tangent):
     """Pair ``k``'s law on body ``bj`` with its unknowns at ``iz`` (the arrays: the system's, or a
     framed pair's local copies). A rigid-unilateral pair in contact is the rigid law; apart, it is
@@ -557,7 +562,7 @@ def add_pair(S, k, bj, iz, z, v, cs, Q, R, K, C, with_tangent):
                           with_tangent)
 
 
-@jit_inline
+@jit_inner
 def pair_normal_arm(S, m, z):
     """The gap's gradient in the coordinates of the body carrying pair ``m``, G = (n_x, n_y,
     a x n): the common normal n at the femoral contact point (femur frame) and the moment arm of
@@ -578,7 +583,7 @@ def pair_normal_arm(S, m, z):
     return nx, ny, arm
 
 
-@jit_inline
+@jit_ir
 def add_contacts(S, z, v, cs, Q, R, K, C, with_tangent):
     """Every contact pair: its forces on the bodies and, for constraint laws, its rows."""
     for k in range(S.ct_law.shape[0]):
@@ -588,7 +593,7 @@ def add_contacts(S, z, v, cs, Q, R, K, C, with_tangent):
             add_pair(S, k, S.ct_body[k], S.ct_z[k], z, v, cs, Q, R, K, C, with_tangent)
 
 
-@jit_inline
+@jit_ir
 def update_contact_memory(S, z, v):
     """After an accepted step: each restitution law's pair records its approach rate while the
     profiles are apart, and keeps the last one through the impact that follows (delta'-). A
@@ -601,7 +606,7 @@ def update_contact_memory(S, z, v):
             S.ct_mem[m] = max(rate, 0.0)
 
 
-@jit_inline
+@jit_inner_py
 def assemble(S, z, v, acc, mags, R, K, C, Q, cs, force, length, rate):
     """Residual R (n) and tangent K = dR/dz (n x n), C = dR/dq' (n x nq, rate laws only).
 
@@ -623,51 +628,42 @@ def assemble(S, z, v, acc, mags, R, K, C, Q, cs, force, length, rate):
             for j in range(nq):
                 C[i, j] = 0.0
     body_trig(S, z, cs)
-    add_force_elements(S, z, v, cs, Q, K, C, force, length, rate, True)
-    add_contacts(S, z, v, cs, Q, R, K, C, True)
-    add_loads(S, z, cs, mags, Q, K, True)
+    add_force_elements(S, z, v, cs, Q, K, C, force, length, rate, np.bool_(True))
+    add_contacts(S, z, v, cs, Q, R, K, C, np.bool_(True))
+    add_loads(S, z, cs, mags, Q, K, np.bool_(True))
     mass = S.mass
     for i in range(nq):
         R[i] = mass[i] * acc[i] - Q[i]
 
 
-@jit
-def assemble_once(S, z, v, acc, mags, R, K, C, Q, cs, force, length, rate):
-    """:func:`assemble` as a compiled function of its own, for the paths that are not hot (the
-    initial state, sub-steps): one more inlined copy of the assembly in each of them would only
-    add compile time. On borrowed views (the caller holds every array): each table read, and
-    each array handed to the inlined code, then costs no reference-count update."""
-    b = borrowed_array
-    assemble(borrowed(S), b(z), b(v), b(acc), b(mags), b(R), b(K), b(C), b(Q), b(cs), b(force), b(length), b(rate))
 
-
-@jit_inline
+@jit_ir
 def contact_rows(S, z, v, R, K, C, Q, cs):
     """The contact pairs' rows of the residual R at z, the values :func:`assemble` gives them,
     without the tangent and the rest of the assembly. Q and ``cs``: work space."""
     body_trig(S, z, cs)
-    add_contacts(S, z, v, cs, Q, R, K, C, False)
+    add_contacts(S, z, v, cs, Q, R, K, C, np.bool_(False))
 
 
-@jit_inline
+@jit_inner
 def applied_forces(S, q, v, mags, Q, cs, force, length, rate):
     """Generalized force Q (nq) of the force elements, body loads and gravity (no contact): the
     part of the assembly an independent formulation shares."""
     for i in range(S.nq):
         Q[i] = 0.0
-    K = Q.reshape((1, -1))  # not written: no tangent
+    K = cs  # not written (no tangent): any 2-D array serves, and a reshape would compile its error path
     body_trig(S, q, cs)
-    add_force_elements(S, q, v, cs, Q, K, K, force, length, rate, False)
-    add_loads(S, q, cs, mags, Q, K, False)
+    add_force_elements(S, q, v, cs, Q, K, K, force, length, rate, np.bool_(False))
+    add_loads(S, q, cs, mags, Q, K, np.bool_(False))
 
 
-@jit_inline
+@jit_ir
 def _load_tables(S):
     """The body-load tables: shapes, parameter rows, table points (t, value) and their offsets."""
     return S.ld_shape, S.ld_par, S.ld_tt, S.ld_tv, S.ld_toff
 
 
-@jit_inline
+@jit_ir
 def load_magnitudes(S, t, mags):
     """Each body load's magnitude at time ``t`` [s] (the mean of the limits at a jump)."""
     shape, par, tt, tv, off = _load_tables(S)
@@ -675,7 +671,7 @@ def load_magnitudes(S, t, mags):
         mags[k] = load_value(shape[k], par, k, tt, tv, off[k], off[k + 1], t)
 
 
-@jit_inline
+@jit_ir
 def load_magnitude_limits(S, t, left, right):
     """Each body load's left and right limits at ``t`` [s] (they differ only at a jump)."""
     shape, par, tt, tv, off = _load_tables(S)
@@ -683,7 +679,7 @@ def load_magnitude_limits(S, t, left, right):
         left[k], right[k] = load_limits(shape[k], par, k, tt, tv, off[k], off[k + 1], t)
 
 
-@jit_inline
+@jit_ir
 def next_load_jump(S, t0, eps):
     """The first time after ``t0`` [s] where some body load jumps, or inf."""
     shape, par, tt, tv, off = _load_tables(S)
@@ -695,28 +691,19 @@ def next_load_jump(S, t0, eps):
     return tj
 
 
-@jit_inline
+@jit_ir
 def load_forces(S, q, mags, Q, cs):
     """Generalized force Q (nq) of the body loads alone at magnitudes ``mags`` (no gravity):
     what the external work integrates."""
     for i in range(S.nq):
         Q[i] = 0.0
-    K = Q.reshape((1, -1))  # not written: no tangent
+    K = cs  # not written (no tangent): any 2-D array serves, and a reshape would compile its error path
     body_trig(S, q, cs)
-    body_load_loop(S, q, cs, mags, Q, K, False)
+    body_load_loop(S, q, cs, mags, Q, K, np.bool_(False))
 
 
-@jit
-def load_forces_once(S, q, mags, Q, cs):
-    """:func:`load_forces` as a compiled function of its own, for the paths that are not hot
-    (sub-steps, contact events, an adaptive run's start and load jumps). Numba inlines a function,
-    and all it inlines, afresh at every call site, and each site costs compile time; a call costs
-    about 0.1 us (the tables are passed one by one), so the hot loops keep theirs inlined."""
-    S = borrowed(S)  # the caller holds S: its tables read without reference counts
-    load_forces(S, q, mags, Q, cs)
 
-
-@jit_inline
+@jit_inner_py
 def element_state(S, q, v, cs, force, length, rate):
     """Each force element's tension [N], length [m] and rate [m/s] at a state, no derivatives."""
     law = S.fe_law
@@ -726,13 +713,13 @@ def element_state(S, q, v, cs, force, length, rate):
     l0 = S.fe_l0
     body_trig(S, q, cs)
     for m in range(law.shape[0]):
-        L, Ld = two_point_geometry(q, v, cs, body[m, 0], pt[m, 0], pt[m, 1], body[m, 1], pt[m, 2], pt[m, 3], True)[6:8]
+        L, Ld = two_point_geometry(q, v, cs, body[m, 0], pt[m, 0], pt[m, 1], body[m, 1], pt[m, 2], pt[m, 3], np.bool_(True))[6:8]
         force[m] = law_force(law[m], par, m, L, Ld, l0[m])[0]
         length[m] = L
         rate[m] = Ld
 
 
-@jit_inline
+@jit_ir
 def check_contacts(S, z):
     """0 when every contact abscissa lies in its profile's domain; else 1 + side + 2 c for the
     first pair c that left it (side 0: profile i, on the femur; 1: profile j)."""

@@ -31,7 +31,7 @@ from enum import IntEnum
 
 import numpy as np
 
-from .._jit import jit, jit_inline
+from .._jit import jit, jit_inner, jit_inner_py, jit_ir
 from ..errors import InputError
 from .profiles import PolynomialProfile, poly_eval
 
@@ -112,7 +112,7 @@ def femoral_normal(c, pf, nf, xc):
     return -s1 / w, 1.0 / w, -k1 / w3, -k1 * s1 / w3
 
 
-@jit_inline
+@jit_inner
 def add_rigid_contact(c, pf, nf, pt, nt, bj, iz, z, cs, Q, R, K, with_tangent):
     """The rigid contact's force on body j (eq. 16) and its three constraint rows (eq. 7, 9).
 
@@ -168,7 +168,7 @@ def add_rigid_contact(c, pf, nf, pt, nt, bj, iz, z, cs, Q, R, K, with_tangent):
     K[r + 2, iz + 2] = k2 * (ca + sa * s1)
 
 
-@jit_inline
+@jit_ir
 def hertz_force(k, e, delta):
     """N = k delta^e for a penetration delta > 0 [m], else 0; and dN/d delta."""
     if delta <= 0.0:
@@ -177,7 +177,7 @@ def hertz_force(k, e, delta):
     return f, e * f / delta
 
 
-@jit_inline
+@jit_ir
 def hertz_energy(k, e, delta):
     """The energy [J] stored at penetration delta: k delta^(e+1) / (e+1)."""
     if delta <= 0.0:
@@ -185,7 +185,7 @@ def hertz_energy(k, e, delta):
     return k * delta ** (e + 1.0) / (e + 1.0)
 
 
-@jit_inline
+@jit_inner
 def foundation_force(law, c0, h, radius, delta):
     """N [N] and dN/d delta of an elastic-foundation layer (``docs/model.md``, *Elastic
     foundation*): thickness h [m], c0 = w M [N/m] (out-of-plane width times the layer's
@@ -214,7 +214,7 @@ def foundation_force(law, c0, h, radius, delta):
     return 4.0 * c0 * rest, 4.0 * c0 * radius * t / b
 
 
-@jit_inline
+@jit_inner
 def elastic_force(law, p0, p1, p2, delta):
     """N and dN/d delta of an undamped compliant law: ``hertz`` (p0 = K, p1 = exponent) or an
     elastic foundation (p0 = c0, p1 = h, p2 = R; :func:`foundation_force`)."""
@@ -223,7 +223,7 @@ def elastic_force(law, p0, p1, p2, delta):
     return foundation_force(law, p0, p1, p2, delta)
 
 
-@jit_inline
+@jit_inner
 def elastic_energy(law, p0, p1, p2, delta):
     """The energy [J] an undamped law (or a damped law's spring) stores at penetration delta:
     hertz K delta^(e+1) / (e+1); the foundations' integral of N, by 12-point Gauss-Legendre in
@@ -244,7 +244,7 @@ def elastic_energy(law, p0, p1, p2, delta):
 _GL_X, _GL_W = (np.polynomial.legendre.leggauss(12)[0].copy(), np.polynomial.legendre.leggauss(12)[1].copy())
 
 
-@jit_inline
+@jit_inner
 def damped_hertz_force(k, e, beta, delta, rate):
     """N = k delta^e (1 + beta rate) for a penetration delta > 0 [m] at penetration rate
     ``rate`` [m/s], clipped at 0 (a contact never pulls); and dN/d delta, dN/d rate. beta [s/m]:
@@ -269,7 +269,7 @@ def restitution_chi(law: "ContactLaw", e: float) -> float:
     return 8.0 * (1.0 - e) / (5.0 * e)
 
 
-@jit_inline
+@jit_ir
 def impact_impulse(e, approach, w):
     """Newton's impact law along the common normal: the impulse P [N s] that turns the approach
     rate ``approach`` = delta'- > 0 [m/s] into a rebound e delta'-, for a contact whose inverse
@@ -288,7 +288,7 @@ SETTLE_SPEED = 1e-3
 IMPACT_SPEED_MIN = 1e-3
 
 
-@jit_inline
+@jit_ir
 def restitution_beta(c_h, chi, v_in):
     """beta [s/m] of :func:`damped_hertz_force`: 3/2 c with a dissipation c (chi = 0), chi / v_in
     for a restitution law after an impact at v_in >= :data:`IMPACT_SPEED_MIN`, else 0 (a contact
@@ -298,7 +298,7 @@ def restitution_beta(c_h, chi, v_in):
     return chi / v_in if v_in >= IMPACT_SPEED_MIN else 0.0
 
 
-@jit_inline
+@jit_inner
 def add_compliant_contact(c, pf, nf, pt, nt, bj, iz, z, v, cs, Q, R, K, C, law, k_h, e_h, c_h, chi, v_in, with_tangent):
     """A compliant contact (module docstring): the rigid law's force and rows, with its two
     compatibility rows (d_x, d_y) recombined into the closest-point row d_x + f1' d_y and the
@@ -350,7 +350,7 @@ def add_compliant_contact(c, pf, nf, pt, nt, bj, iz, z, v, cs, Q, R, K, C, law, 
     return delta
 
 
-@jit_inline
+@jit_ir
 def _arm_and_rate(nx, ny, ax, ay, vx, vy, w):
     """The moment arm a x n of the contact force about the body's centre (a = r_c - r0) and the
     penetration rate delta' = -(n . v0 + w (a x n)) of the body's material point at r_c."""
@@ -358,7 +358,7 @@ def _arm_and_rate(nx, ny, ax, ay, vx, vy, w):
     return arm, -(nx * vx + ny * vy + w * arm)
 
 
-@jit_inline
+@jit_inner_py
 def contact_rate(c, pf, nf, x0, y0, vx, vy, w, xc):
     """The penetration rate delta' [m/s] of a pair (see :func:`add_compliant_contact`)."""
     f1, _, _, _ = poly_eval(c, pf, nf, xc)

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 from enum import IntEnum
 
 import numpy as np
-from .._jit import jit, jit_inline
+from .._jit import jit, jit_inner, jit_ir
 
 from ..errors import InputError
 
@@ -144,7 +144,7 @@ def two_point_geometry(q, v, cs, ba, pax, pay, bb, pbx, pby, with_rate):
     return rax, ray, rbx, rby, dx, dy, L, (dx * vdx + dy * vdy) / L
 
 
-@jit_inline
+@jit_inner
 def relative_velocity(v, ba, bb, rax, ray, rbx, rby):
     """d' = v_b + w_b x rho_b - v_a - w_a x rho_a [m/s], the rate of d = P_b - P_a."""
     vdx = 0.0
@@ -160,7 +160,7 @@ def relative_velocity(v, ba, bb, rax, ray, rbx, rby):
     return vdx, vdy
 
 
-@jit_inline
+@jit_ir
 def _dd_dq(side, j, rax, ray, rbx, rby):
     """d(P_b - P_a)/dq_j for coordinate j (x, y, theta) of body a (side 0) or b (side 1)."""
     sgn = -1.0 if side == 0 else 1.0
@@ -173,7 +173,7 @@ def _dd_dq(side, j, rax, ray, rbx, rby):
     return -sgn * rby, sgn * rbx
 
 
-@jit_inline
+@jit_inner
 def _add_along(ba, bb, rax, ray, rbx, rby, ux, uy, g, M, col):
     """-d/dq_col of the generalized forces of a tension change g [N] along u, into column col."""
     if ba >= 0:
@@ -188,7 +188,7 @@ def _add_along(ba, bb, rax, ray, rbx, rby, ux, uy, g, M, col):
         M[i + 2, col] += g * (rbx * uy - rby * ux)
 
 
-@jit_inline
+@jit_inner
 def add_two_point(law, par, m, l0, ba, pax, pay, bb, pbx, pby, q, v, cs, Q, K, C, with_tangent, with_rate):
     """Add the tension element's generalized forces to Q and -dQ/dq to K, -dQ/dq' to C.
 
@@ -205,7 +205,7 @@ def add_two_point(law, par, m, l0, ba, pax, pay, bb, pbx, pby, q, v, cs, Q, K, C
     return F, L, Ld
 
 
-@jit_inline
+@jit_inner
 def add_tension(F, dF, dFv, ba, bb, rax, ray, rbx, rby, dx, dy, L, v, Q, K, C, with_tangent):
     """A tension F [N] between the points of :func:`two_point_geometry`, with dF/dL and dF/dL':
     its generalized forces into Q, -dQ/dq into K and -dQ/dq' into C (tendon and muscle lines

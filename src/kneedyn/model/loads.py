@@ -20,7 +20,7 @@ from enum import IntEnum
 from pathlib import Path
 
 import numpy as np
-from .._jit import jit, jit_inline
+from .._jit import jit, jit_inner
 
 from ..errors import InputError
 from .ligaments import add_tension, two_point_geometry
@@ -339,7 +339,7 @@ def pulse(shape: str, amplitude: float, duration: float, decay: float = 4.73, st
     raise InputError("load.shape", "a tabulated load needs its (time, value) points: use TabulatedLoad.")
 
 
-@jit_inline
+@jit_inner
 def add_body_load(kind, body, geom, k, mag, q, cs, Q, K, with_tangent):
     """Add body load ``mag`` [N or N m] on ``body`` to Q, and -dQ/dq to K (``q``: coordinates,
     ``cs[b]``: cos and sin of each body's rotation).
@@ -354,7 +354,7 @@ def add_body_load(kind, body, geom, k, mag, q, cs, Q, K, with_tangent):
     if kind == BodyLoadKind.LINE:
         if mag != 0.0:
             rax, ray, rbx, rby, dx, dy, L, _ = two_point_geometry(q, q, cs, body, geom[k, 0], geom[k, 1], -1, geom[k, 2],
-                                                                  geom[k, 3], False)
+                                                                  geom[k, 3], np.bool_(False))
             add_tension(mag, 0.0, 0.0, body, -1, rax, ray, rbx, rby, dx, dy, L, q, Q, K, K, with_tangent)
         return
     ca = cs[body, 0]

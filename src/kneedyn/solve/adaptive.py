@@ -1,7 +1,7 @@
 """Error-controlled steps for the paper's method: the same Newmark step, its length chosen.
 
 Each step is the average-acceleration Newmark step with Newton-Raphson of :mod:`.newmark`
-(:func:`kneedyn.solve.newmark.newton_solve_hot`: the same discrete equations, the same assembly,
+(:func:`kneedyn.solve.newmark.newton_solve`: the same discrete equations, the same assembly,
 the same iteration as the fixed steps' sub-steps); only its length h varies.
 
 - **Estimate.** After a step converges its local error is the Zienkiewicz-Xie estimate, the
@@ -27,14 +27,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from .._jit import jit, jit_inline
-from ..model.assembly import (borrowed, borrowed_array, check_contacts, element_state, load_forces_once,
+from .._jit import jit, jit_inner, jit_ir
+from ..model.assembly import (borrowed, borrowed_array, check_contacts, element_state, load_forces,
                               load_magnitude_limits, load_magnitudes, next_load_jump, pair_constrained, pair_gap_rate,
                               update_contact_memory)
 from ..model.contact import ContactLaw, impact_impulse
 from .newmark import (_CHATTER, _FDOM, _FLEX, _MULT, _PDOM, _TDOM, _TENSION, _TRDOM, _TURN, EVENTS_PER_STEP,
                       _advance_piece, _borrowed_work, _step_work, _trial, add_normal_impulse, apply_event, consistent_state,
-                      first_event, illinois_point, illinois_update, initial_state, new_work, newton_solve_hot,
+                      first_event, illinois_point, illinois_update, initial_state, new_work, newton_solve,
                       normal_mobility)
 from .status import Status
 
@@ -55,26 +55,13 @@ CONTROL = (0.9, 1.5, 0.2, 1.0, 1.0, 0.0)
 STAT_FIELDS = ("accepted", "rejected", "smallest_step_s", "largest_step_s", "time_s", "rejected_iterations")
 
 
-@jit
-def adaptive_run(S, z0, t_end, h0, h_min, h_max, tol, control, weight, i_angle, alpha_stop, stop_turning, turn_tol, unilateral,
-                 rtol, atol, max_iter, T, Z, V, A, LF, LL, LR, IT, LD, WE, EV, ST):
-    """Integrate from the state z0 at rest to ``t_end`` [s] with error-controlled steps, the first
-    ``h0`` long, none shorter than ``h_min`` (a step that fails there stops the run) nor longer
-    than ``h_max``; ``tol``: the local error per step [m, rad].
-
-    The outputs are those of :func:`kneedyn.solve.newmark.newmark_run`, one row per accepted step
-    (and two at an impact), with the rows' times in T; WE holds every step's external work.
-    ``atol``: the Newton floors at a step of ``h0`` (the multipliers' grow as (h0/h)^2, like the
-    inertia term's round-off). ST (6) receives the statistics (:data:`STAT_FIELDS`). Returns
-    ``(status, last_row, info, turning_row, number of events)``; status :data:`FULL` when the
-    rows ran out.
-    """
-    W = new_work(S, z0, LF.shape[1], LD.shape[1])
-    return _adaptive(S, W, t_end, h0, h_min, h_max, tol, control, weight, i_angle, alpha_stop, stop_turning, turn_tol, unilateral,
-                     rtol, atol, max_iter, T, Z, V, A, LF, LL, LR, IT, LD, WE, EV, ST)
+def adaptive_stepper(S):
+    """The adaptive kernel a system needs: :func:`adaptive_run_events` if some pair is
+    rigid-unilateral, else :func:`adaptive_run`."""
+    return adaptive_run_events if S.has_unilateral else adaptive_run
 
 
-@jit_inline
+@jit_inner
 def _write_row(S, W, r, t, its, work, T, Z, V, A, LF, LL, LR, IT, LD, WE):
     """Row r of the outputs: the state (W.z, W.vn, W.an) at time t."""
     for i in range(W.z.shape[0]):
@@ -94,7 +81,7 @@ def _write_row(S, W, r, t, its, work, T, Z, V, A, LF, LL, LR, IT, LD, WE):
     WE[r] = work
 
 
-@jit_inline
+@jit_inner
 def _local_error(S, z, xn, vn, an, h, t, T, Z, row, smooth, weight):
     """The largest local error [m or rad] of the step of length h from t to the solution z: the
     Zienkiewicz-Xie estimate h^2/12 (a_n+1 - a_n) = h^3/12 x^(3) + O(h^4), with x^(3) from the
@@ -126,7 +113,7 @@ def _local_error(S, z, xn, vn, an, h, t, T, Z, row, smooth, weight):
     return err * h * h / 12.0
 
 
-@jit_inline
+@jit_ir
 def _holds_together(S):
     """Some pair holds its profiles together (a rigid one, or a closed rigid-unilateral one): only
     then do the trapezoidal rule's multipliers ripple and the steps need :func:`restart`."""
@@ -136,7 +123,7 @@ def _holds_together(S):
     return False
 
 
-@jit_inline
+@jit_inner
 def restart(S, W, zp, vp, h_old, h_new):
     """The state (W.z, W.vn, W.an) made consistent at the start of a step of ``h_new``, after one
     of ``h_old`` from the row (zp, vp).
@@ -194,219 +181,244 @@ def _land_on_angle(S, W, zs, t0, h, target, i_angle, rtol, floors, max_iter):
     return code, s, its + it, info
 
 
-@jit
-def _adaptive(S, W, t_end, h0, h_min, h_max, tol, control, weight, i_angle, alpha_stop, stop_turning, turn_tol, unilateral,
-              rtol, atol, max_iter, T, Z, V, A, LF, LL, LR, IT, LD, WE, EV, ST):
-    """:func:`adaptive_run` on borrowed views: its caller owns S, W and the outputs for the whole run."""
-    b = borrowed_array
-    S = borrowed(S)
-    W = _borrowed_work(W)
-    atol = b(atol)
-    T, Z, V, A, LF, LL, LR, IT, LD, WE, EV, ST = (b(T), b(Z), b(V), b(A), b(LF), b(LL), b(LR), b(IT), b(LD), b(WE),
-                                                   b(EV), b(ST))
-    z, xn, vn, an, zs = W.z, W.xn, W.vn, W.an, W.zs
-    safety, grow_max, shrink_max, keep_low, keep_high, per_unit = (control[0], control[1], control[2], control[3],
-                                                                   control[4], control[5] > 0.0)
-    n = z.shape[0]
-    nq = S.nq
-    cap = T.shape[0]
-    nev = 0
-    accepted = 0
-    rejected = 0
-    h_small = np.inf
-    h_large = 0.0
-    ST[0] = 0.0
-    ST[1] = 0.0
-    ST[2] = np.nan
-    ST[3] = np.nan
-    ST[4] = 0.0
-    ST[5] = 0.0
-    load_magnitudes(S, 0.0, W.mags)
-    initial_state(S, z, W.mags, an, W.dz, W.v, W.acc, W.Q, W.C, W.cs, W.force, W.length, W.rate)
-    for i in range(nq):
-        xn[i] = z[i]
-        vn[i] = 0.0
-    _write_row(S, W, 0, 0.0, 0, 0.0, T, Z, V, A, LF, LL, LR, IT, LD, WE)
-    load_forces_once(S, xn, W.mags, W.qs, W.cs)  # the loads' generalized force at the step's start
-    floors = atol.copy()
-    eps = 1e-9 * h0
-    jump = next_load_jump(S, 0.0, eps)
-    alpha_min = z[i_angle]
-    row_min = 0
-    turn_row = -1
-    row = 0
-    t = 0.0
-    h = h0
-    restarted = True  # the algebraic unknowns' history starts afresh (the start, an event)
-    order = 2.0 if per_unit else 3.0  # the estimate's power of h
-    smooth = 1  # rows of smooth motion up to the current one (since the start, an event or a jump)
-    zero_events = 0  # events in a row at one time
-    while t < t_end - eps:
-        if row + 3 >= cap:
-            return FULL, row, 0.0, turn_row, nev
-        # a step within 10 % of a jump or of the end time is stretched onto it (no sliver after it)
-        hs = min(h, h_max)
-        reach = min(1.1 * hs, h_max)
-        if t_end - t <= reach:
-            hs = t_end - t
-        land = jump <= t + min(hs, reach) + eps
-        if land:
-            hs = jump - t
-        # the predictor: the coordinates by Taylor, the algebraic unknowns linear in time from the
-        # last two rows
+def _make_adaptive(events: bool):
+    """:func:`adaptive_run` with or without the contact events' code, as
+    :func:`kneedyn.solve.newmark._make_run`."""
+    EVENTS = events
+
+    @jit
+    def adaptive_run(S, W, t_end, h0, h_min, h_max, tol, control, weight, i_angle, alpha_stop, stop_turning, turn_tol,
+                     unilateral, rtol, atol, max_iter, T, Z, V, A, LF, LL, LR, IT, LD, WE, EV, ST):
+        """Integrate from the state W.z at rest (``W``: :func:`kneedyn.solve.newmark.new_work`, held by
+        the caller for the whole run) to ``t_end`` [s] with error-controlled steps, the first
+        ``h0`` long, none shorter than ``h_min`` (a step that fails there stops the run) nor longer
+        than ``h_max``; ``tol``: the local error per step [m, rad].
+
+        The outputs are those of :func:`kneedyn.solve.newmark.newmark_run`, one row per accepted step
+        (and two at an impact), with the rows' times in T; WE holds every step's external work.
+        ``atol``: the Newton floors at a step of ``h0`` (the multipliers' grow as (h0/h)^2, like the
+        inertia term's round-off). ST (6) receives the statistics (:data:`STAT_FIELDS`). Returns
+        ``(status, last_row, info, turning_row, number of events)``; status :data:`FULL` when the
+        rows ran out.
+        """
+        b = borrowed_array
+        S = borrowed(S)
+        W = _borrowed_work(W)
+        atol = b(atol)
+        T, Z, V, A, LF, LL, LR, IT, LD, WE, EV, ST = (b(T), b(Z), b(V), b(A), b(LF), b(LL), b(LR), b(IT), b(LD), b(WE),
+                                                       b(EV), b(ST))
+        z, xn, vn, an, zs = W.z, W.xn, W.vn, W.an, W.zs
+        safety, grow_max, shrink_max, keep_low, keep_high, per_unit = (control[0], control[1], control[2], control[3],
+                                                                       control[4], control[5] > 0.0)
+        n = z.shape[0]
+        nq = S.nq
+        cap = T.shape[0]
+        nev = 0
+        accepted = 0
+        rejected = 0
+        h_small = np.inf
+        h_large = 0.0
+        ST[0] = 0.0
+        ST[1] = 0.0
+        ST[2] = np.nan
+        ST[3] = np.nan
+        ST[4] = 0.0
+        ST[5] = 0.0
+        load_magnitudes(S, 0.0, W.mags)
+        initial_state(S, z, W.mags, an, W.dz, W.v, W.acc, W.Q, W.C, W.cs, W.force, W.length, W.rate)
         for i in range(nq):
-            z[i] = xn[i] + hs * vn[i] + 0.5 * hs * hs * an[i]
-        dt_prev = T[row] - T[row - 1] if row > 0 else 0.0
-        for i in range(nq, n):
-            if restarted or dt_prev <= 0.0:
-                z[i] = Z[row, i]
-            else:
-                z[i] = Z[row, i] + (Z[row, i] - Z[row - 1, i]) * (hs / dt_prev)
-        if land:
-            load_magnitude_limits(S, jump, W.mags, W.right)  # the step ends on the left limits
-        else:
-            load_magnitudes(S, t + hs, W.mags)
-        grow = max(1.0, (h0 / hs) ** 2)
-        for i in range(n):
-            floors[i] = atol[i] * grow if S.kind[i] == _MULT else atol[i]
-        code, its, info = newton_solve_hot(S, z, xn, vn, an, hs, W.mags, rtol, floors, max_iter, W.res, W.jac, W.dz,
-                                           W.v, W.acc, W.Q, W.C, W.cs, W.force, W.length, W.rate)
-        if code != 0:
-            if hs > h_min * (1.0 + 1e-9):
-                rejected += 1
-                ST[5] += its
-                h = max(h_min, 0.25 * hs)
-                continue
-            ST[4] = t + hs
-            return code, row, info, turn_row, nev
-        err = _local_error(S, z, xn, vn, an, hs, t, T, Z, row, smooth, weight) / tol
-        if per_unit:
-            err *= h0 / hs
-        if err > 1.0 and hs > h_min * (1.0 + 1e-9):
-            rejected += 1
-            ST[5] += its
-            h = max(h_min, hs * max(shrink_max, safety * err ** (-1.0 / order)))
-            continue
-        side = check_contacts(S, z)
-        if side != 0:
-            ST[4] = t + hs
-            return (_FDOM if side == 1 else _TDOM if side == 2 else _TRDOM if side == 3 else _PDOM), row, 0.0, turn_row, nev
-        h_ctrl = hs  # the length the error was controlled on
-        cut = land  # the step was shortened to a jump, an event or the flexion limit
-        # a rigid-unilateral pair's lift-off or impact ends the step where it happens
-        ev = -1
-        if S.has_unilateral:
-            for i in range(n):
-                zs[i] = Z[row, i]
-            code, s_ev, ev = first_event(S, W, zs, t, hs, rtol, floors, max_iter, hs, True)
-            if code != 0:
-                ST[4] = t + hs
-                return code, row, s_ev, turn_row, nev
-            if ev >= 0:
-                land = False
-                cut = True
-                if s_ev > 0.0:
-                    code, it, info = _trial(S, W, zs, t, s_ev, rtol, floors, max_iter, hs)
-                    its += it
-                    if code != 0:
-                        ST[4] = t + s_ev
-                        return code, row, info, turn_row, nev
+            xn[i] = z[i]
+            vn[i] = 0.0
+        _write_row(S, W, 0, 0.0, 0, 0.0, T, Z, V, A, LF, LL, LR, IT, LD, WE)
+        load_forces(S, xn, W.mags, W.qs, W.cs)  # the loads' generalized force at the step's start
+        floors = atol.copy()
+        eps = 1e-9 * h0
+        jump = next_load_jump(S, 0.0, eps)
+        alpha_min = z[i_angle]
+        row_min = 0
+        turn_row = -1
+        row = 0
+        t = 0.0
+        h = h0
+        restarted = True  # the algebraic unknowns' history starts afresh (the start, an event)
+        order = 2.0 if per_unit else 3.0  # the estimate's power of h
+        smooth = 1  # rows of smooth motion up to the current one (since the start, an event or a jump)
+        zero_events = 0  # events in a row at one time
+        while t < t_end - eps:
+            if row + 3 >= cap:
+                return FULL, row, 0.0, turn_row, nev
+            # a step within 10 % of a jump or of the end time is stretched onto it (no sliver after it)
+            hs = min(h, h_max)
+            reach = min(1.1 * hs, h_max)
+            if t_end - t <= reach:
+                hs = t_end - t
+            land = jump <= t + min(hs, reach) + eps
+            if land:
+                hs = jump - t
+            # the predictor: the coordinates by Taylor, the algebraic unknowns linear in time from the
+            # last two rows
+            for i in range(nq):
+                z[i] = xn[i] + hs * vn[i] + 0.5 * hs * hs * an[i]
+            dt_prev = T[row] - T[row - 1] if row > 0 else 0.0
+            for i in range(nq, n):
+                if restarted or dt_prev <= 0.0:
+                    z[i] = Z[row, i]
                 else:
-                    z[:] = zs
-                    load_magnitudes(S, t, W.mags)
-                hs = s_ev
-        stop = False
-        if ev < 0 and z[i_angle] <= alpha_stop:  # land on the flexion limit
+                    z[i] = Z[row, i] + (Z[row, i] - Z[row - 1, i]) * (hs / dt_prev)
+            if land:
+                load_magnitude_limits(S, jump, W.mags, W.right)  # the step ends on the left limits
+            else:
+                load_magnitudes(S, t + hs, W.mags)
+            grow = max(1.0, (h0 / hs) ** 2)
             for i in range(n):
-                zs[i] = Z[row, i]
-            code, hs, it, info = _land_on_angle(S, W, zs, t, hs, alpha_stop, i_angle, rtol, floors, max_iter)
-            its += it
+                floors[i] = atol[i] * grow if S.kind[i] == _MULT else atol[i]
+            code, its, info = newton_solve(S, z, xn, vn, an, hs, W.mags, rtol, floors, max_iter, W.res, W.jac, W.dz,
+                                               W.v, W.acc, W.Q, W.C, W.cs, W.force, W.length, W.rate)
             if code != 0:
+                if hs > h_min * (1.0 + 1e-9):
+                    rejected += 1
+                    ST[5] += its
+                    h = max(h_min, 0.25 * hs)
+                    continue
                 ST[4] = t + hs
                 return code, row, info, turn_row, nev
-            land = False
-            cut = True
-            stop = True
-        if ev >= 0 and hs == 0.0:
-            zero_events += 1
-            if zero_events > EVENTS_PER_STEP:
-                ST[4] = t
-                return _CHATTER, row, 0.0, turn_row, nev
-        else:
-            zero_events = 0
-        # accept the step of length hs
-        if hs > 0.0:
-            work = _step_work(S, W.qs, W.qe, W.mags, xn, z, W.cs)  # inlined: once per step
-            _advance_piece(S, W, hs, h_ctrl)
-            update_contact_memory(S, z, vn)
-            accepted += 1
-            h_small = min(h_small, hs)
-            h_large = max(h_large, hs)
-        else:
-            work = 0.0
-        t = jump if land else t + hs
-        restarted = False
-        if ev >= 0:
-            impact = S.ct_open[ev] == 1
-            if impact and hs > 0.0:  # the row before the impulse
-                row += 1
-                _write_row(S, W, row, t, its, work, T, Z, V, A, LF, LL, LR, IT, LD, WE)
-                its = 0
-                work = 0.0
-            nev = apply_event(S, W, ev, t, EV, nev)
-            restarted = True
-            smooth = 0
-            if nev >= EV.shape[0]:
-                ST[4] = t
-                return _CHATTER, row, 0.0, turn_row, nev
-        if land:  # the loads jump: the motion goes on from accelerations and multipliers consistent with their right limits
-            load_magnitude_limits(S, jump, W.left, W.right)
-            for k in range(W.left.shape[0]):
-                W.mags[k] = W.right[k]
-                W.right[k] -= W.left[k]
-            load_forces_once(S, z, W.right, W.qj, W.cs)
-            for i in range(nq):
-                W.qs[i] += W.qj[i]
-            restart(S, W, Z[row], V[row], hs, min(h, h_max))
-            jump = next_load_jump(S, jump, eps)
-            restarted = True
-            smooth = 0
-        if unilateral:
-            for k in range(S.ct_law.shape[0]):
-                if S.ct_law[k] == ContactLaw.RIGID and z[S.ct_z[k]] < 0.0:
+            err = _local_error(S, z, xn, vn, an, hs, t, T, Z, row, smooth, weight) / tol
+            if per_unit:
+                err *= h0 / hs
+            if err > 1.0 and hs > h_min * (1.0 + 1e-9):
+                rejected += 1
+                ST[5] += its
+                h = max(h_min, hs * max(shrink_max, safety * err ** (-1.0 / order)))
+                continue
+            side = check_contacts(S, z)
+            if side != 0:
+                ST[4] = t + hs
+                return (_FDOM if side == 1 else _TDOM if side == 2 else _TRDOM if side == 3 else _PDOM), row, 0.0, turn_row, nev
+            h_ctrl = hs  # the length the error was controlled on
+            cut = land  # the step was shortened to a jump, an event or the flexion limit
+            # a rigid-unilateral pair's lift-off or impact ends the step where it happens
+            ev = -1
+            if EVENTS and S.has_unilateral:
+                for i in range(n):
+                    zs[i] = Z[row, i]
+                code, s_ev, ev = first_event(S, W, zs, t, hs, rtol, floors, max_iter, hs, True)
+                if code != 0:
+                    ST[4] = t + hs
+                    return code, row, s_ev, turn_row, nev
+                if ev >= 0:
+                    land = False
+                    cut = True
+                    if s_ev > 0.0:
+                        code, it, info = _trial(S, W, zs, t, s_ev, rtol, floors, max_iter, hs)
+                        its += it
+                        if code != 0:
+                            ST[4] = t + s_ev
+                            return code, row, info, turn_row, nev
+                    else:
+                        z[:] = zs
+                        load_magnitudes(S, t, W.mags)
+                    hs = s_ev
+            stop = False
+            if ev < 0 and z[i_angle] <= alpha_stop:  # land on the flexion limit
+                for i in range(n):
+                    zs[i] = Z[row, i]
+                code, hs, it, info = _land_on_angle(S, W, zs, t, hs, alpha_stop, i_angle, rtol, floors, max_iter)
+                its += it
+                if code != 0:
+                    ST[4] = t + hs
+                    return code, row, info, turn_row, nev
+                land = False
+                cut = True
+                stop = True
+            if ev >= 0 and hs == 0.0:
+                zero_events += 1
+                if zero_events > EVENTS_PER_STEP:
                     ST[4] = t
-                    return _TENSION, row, z[S.ct_z[k]], turn_row, nev
-        # the next step's length
-        fac = grow_max if err <= 0.0 else min(grow_max, safety * err ** (-1.0 / order))
-        h_next = h
-        if cut:  # a shortened step says nothing about a longer one
-            if fac < keep_low:
-                h_next = min(h, h_ctrl * fac)
-        elif fac < keep_low or fac > keep_high:
-            h_next = h_ctrl * fac
-        h_next = min(max(h_next, h_min), h_max)
-        if not restarted and _holds_together(S):  # every step starts consistent (an event and a jump have restarted already)
-            restart(S, W, Z[row], V[row], hs, h_next)
-        h = h_next
-        row += 1
-        _write_row(S, W, row, t, its, work, T, Z, V, A, LF, LL, LR, IT, LD, WE)
-        smooth += 1
-        ST[0] = accepted
-        ST[1] = rejected
-        ST[2] = h_small
-        ST[3] = h_large
-        ST[4] = t
-        if turn_row < 0:
-            if z[i_angle] < alpha_min:
-                alpha_min = z[i_angle]
-                row_min = row
-            elif z[i_angle] - alpha_min > turn_tol and Z[0, i_angle] - alpha_min > turn_tol:
-                turn_row = row_min
-                if stop_turning:
-                    return _TURN, turn_row, 0.0, turn_row, nev
-        if stop:
-            return _FLEX, row, 0.0, turn_row, nev
-    return _END, row, 0.0, turn_row, nev
+                    return _CHATTER, row, 0.0, turn_row, nev
+            else:
+                zero_events = 0
+            # accept the step of length hs
+            if hs > 0.0:
+                work = _step_work(S, W.qs, W.qe, W.mags, xn, z, W.cs)  # inlined: once per step
+                _advance_piece(S, W, hs, h_ctrl)
+                update_contact_memory(S, z, vn)
+                accepted += 1
+                h_small = min(h_small, hs)
+                h_large = max(h_large, hs)
+            else:
+                work = 0.0
+            t = jump if land else t + hs
+            restarted = False
+            if EVENTS and ev >= 0:
+                impact = S.ct_open[ev] == 1
+                if impact and hs > 0.0:  # the row before the impulse
+                    row += 1
+                    _write_row(S, W, row, t, its, work, T, Z, V, A, LF, LL, LR, IT, LD, WE)
+                    its = 0
+                    work = 0.0
+                nev = apply_event(S, W, ev, t, EV, nev)
+                restarted = True
+                smooth = 0
+                if nev >= EV.shape[0]:
+                    ST[4] = t
+                    return _CHATTER, row, 0.0, turn_row, nev
+            if land:  # the loads jump: the motion goes on from accelerations and multipliers consistent with their right limits
+                load_magnitude_limits(S, jump, W.left, W.right)
+                for k in range(W.left.shape[0]):
+                    W.mags[k] = W.right[k]
+                    W.right[k] -= W.left[k]
+                load_forces(S, z, W.right, W.qj, W.cs)
+                for i in range(nq):
+                    W.qs[i] += W.qj[i]
+                restart(S, W, Z[row], V[row], hs, min(h, h_max))
+                jump = next_load_jump(S, jump, eps)
+                restarted = True
+                smooth = 0
+            if unilateral:
+                for k in range(S.ct_law.shape[0]):
+                    if S.ct_law[k] == ContactLaw.RIGID and z[S.ct_z[k]] < 0.0:
+                        ST[4] = t
+                        return _TENSION, row, z[S.ct_z[k]], turn_row, nev
+            # the next step's length
+            fac = grow_max if err <= 0.0 else min(grow_max, safety * err ** (-1.0 / order))
+            h_next = h
+            if cut:  # a shortened step says nothing about a longer one
+                if fac < keep_low:
+                    h_next = min(h, h_ctrl * fac)
+            elif fac < keep_low or fac > keep_high:
+                h_next = h_ctrl * fac
+            h_next = min(max(h_next, h_min), h_max)
+            if not restarted and _holds_together(S):  # every step starts consistent (an event and a jump have restarted already)
+                restart(S, W, Z[row], V[row], hs, h_next)
+            h = h_next
+            row += 1
+            _write_row(S, W, row, t, its, work, T, Z, V, A, LF, LL, LR, IT, LD, WE)
+            smooth += 1
+            ST[0] = accepted
+            ST[1] = rejected
+            ST[2] = h_small
+            ST[3] = h_large
+            ST[4] = t
+            if turn_row < 0:
+                if z[i_angle] < alpha_min:
+                    alpha_min = z[i_angle]
+                    row_min = row
+                elif z[i_angle] - alpha_min > turn_tol and Z[0, i_angle] - alpha_min > turn_tol:
+                    turn_row = row_min
+                    if stop_turning:
+                        return _TURN, turn_row, 0.0, turn_row, nev
+            if stop:
+                return _FLEX, row, 0.0, turn_row, nev
+        return _END, row, 0.0, turn_row, nev
+
+    return adaptive_run
+
+
+#: the adaptive stepper of a model without a rigid-unilateral pair
+adaptive_run = _make_adaptive(False)
+#: the same with the contact events
+adaptive_run_events = _make_adaptive(True)
+
 
 
 @jit

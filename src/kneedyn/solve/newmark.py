@@ -21,10 +21,10 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
-from .._jit import jit, jit_inline
+from .._jit import jit, jit_inner, jit_inner_py, jit_ir
 
-from ..model.assembly import (Unknown, assemble, assemble_once, borrowed, borrowed_array, check_contacts, contact_rows,
-                              element_state, load_forces, load_forces_once, load_magnitude_limits, load_magnitudes,
+from ..model.assembly import (Unknown, assemble, borrowed, borrowed_array, check_contacts, contact_rows,
+                              element_state, load_forces, load_magnitude_limits, load_magnitudes,
                               next_load_jump, pair_constrained, pair_gap_rate, pair_normal_arm, update_contact_memory)
 from ..model.contact import SETTLE_SPEED, ContactLaw, impact_impulse
 from .status import Status
@@ -109,7 +109,7 @@ _COORD_A = int(Unknown.ANGLE)
 _MULT = int(Unknown.FORCE)
 
 
-@jit_inline
+@jit_ir
 def _newmark_kinematics(S, z, xn, vn, an, c0, c1, h, v, acc):
     """Velocities and accelerations of the body coordinates at z by the Newmark operator."""
     for i in range(S.nq):
@@ -118,7 +118,7 @@ def _newmark_kinematics(S, z, xn, vn, an, c0, c1, h, v, acc):
         v[i] = vn[i] + 0.5 * h * (an[i] + a_new)
 
 
-@jit_inline
+@jit_ir
 def _newton_matrix(S, jac, c0, c1, C):
     """K (in ``jac``) -> J = K + 2/h C + 4/h^2 M."""
     nq = S.nq
@@ -132,19 +132,17 @@ def _newton_matrix(S, jac, c0, c1, C):
 
 
 @jit
-def newmark_system_once(S, z, xn, vn, an, c0, c1, h, mags, res, jac, v, acc, Q, C, cs, force, length, rate):
-    """Residual ``res`` (n) and Newton matrix ``jac`` (n x n) of the discrete equations at z, on
-    the assembly's own compiled copy. ``v`` ... ``rate``: work space of the assembly
-    (:func:`kneedyn.model.assembly.assemble`). The Newton iterations (:func:`_newton_solver`) write
-    these three lines out, one level of inlining less to compile; this serves their residual at
-    the last iterate and the tests."""
+def newmark_system(S, z, xn, vn, an, c0, c1, h, mags, res, jac, v, acc, Q, C, cs, force, length, rate):
+    """Residual ``res`` (n) and Newton matrix ``jac`` (n x n) of the discrete equations at z.
+    ``v`` ... ``rate``: work space of the assembly (:func:`kneedyn.model.assembly.assemble`).
+    :func:`newton_solve` writes these three lines out (the tests check the Jacobian here)."""
     S = borrowed(S)  # the caller holds S: its tables read without reference counts
     _newmark_kinematics(S, z, xn, vn, an, c0, c1, h, v, acc)
-    assemble_once(S, z, v, acc, mags, res, jac, C, Q, cs, force, length, rate)
+    assemble(S, z, v, acc, mags, res, jac, C, Q, cs, force, length, rate)
     _newton_matrix(S, jac, c0, c1, C)
 
 
-@jit
+@jit_ir
 def initial_state(S, z, mags, acc, zdd, v, a0, Q, C, cs, force, length, rate):
     """Multipliers and accelerations consistent with the equations of motion at rest
     (:func:`consistent_state` at zero velocities). Returns False when the matrix is singular."""
@@ -158,7 +156,7 @@ def initial_state(S, z, mags, acc, zdd, v, a0, Q, C, cs, force, length, rate):
 _CURVATURE_STEP = 1e-5
 
 
-@jit_inline
+@jit_inner
 def _constraint_curvature(S, z, vel, K, R0, rhs, Q, C, cs):
     """rhs <- -(the constraints' second time derivative at zero accelerations) in the rows of every
     pair that holds its profiles together, for the motion with body velocities ``vel``: the
@@ -243,7 +241,7 @@ def consistent_state(S, z, vel, mags, acc, zdd, v, a0, Q, C, cs, force, length, 
         a0[i] = 0.0
     res = np.zeros(n)
     mat = np.zeros((n, n))
-    assemble_once(S, z, v, a0, mags, res, mat, C, Q, cs, force, length, rate)
+    assemble(S, z, v, a0, mags, res, mat, C, Q, cs, force, length, rate)
     rhs = np.zeros(n)
     _constraint_curvature(S, z, vel, mat, res, rhs, Q, C, cs)
     for i in range(nq):
@@ -271,72 +269,44 @@ def consistent_state(S, z, vel, mags, acc, zdd, v, a0, Q, C, cs, force, length, 
     return ok
 
 
-def _newton_solver(assembly):
-    """The Newton iteration on one step, written once, for either form of the assembly: ``assembly``
-    is :func:`assemble_once` (called as its own compiled function) or :func:`assemble` (inlined into
-    the iteration). Both give the same values. The discrete equations are those of
-    :func:`newmark_system_once`, written out here: each level of inlining copies the inlined code
-    again at compile time."""
-
-    @jit_inline
-    def newton_solve(S, z, xn, vn, an, h, mags, rtol, atol, max_iter, res, jac, dz, v, acc, Q, C, cs, force, length, rate):
-        """Newton-Raphson on the step of length ``h`` [s] from (xn, vn, an); z holds the predictor
-        and receives the solution. Returns (code, iterations, info): code 0 when converged, else a
-        failure status (info: the largest residual for Newton, inf for non-finite values)."""
-        c0 = 4.0 / (h * h)
-        c1 = 4.0 / h
-        n = z.shape[0]
-        it = 0
-        while it < max_iter:
-            it += 1
-            _newmark_kinematics(S, z, xn, vn, an, c0, c1, h, v, acc)
-            assembly(S, z, v, acc, mags, res, jac, C, Q, cs, force, length, rate)
-            _newton_matrix(S, jac, c0, c1, C)
+@jit_inner
+def newton_solve(S, z, xn, vn, an, h, mags, rtol, atol, max_iter, res, jac, dz, v, acc, Q, C, cs, force, length, rate):
+    """Newton-Raphson on the step of length ``h`` [s] from (xn, vn, an); z holds the predictor
+    and receives the solution. Returns (code, iterations, info): code 0 when converged, else a
+    failure status (info: the largest residual for Newton, inf for non-finite values). The
+    discrete equations are those of :func:`newmark_system`, written out here around the one call
+    site of the assembly (LLVM inlines it; a second site, for the failure's residual, would
+    double this function's code)."""
+    c0 = 4.0 / (h * h)
+    c1 = 4.0 / h
+    n = z.shape[0]
+    it = 0
+    while True:
+        _newmark_kinematics(S, z, xn, vn, an, c0, c1, h, v, acc)
+        assemble(S, z, v, acc, mags, res, jac, C, Q, cs, force, length, rate)
+        if it >= max_iter:  # not converged: the residual at the last iterate
+            rnorm = 0.0
             for i in range(n):
-                res[i] = -res[i]
-            if not solve_dense(jac, res, dz):
-                return _SINGULAR, it, 0.0
-            done = True
-            for i in range(n):
-                if not np.isfinite(dz[i]):
-                    return _NONFINITE, it, np.inf
-                if abs(dz[i]) > rtol * abs(z[i]) + atol[i]:
-                    done = False
-                z[i] += dz[i]
-            if done:
-                return 0, it, 0.0
-        # the residual at the last iterate (the elimination overwrote the one in res)
-        newmark_system_once(S, z, xn, vn, an, c0, c1, h, mags, res, jac, v, acc, Q, C, cs, force, length, rate)
-        rnorm = 0.0
+                rnorm = max(rnorm, abs(res[i]))
+            return _NEWTON, it, rnorm
+        it += 1
+        _newton_matrix(S, jac, c0, c1, C)
         for i in range(n):
-            rnorm = max(rnorm, abs(res[i]))
-        return _NEWTON, it, rnorm
-
-    return newton_solve
-
-
-#: the Newton iteration of the paths that are not hot (sub-steps, contact events, landing on the
-#: flexion limit): one compiled copy of the assembly serves them all
-newton_solve = _newton_solver(assemble_once)
-#: the same iteration with the assembly inlined: the fixed steps' hot loop and :func:`newton_solve_hot`
-newton_solve_inlined = _newton_solver(assemble)
-
-
-@jit
-def newton_solve_hot(S, z, xn, vn, an, h, mags, rtol, atol, max_iter, res, jac, dz, v, acc, Q, C, cs, force, length, rate):
-    """The adaptive steps' Newton iteration (:func:`newton_solve`'s values, bit for bit): the
-    assembly inlined into the iteration, in a compiled function of its own that takes borrowed
-    views of its tables and work arrays once per step. Measured (docs/performance.md): the
-    adaptive kernel 15 % (rect 60 N) to 50 % (the compliant knee) faster than with
-    :func:`newton_solve`. Inlined into the adaptive loop itself it was as fast but took 90 s more
-    to compile; as a function of its own without the borrowed views it was no faster than
-    :func:`newton_solve`."""
-    b = borrowed_array
-    return newton_solve_inlined(borrowed(S), b(z), b(xn), b(vn), b(an), h, b(mags), rtol, b(atol), max_iter, b(res), b(jac),
-                                b(dz), b(v), b(acc), b(Q), b(C), b(cs), b(force), b(length), b(rate))
+            res[i] = -res[i]
+        if not solve_dense(jac, res, dz):
+            return _SINGULAR, it, 0.0
+        done = True
+        for i in range(n):
+            if not np.isfinite(dz[i]):
+                return _NONFINITE, it, np.inf
+            if abs(dz[i]) > rtol * abs(z[i]) + atol[i]:
+                done = False
+            z[i] += dz[i]
+        if done:
+            return 0, it, 0.0
 
 
-@jit_inline
+@jit_ir
 def _advance(S, z, xn, vn, an, h):
     """Newmark update of the body coordinates after a step of ``h``: (xn, vn, an) <- new."""
     c0 = 4.0 / (h * h)
@@ -348,7 +318,7 @@ def _advance(S, z, xn, vn, an, h):
         xn[i] = z[i]
 
 
-@jit_inline
+@jit_ir
 def _step_work(S, qs, qe, mags, x_start, z, cs):
     """External work over a (sub-)step, trapezoidal in the load; qs <- the load at its end."""
     load_forces(S, z, mags, qe, cs)
@@ -358,14 +328,6 @@ def _step_work(S, qs, qe, mags, x_start, z, cs):
         qs[i] = qe[i]
     return w
 
-
-@jit
-def step_work_once(S, qs, qe, mags, x_start, z, cs):
-    """:func:`_step_work` as a compiled function of its own, for the paths that are not hot (the
-    sub-steps, the contact events): fewer inlined copies to compile. The fixed and the adaptive
-    steps keep theirs inlined (a call per step measured about 0.25 us)."""
-    S = borrowed(S)  # the caller holds S: its tables read without reference counts
-    return _step_work(S, qs, qe, mags, x_start, z, cs)
 
 
 @jit
@@ -380,7 +342,7 @@ def _substeps(S, z, xn, vn, an, row, mags0, jump, t_cur, t, eps, rtol, atol, max
     S = borrowed(S)  # the caller holds S: its tables read without reference counts
     nq = S.nq
     n = z.shape[0]
-    load_forces_once(S, xn, mags0, qs, cs)
+    load_forces(S, xn, mags0, qs, cs)
     for i in range(nq, n):
         z[i] = row[i]
     its = 0
@@ -395,12 +357,12 @@ def _substeps(S, z, xn, vn, an, row, mags0, jump, t_cur, t, eps, rtol, atol, max
         its += it
         if code != 0:
             return code, info, t_cur, its, jump, work
-        work += step_work_once(S, qs, qe, left, xn, z, cs)
+        work += _step_work(S, qs, qe, left, xn, z, cs)
         _advance(S, z, xn, vn, an, h)
         update_contact_memory(S, z, vn)
         for k in range(left.shape[0]):
             right[k] -= left[k]
-        load_forces_once(S, z, right, qj, cs)
+        load_forces(S, z, right, qj, cs)
         for i in range(nq):
             an[i] += qj[i] / S.mass[i]
             qs[i] += qj[i]
@@ -419,7 +381,7 @@ EVENTS_PER_STEP = 50
 _CHATTER = int(Status.CONTACT_CHATTER)
 
 
-@jit_inline
+@jit_ir
 def _event_value(S, k, z):
     """What crosses zero at pair ``k``'s next event: N while in contact, the gap while apart."""
     if S.ct_open[k] == 0:
@@ -481,7 +443,7 @@ def _trial(S, W, zs, t0, s, rtol, atol, max_iter, dt):
                         W.Q, W.C, W.cs, W.force, W.length, W.rate)
 
 
-@jit_inline
+@jit_ir
 def _advance_piece(S, W, s, dt):
     """(W.xn, W.vn, W.an) <- the state after the piece of length ``s`` just solved by :func:`_trial`."""
     if s >= _SHORT * dt:
@@ -492,7 +454,7 @@ def _advance_piece(S, W, s, dt):
         W.vn[i] += s * W.an[i]
 
 
-@jit_inline
+@jit_ir
 def illinois_point(lo, flo, hi, fhi):
     """The next trial of the Illinois variant of regula falsi on the bracket (lo, hi), whose
     values flo >= 0 > fhi: the secant's root, or the midpoint should it fall outside."""
@@ -502,7 +464,7 @@ def illinois_point(lo, flo, hi, fhi):
     return s
 
 
-@jit_inline
+@jit_ir
 def illinois_update(lo, flo, hi, fhi, side, s, f):
     """The bracket after the value f at s (f < 0 replaces hi, else lo); the end kept twice in a
     row has its value halved (Illinois), which keeps the convergence superlinear. Returns (lo,
@@ -639,7 +601,7 @@ def first_event(S, W, zs, t0, h, rtol, atol, max_iter, dt, consistent):
     return 0, s_first, first
 
 
-@jit_inline
+@jit_ir
 def normal_mobility(S, k, z):
     """Pair ``k``'s common normal (nx, ny) and moment arm at z, and w = G M^-1 G^T, the inverse
     of the mass its body shows along the normal (what an impulse p changes the normal rate by:
@@ -649,7 +611,7 @@ def normal_mobility(S, k, z):
     return nx, ny, arm, (nx * nx + ny * ny) / S.mass[b] + arm * arm / S.mass[b + 2]
 
 
-@jit_inline
+@jit_ir
 def add_normal_impulse(S, k, vel, p, nx, ny, arm):
     """The body velocities ``vel`` after an impulse p [N s] along pair ``k``'s common normal."""
     b = 3 * S.ct_body[k]
@@ -713,7 +675,7 @@ def _contact_events(S, W, zs, t0, t1, fresh, rtol, atol, max_iter, dt, EV, nev):
             return 0, 0.0, nev, h, its, work
         if fresh:  # the loads at the step's start (right limits), for the external work of its pieces
             load_magnitude_limits(S, t0, W.left, W.right)
-            load_forces_once(S, W.xn, W.right, W.qs, W.cs)
+            load_forces(S, W.xn, W.right, W.qs, W.cs)
             fresh = False
         # the step to the event
         if s_first > 0.0:
@@ -721,7 +683,7 @@ def _contact_events(S, W, zs, t0, t1, fresh, rtol, atol, max_iter, dt, EV, nev):
             its += it
             if code != 0:
                 return code, info, nev, h, its, work
-            work += step_work_once(S, W.qs, W.qe, W.mags, W.xn, W.z, W.cs)
+            work += _step_work(S, W.qs, W.qe, W.mags, W.xn, W.z, W.cs)
             _advance_piece(S, W, s_first, dt)
             update_contact_memory(S, W.z, W.vn)
         else:
@@ -736,7 +698,7 @@ def _contact_events(S, W, zs, t0, t1, fresh, rtol, atol, max_iter, dt, EV, nev):
         if code != 0:
             return code, info, nev, h, its, work
         if h < _SHORT * dt:  # the step ends (nearly) on the event: a Taylor step to its end
-            work += step_work_once(S, W.qs, W.qe, W.mags, W.xn, W.z, W.cs)
+            work += _step_work(S, W.qs, W.qe, W.mags, W.xn, W.z, W.cs)
             _advance_piece(S, W, h, dt)
             h = 0.0
     return _CHATTER, 0.0, nev, h, its, work
@@ -771,7 +733,7 @@ class Work(NamedTuple):
     zs: np.ndarray  #: the unknowns at the start of a step's last piece (contact events) (n)
 
 
-@jit_inline
+@jit_ir
 def _borrowed_work(W):
     b = borrowed_array
     return Work(b(W.z), b(W.res), b(W.jac), b(W.dz), b(W.v), b(W.acc), b(W.Q), b(W.C), b(W.cs), b(W.force), b(W.length),
@@ -792,193 +754,206 @@ def new_work(S, z0, nf, nl):
                 np.zeros(nq), np.zeros(nq), np.zeros(nq), np.zeros(n))
 
 
-@jit
-def newmark_run(S, z0, dt, nsteps, i_angle, alpha_stop, stop_turning, turn_tol, unilateral, rtol, atol, max_iter,
-                Z, V, A, LF, LL, LR, IT, LD, WE, EV):
-    """Integrate from the state z0 at rest for ``nsteps`` steps of ``dt`` [s].
-
-    Outputs are written row by row into Z (n+1, n), V, A (n+1, nq), LF, LL, LR (n+1, n_force:
-    tension, length, rate), IT (n+1), LD (n+1, n_load: the load magnitudes) and WE (the work of
-    the steps split at load jumps or contact events, NaN elsewhere), EV (capacity, 7) the contact
-    events (:data:`EVENT_FIELDS`). Returns ``(status, last_row, step_of_failure, info, turning_row,
-    number of events)``.
-
-    The stop conditions watch the angle ``z[i_angle]`` (the tibial rotation alpha). The turning
-    point is the end of the extension phase: the row of least alpha, confirmed once alpha has
-    risen ``turn_tol`` [rad] above it (after the knee has extended by ``turn_tol``). The
-    hysteresis keeps the fast anterior-posterior rocking that rides on the extension from being
-    taken for the reversal. ``turning_row`` is -1 when none was confirmed.
-    """
-    W = new_work(S, z0, LF.shape[1], LD.shape[1])
-    out = _run(S, W, dt, nsteps, i_angle, alpha_stop, stop_turning, turn_tol, unilateral, rtol, atol, max_iter,
-               Z, V, A, LF, LL, LR, IT, LD, WE, EV)
-    return out
+def fixed_stepper(S):
+    """The fixed-step kernel a system needs: :func:`newmark_run_events` if some pair is
+    rigid-unilateral, else :func:`newmark_run`."""
+    return newmark_run_events if S.has_unilateral else newmark_run
 
 
-@jit
-def _run(S, W, dt, nsteps, i_angle, alpha_stop, stop_turning, turn_tol, unilateral, rtol, atol, max_iter,
-         Z, V, A, LF, LL, LR, IT, LD, WE, EV):
-    """:func:`newmark_run` on borrowed views: its caller owns S, W and the outputs for the whole run."""
-    b = borrowed_array
-    S = borrowed(S)
-    W = _borrowed_work(W)
-    atol = b(atol)
-    Z, V, A, LF, LL, LR, IT, LD, WE, EV = b(Z), b(V), b(A), b(LF), b(LL), b(LR), b(IT), b(LD), b(WE), b(EV)
-    nev = 0
-    z, res, jac, dz, wv, wacc, wQ, wC, cs = W.z, W.res, W.jac, W.dz, W.v, W.acc, W.Q, W.C, W.cs
-    force, length, rate, vel, acc, xn, vn, an = W.force, W.length, W.rate, W.vel, W.a0, W.xn, W.vn, W.an
-    mags, left, right, qs, qe, qj = W.mags, W.left, W.right, W.qs, W.qe, W.qj
-    n = z.shape[0]
-    nq = S.nq
-    nf = LF.shape[1]
-    nl = LD.shape[1]
-    load_magnitudes(S, 0.0, mags)
-    initial_state(S, z, mags, acc, dz, wv, wacc, wQ, wC, cs, force, length, rate)
-    for i in range(nq):
-        vel[i] = 0.0
-    element_state(S, z, vel, cs, force, length, rate)
-    for i in range(n):
-        Z[0, i] = z[i]
-    for i in range(nq):
-        V[0, i] = 0.0
-        A[0, i] = acc[i]
-    for k in range(nf):
-        LF[0, k] = force[k]
-        LL[0, k] = length[k]
-        LR[0, k] = rate[k]
-    IT[0] = 0
-    for k in range(nl):
-        LD[0, k] = mags[k]
-    c0_dt = 4.0 / (dt * dt)
-    c1_dt = 4.0 / dt
-    alpha_min = z[i_angle]
-    row_min = 0
-    turn_row = -1
-    eps = 1e-9 * dt
-    WE[0] = np.nan
-    jump = next_load_jump(S, 0.0, eps)
-    for step in range(nsteps):
-        t = (step + 1) * dt
-        load_magnitudes(S, t, mags)
+def _make_run(events: bool):
+    """:func:`newmark_run` compiled with the rigid-unilateral pairs' contact events (``events``) or
+    without them. Numba compiles every function a kernel may call, whether or not a run takes that
+    branch; ``EVENTS`` is a closure constant, so Numba prunes the branch before typing and a model
+    without such a pair never compiles :func:`_contact_events` and all it calls."""
+    EVENTS = events
+
+    @jit
+    def newmark_run(S, W, dt, nsteps, i_angle, alpha_stop, stop_turning, turn_tol, unilateral, rtol, atol, max_iter,
+                    Z, V, A, LF, LL, LR, IT, LD, WE, EV):
+        """Integrate from the state W.z at rest (``W``: :func:`new_work`, which the caller holds for the
+        whole run: the stepper reads it through borrowed views) for ``nsteps`` steps of ``dt`` [s].
+
+        Outputs are written row by row into Z (n+1, n), V, A (n+1, nq), LF, LL, LR (n+1, n_force:
+        tension, length, rate), IT (n+1), LD (n+1, n_load: the load magnitudes) and WE (the work of
+        the steps split at load jumps or contact events, NaN elsewhere), EV (capacity, 7) the contact
+        events (:data:`EVENT_FIELDS`). Returns ``(status, last_row, step_of_failure, info, turning_row,
+        number of events)``.
+
+        The stop conditions watch the angle ``z[i_angle]`` (the tibial rotation alpha). The turning
+        point is the end of the extension phase: the row of least alpha, confirmed once alpha has
+        risen ``turn_tol`` [rad] above it (after the knee has extended by ``turn_tol``). The
+        hysteresis keeps the fast anterior-posterior rocking that rides on the extension from being
+        taken for the reversal. ``turning_row`` is -1 when none was confirmed.
+        """
+        b = borrowed_array
+        S = borrowed(S)
+        W = _borrowed_work(W)
+        atol = b(atol)
+        Z, V, A, LF, LL, LR, IT, LD, WE, EV = b(Z), b(V), b(A), b(LF), b(LL), b(LR), b(IT), b(LD), b(WE), b(EV)
+        nev = 0
+        z, res, jac, dz, wv, wacc, wQ, wC, cs = W.z, W.res, W.jac, W.dz, W.v, W.acc, W.Q, W.C, W.cs
+        force, length, rate, vel, acc, xn, vn, an = W.force, W.length, W.rate, W.vel, W.a0, W.xn, W.vn, W.an
+        mags, left, right, qs, qe, qj = W.mags, W.left, W.right, W.qs, W.qe, W.qj
+        n = z.shape[0]
+        nq = S.nq
+        nf = LF.shape[1]
+        nl = LD.shape[1]
+        load_magnitudes(S, 0.0, mags)
+        initial_state(S, z, mags, acc, dz, wv, wacc, wQ, wC, cs, force, length, rate)
         for i in range(nq):
-            xn[i] = Z[step, i]
-            vn[i] = V[step, i]
-            an[i] = A[step, i]
-        # A load jump inside the step (a pulse whose ends are not on the time grid) is stepped
-        # onto exactly (:func:`_substeps`), which keeps the scheme second order. A jump on a
-        # grid point needs none of this: there the load takes the mean of its limits.
-        h = dt
-        c0 = c0_dt
-        c1 = c1_dt
-        its = 0
-        substep = False
-        work = 0.0
-        if jump < t - eps:
-            code, info, t_cur, its, jump, work = _substeps(
-                S, z, xn, vn, an, Z[step], LD[step], jump, step * dt, t, eps, rtol, atol, max_iter,
-                res, jac, dz, wv, wacc, wQ, wC, cs, force, length, rate, qs, qe, qj, left, right)
-            if code != 0:
-                return code, step, step + 1, info, turn_row, nev
-            substep = True
-            for i in range(n):
-                W.zs[i] = z[i]
-            h = t - t_cur
-            c0 = 4.0 / (h * h)
-            c1 = 4.0 / h
-        if jump <= t + eps:  # on this grid point: handled by the mean of the limits
-            jump = next_load_jump(S, t, eps)
+            vel[i] = 0.0
+        element_state(S, z, vel, cs, force, length, rate)
+        for i in range(n):
+            Z[0, i] = z[i]
         for i in range(nq):
-            z[i] = xn[i] + h * vn[i] + 0.5 * h * h * an[i]
-        # algebraic unknowns: quadratic extrapolation (the contact points rock fast); the
-        # multipliers from every other station, because the trapezoidal rule leaves a
-        # period-2-dt ripple on them that extrapolating neighbours would amplify. A good
-        # predictor saves the second Newton iteration in most steps.
-        # After sub-steps, their solution is the predictor.
-        if not substep:
-            for i in range(nq, n):
-                if S.kind[i] == _MULT:
-                    if step >= 5:
-                        z[i] = 3.0 * Z[step - 1, i] - 3.0 * Z[step - 3, i] + Z[step - 5, i]
+            V[0, i] = 0.0
+            A[0, i] = acc[i]
+        for k in range(nf):
+            LF[0, k] = force[k]
+            LL[0, k] = length[k]
+            LR[0, k] = rate[k]
+        IT[0] = 0
+        for k in range(nl):
+            LD[0, k] = mags[k]
+        c0_dt = 4.0 / (dt * dt)
+        c1_dt = 4.0 / dt
+        alpha_min = z[i_angle]
+        row_min = 0
+        turn_row = -1
+        eps = 1e-9 * dt
+        WE[0] = np.nan
+        jump = next_load_jump(S, 0.0, eps)
+        for step in range(nsteps):
+            t = (step + 1) * dt
+            load_magnitudes(S, t, mags)
+            for i in range(nq):
+                xn[i] = Z[step, i]
+                vn[i] = V[step, i]
+                an[i] = A[step, i]
+            # A load jump inside the step (a pulse whose ends are not on the time grid) is stepped
+            # onto exactly (:func:`_substeps`), which keeps the scheme second order. A jump on a
+            # grid point needs none of this: there the load takes the mean of its limits.
+            h = dt
+            c0 = c0_dt
+            c1 = c1_dt
+            its = 0
+            substep = False
+            work = 0.0
+            if jump < t - eps:
+                code, info, t_cur, its, jump, work = _substeps(
+                    S, z, xn, vn, an, Z[step], LD[step], jump, step * dt, t, eps, rtol, atol, max_iter,
+                    res, jac, dz, wv, wacc, wQ, wC, cs, force, length, rate, qs, qe, qj, left, right)
+                if code != 0:
+                    return code, step, step + 1, info, turn_row, nev
+                substep = True
+                for i in range(n):
+                    W.zs[i] = z[i]
+                h = t - t_cur
+                c0 = 4.0 / (h * h)
+                c1 = 4.0 / h
+            if jump <= t + eps:  # on this grid point: handled by the mean of the limits
+                jump = next_load_jump(S, t, eps)
+            for i in range(nq):
+                z[i] = xn[i] + h * vn[i] + 0.5 * h * h * an[i]
+            # algebraic unknowns: quadratic extrapolation (the contact points rock fast); the
+            # multipliers from every other station, because the trapezoidal rule leaves a
+            # period-2-dt ripple on them that extrapolating neighbours would amplify. A good
+            # predictor saves the second Newton iteration in most steps.
+            # After sub-steps, their solution is the predictor.
+            if not substep:
+                for i in range(nq, n):
+                    if S.kind[i] == _MULT:
+                        if step >= 5:
+                            z[i] = 3.0 * Z[step - 1, i] - 3.0 * Z[step - 3, i] + Z[step - 5, i]
+                        else:
+                            z[i] = Z[step, i]
+                    elif step >= 2:
+                        z[i] = 3.0 * Z[step, i] - 3.0 * Z[step - 1, i] + Z[step - 2, i]
                     else:
                         z[i] = Z[step, i]
-                elif step >= 2:
-                    z[i] = 3.0 * Z[step, i] - 3.0 * Z[step - 1, i] + Z[step - 2, i]
-                else:
-                    z[i] = Z[step, i]
-        # the Newton iteration with the assembly inlined: the hot loop (same speed as the iteration
-        # written out here before, measured: docs/performance.md)
-        code, it, info = newton_solve_inlined(S, z, xn, vn, an, h, mags, rtol, atol, max_iter, res, jac, dz, wv, wacc, wQ,
-                                              wC, cs, force, length, rate)
-        if code != 0:
-            return code, step, step + 1, info, turn_row, nev
-        side = check_contacts(S, z)
-        if side == 1:
-            return _FDOM, step, step + 1, 0.0, turn_row, nev
-        if side == 2:
-            return _TDOM, step, step + 1, 0.0, turn_row, nev
-        if side == 3:
-            return _TRDOM, step, step + 1, 0.0, turn_row, nev
-        if side > 3:
-            return _PDOM, step, step + 1, 0.0, turn_row, nev
-        if S.has_unilateral:
-            if not substep:
-                for i in range(n):
-                    W.zs[i] = Z[step, i]
-            nev0 = nev
-            code, info, nev, h_last, its2, work2 = _contact_events(S, W, W.zs, t - h, t, not substep, rtol, atol, max_iter,
-                                                                   dt, EV, nev)
-            its += its2
+            # the Newton iteration with the assembly inlined: the hot loop (same speed as the iteration
+            # written out here before, measured: docs/performance.md)
+            code, it, info = newton_solve(S, z, xn, vn, an, h, mags, rtol, atol, max_iter, res, jac, dz, wv, wacc, wQ,
+                                                  wC, cs, force, length, rate)
             if code != 0:
                 return code, step, step + 1, info, turn_row, nev
-            if nev > nev0:  # the step was split at its events: its last piece is h_last long
-                substep = True
-                work += work2
-                h = h_last
-                if h > 0.0:
-                    c0 = 4.0 / (h * h)
-                    c1 = 4.0 / h
-            if nev >= EV.shape[0]:
-                return _CHATTER, step, step + 1, 0.0, turn_row, nev
-        if unilateral:
-            for k in range(S.ct_law.shape[0]):
-                if S.ct_law[k] == ContactLaw.RIGID and z[S.ct_z[k]] < 0.0:
-                    return _TENSION, step, step + 1, z[S.ct_z[k]], turn_row, nev
-        for i in range(n):
-            Z[step + 1, i] = z[i]
-        if substep:
-            work += _step_work(S, qs, qe, mags, xn, z, cs)
-            WE[step + 1] = work
-        else:
-            WE[step + 1] = np.nan
-        if h > 0.0:
-            for i in range(nq):
-                a_new = c0 * (z[i] - xn[i]) - c1 * vn[i] - an[i]
-                A[step + 1, i] = a_new
-                V[step + 1, i] = vn[i] + 0.5 * h * (an[i] + a_new)
-                vel[i] = V[step + 1, i]
-        else:  # the step ended on a contact event: its state is the event's restart
-            for i in range(nq):
-                A[step + 1, i] = an[i]
-                V[step + 1, i] = vn[i]
-                vel[i] = vn[i]
-        # element outputs at the converged state, and the contacts' memory of impacts
-        element_state(S, z, vel, cs, force, length, rate)
-        update_contact_memory(S, z, vel)
-        for k in range(nf):
-            LF[step + 1, k] = force[k]
-            LL[step + 1, k] = length[k]
-            LR[step + 1, k] = rate[k]
-        IT[step + 1] = its + it
-        for k in range(nl):
-            LD[step + 1, k] = mags[k]
-        if turn_row < 0:
-            if z[i_angle] < alpha_min:
-                alpha_min = z[i_angle]
-                row_min = step + 1
-            elif z[i_angle] - alpha_min > turn_tol and Z[0, i_angle] - alpha_min > turn_tol:
-                turn_row = row_min
-                if stop_turning:
-                    return _TURN, turn_row, -1, 0.0, turn_row, nev
-        if z[i_angle] <= alpha_stop:
-            return _FLEX, step + 1, -1, 0.0, turn_row, nev
-    return _END, nsteps, -1, 0.0, turn_row, nev
+            side = check_contacts(S, z)
+            if side == 1:
+                return _FDOM, step, step + 1, 0.0, turn_row, nev
+            if side == 2:
+                return _TDOM, step, step + 1, 0.0, turn_row, nev
+            if side == 3:
+                return _TRDOM, step, step + 1, 0.0, turn_row, nev
+            if side > 3:
+                return _PDOM, step, step + 1, 0.0, turn_row, nev
+            if EVENTS and S.has_unilateral:  # a closure constant: False prunes the events' code before typing
+                if not substep:
+                    for i in range(n):
+                        W.zs[i] = Z[step, i]
+                nev0 = nev
+                code, info, nev, h_last, its2, work2 = _contact_events(S, W, W.zs, t - h, t, not substep, rtol, atol, max_iter,
+                                                                       dt, EV, nev)
+                its += its2
+                if code != 0:
+                    return code, step, step + 1, info, turn_row, nev
+                if nev > nev0:  # the step was split at its events: its last piece is h_last long
+                    substep = True
+                    work += work2
+                    h = h_last
+                    if h > 0.0:
+                        c0 = 4.0 / (h * h)
+                        c1 = 4.0 / h
+                if nev >= EV.shape[0]:
+                    return _CHATTER, step, step + 1, 0.0, turn_row, nev
+            if unilateral:
+                for k in range(S.ct_law.shape[0]):
+                    if S.ct_law[k] == ContactLaw.RIGID and z[S.ct_z[k]] < 0.0:
+                        return _TENSION, step, step + 1, z[S.ct_z[k]], turn_row, nev
+            for i in range(n):
+                Z[step + 1, i] = z[i]
+            if substep:
+                work += _step_work(S, qs, qe, mags, xn, z, cs)
+                WE[step + 1] = work
+            else:
+                WE[step + 1] = np.nan
+            if h > 0.0:
+                for i in range(nq):
+                    a_new = c0 * (z[i] - xn[i]) - c1 * vn[i] - an[i]
+                    A[step + 1, i] = a_new
+                    V[step + 1, i] = vn[i] + 0.5 * h * (an[i] + a_new)
+                    vel[i] = V[step + 1, i]
+            else:  # the step ended on a contact event: its state is the event's restart
+                for i in range(nq):
+                    A[step + 1, i] = an[i]
+                    V[step + 1, i] = vn[i]
+                    vel[i] = vn[i]
+            # element outputs at the converged state, and the contacts' memory of impacts
+            element_state(S, z, vel, cs, force, length, rate)
+            update_contact_memory(S, z, vel)
+            for k in range(nf):
+                LF[step + 1, k] = force[k]
+                LL[step + 1, k] = length[k]
+                LR[step + 1, k] = rate[k]
+            IT[step + 1] = its + it
+            for k in range(nl):
+                LD[step + 1, k] = mags[k]
+            if turn_row < 0:
+                if z[i_angle] < alpha_min:
+                    alpha_min = z[i_angle]
+                    row_min = step + 1
+                elif z[i_angle] - alpha_min > turn_tol and Z[0, i_angle] - alpha_min > turn_tol:
+                    turn_row = row_min
+                    if stop_turning:
+                        return _TURN, turn_row, -1, 0.0, turn_row, nev
+            if z[i_angle] <= alpha_stop:
+                return _FLEX, step + 1, -1, 0.0, turn_row, nev
+        return _END, nsteps, -1, 0.0, turn_row, nev
+
+
+    return newmark_run
+
+
+#: the fixed-step stepper of a model without a rigid-unilateral pair (compiled without the events' code)
+newmark_run = _make_run(False)
+#: the same with the contact events (a model with a rigid-unilateral pair)
+newmark_run_events = _make_run(True)

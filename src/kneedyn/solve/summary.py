@@ -13,7 +13,7 @@ import math
 
 import numpy as np
 
-from .._jit import jit, jit_inline
+from .._jit import jit, jit_inner, jit_ir
 
 #: the slots of :func:`summary_vector` after the force elements' (peak, its time) pairs
 TAIL = ("peak_N", "t_peak_N", "min_N", "end_time", "end_flexion", "min_flexion")
@@ -24,7 +24,7 @@ def summary_width(n_force: int) -> int:
     return 2 * n_force + len(TAIL)
 
 
-@jit_inline
+@jit_inner
 def peak_row(x, rows, col):
     """The row of the largest ``x[:rows, col]``, as ``argmax``: the first maximum, or the first NaN."""
     best = 0
@@ -41,7 +41,7 @@ def peak_row(x, rows, col):
     return best
 
 
-@jit_inline
+@jit_ir
 def least(x, rows, col):
     """``x[:rows, col].min()``: NaN if the column holds one."""
     v = x[0, col]

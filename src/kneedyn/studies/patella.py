@@ -19,7 +19,7 @@ import numpy as np
 import pandas as pd
 
 from ..errors import InputError, KneedynError
-from ..model.assembly import assemble_once, build_system, element_state
+from ..model.assembly import assemble, build_system, element_state
 from ..model.knee import KneeModel
 from ..model.loads import RectangularPulse, TabulatedLoad, ZeroLoad, paper_force, paper_moment
 from ..solve.result import build_table
@@ -64,7 +64,7 @@ def quasi_static(model: KneeModel, flexion_deg: Sequence[float], quadriceps_N: f
         mags[:] = 0.0
         mags[1] = moment
         mags[2] = quad
-        assemble_once(S, z, zero, zero, mags, R, K, C, Q, cs, f, L, Ld)
+        assemble(S, z, zero, zero, mags, R, K, C, Q, cs, f, L, Ld)
         return R.copy(), K.copy()
 
     def unit_moment_column(z: np.ndarray, quad: float) -> np.ndarray:
