@@ -1,4 +1,4 @@
-"""The one Numba decorator kneedyn compiles its physics with, and a guard for its cache.
+"""The Numba decorators kneedyn compiles its physics with, and a guard for their on-disk cache.
 
 ``cache=True`` keeps compiled code between processes; ``error_model="numpy"`` lets a division
 by zero give inf/nan (caught by the solvers' finiteness checks) instead of raising, which keeps
@@ -6,61 +6,168 @@ the hot loop free of Python exception checks. No ``fastmath``: results stay bit-
 ``nogil=True``: the compiled solvers release the GIL, so a sweep's runs execute in parallel on
 the threads of one process (a threaded Dask worker) as well as on worker processes.
 
-Numba checks a cached function against its own source file only, while the kernel inlines
-functions from several files: after an edit to, say, the ligament law, the stepper's cached
-machine code would still hold the old law. The guard below hashes every source file of the
-package and clears the package's Numba cache when the hash changes.
+How the compiled code is composed (docs/performance.md, "The first compile"): the kernels that
+Python calls (:data:`jit`) call the physics compiled as functions of their own, which LLVM
+inlines (:data:`jit_inner`, ``forceinline``); only the smallest helpers are inlined by Numba
+itself (:data:`jit_ir`), since Numba copies an inlined function's IR afresh at every call site.
+
+**The cache guard.** Numba checks a cached function against its own source file only, while a
+kernel's machine code holds the functions it calls from other files: after an edit to, say, the
+ligament law, the stepper's cached code would still hold the old law. So each module with
+compiled code gets a digest of its source and of every package module it imports, directly or
+not (its dependencies: the only places its compiled code can take functions and constants
+from); when the digest differs from the one stamped beside the module's cache files, those
+files alone are deleted, before any of them can be loaded. An edit to a module no compiled
+module imports (the CLI, the studies, the plots, the presets) discards nothing.
 """
 
 from __future__ import annotations
 
+import ast
 import hashlib
+import os
+import sys
+from functools import lru_cache
 from pathlib import Path
 
 from numba import njit
 
 _PKG = Path(__file__).resolve().parent
+_NAME = __name__.rpartition(".")[0]  # "kneedyn"
 
 
-def _source_hash() -> str:
-    h = hashlib.sha256()
-    for p in sorted(_PKG.rglob("*.py")):
+def _module_file(module: str) -> Path | None:
+    """The source file of package module ``module`` (dotted, absolute), or None."""
+    if module != _NAME and not module.startswith(_NAME + "."):
+        return None
+    rel = Path(*module.split(".")[1:])
+    for p in (_PKG / rel.with_suffix(".py"), _PKG / rel / "__init__.py"):
+        if p.is_file():
+            return p
+    return None
+
+
+def _package_of(module: str, path: Path) -> str:
+    return module if path.name == "__init__.py" else module.rpartition(".")[0]
+
+
+@lru_cache(maxsize=None)
+def _imports(module: str) -> frozenset[str]:
+    """The package modules ``module`` imports (relative or absolute, at any depth of its code)."""
+    path = _module_file(module)
+    if path is None:
+        return frozenset()
+    out: set[str] = set()
+    package = _package_of(module, path)
+    for node in ast.walk(ast.parse(path.read_bytes())):
+        if isinstance(node, ast.Import):
+            out.update(a.name for a in node.names)
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = package.rsplit(".", node.level - 1)[0] if node.level > 1 else package
+                target = f"{base}.{node.module}" if node.module else base
+            else:
+                target = node.module or ""
+            out.add(target)
+            for a in node.names:  # ``from . import x``: x may be a module
+                out.add(f"{target}.{a.name}")
+    return frozenset(m for m in out if _module_file(m) is not None and _module_file(m) != path)
+
+
+def dependencies(module: str) -> list[Path]:
+    """``module``'s source file and those of every package module it imports, transitively."""
+    seen: set[str] = set()
+    todo = [module]
+    while todo:
+        m = todo.pop()
+        if m in seen:
+            continue
+        seen.add(m)
+        todo.extend(_imports(m))
+    return sorted({_module_file(m) for m in seen if _module_file(m) is not None})
+
+
+def source_digest(module: str) -> str:
+    """sha256 over the sources :func:`dependencies` lists (path and content), with Numba's version."""
+    import numba
+
+    h = hashlib.sha256(numba.__version__.encode())
+    for p in dependencies(module):
         h.update(p.relative_to(_PKG).as_posix().encode())
         h.update(p.read_bytes())
     return h.hexdigest()
 
 
-def _guard_cache() -> None:
-    stamp = _PKG / "__pycache__" / "kneedyn-numba.stamp"
-    digest = _source_hash()
+_guarded: set[str] = set()
+
+
+def _guard(module: str, dispatcher) -> None:
+    """Delete ``module``'s cache files if its digest changed since they were written (once per
+    module and process, before any of its functions is compiled or loaded)."""
+    if module in _guarded:
+        return
+    _guarded.add(module)
+    cache = getattr(dispatcher, "_cache", None)
+    path = getattr(cache, "_cache_path", None)
+    if path is None:  # no cache for this function (Numba found no writable place)
+        return
+    stem = Path(sys.modules[module].__file__).stem if module in sys.modules else module.rpartition(".")[2]
+    directory = Path(path)
+    stamp = directory / f"{stem}.kneedyn-stamp"
+    digest = source_digest(module)
     try:
         if stamp.is_file() and stamp.read_text() == digest:
             return
-        for f in _PKG.rglob("__pycache__/*.nb[ic]"):
+        for f in list(directory.glob(f"{stem}.*.nbi")) + list(directory.glob(f"{stem}.*.nbc")):
             f.unlink(missing_ok=True)
-        stamp.parent.mkdir(exist_ok=True)
-        tmp = stamp.with_suffix(f".{id(stamp)}.tmp")
+        directory.mkdir(parents=True, exist_ok=True)
+        tmp = directory / f".{stem}.kneedyn-stamp.{os.getpid()}.tmp"
         tmp.write_text(digest)
         tmp.replace(stamp)
-    except OSError:  # a read-only installation is never edited; Numba's own cache applies
+    except OSError:  # a read-only installation is never edited; Numba's own checks apply
         pass
 
 
-_guard_cache()
+#: every kneedyn dispatcher, for :func:`needs_compile` and the tests
+DISPATCHERS: list = []
 
-jit = njit(cache=True, error_model="numpy", nogil=True)
+
+def _guarded_njit(**options):
+    decorate = njit(cache=True, error_model="numpy", nogil=True, **options)
+
+    def wrap(func):
+        dispatcher = decorate(func)
+        _guard(func.__module__, dispatcher)
+        DISPATCHERS.append(dispatcher)
+        return dispatcher
+
+    return wrap
+
+
+#: the kernels Python calls (a CPython wrapper; compiled callers call them, LLVM may inline)
+jit = _guarded_njit()
 
 #: for the functions only compiled code calls: no CPython or C wrapper (a System's wrapper alone
 #: took seconds to compile), and LLVM's ``alwaysinline`` (``forceinline``): LLVM inlines each
 #: into its compiled callers, as fast as Numba's IR-level inlining made the hot loop, without
 #: its cost (Numba copied the IR and reran its passes at every call site)
-jit_inner = njit(cache=True, error_model="numpy", nogil=True, forceinline=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
+jit_inner = _guarded_njit(forceinline=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 
 #: for the smallest helpers (a few lines, or glue that only loops over calls): inlined at Numba's
 #: IR level, so they compile no library of their own (each library costs its LLVM optimization
 #: and machine code, whole subtree included, however small the function). Numba copies the IR at
 #: every call site, so only small functions belong here
-jit_ir = njit(cache=True, error_model="numpy", nogil=True, inline="always")
+jit_ir = _guarded_njit(inline="always")
 
 #: :data:`jit_inner` with a CPython wrapper, for the few helpers tests and studies also call
-jit_inner_py = njit(cache=True, error_model="numpy", nogil=True, forceinline=True)
+jit_inner_py = _guarded_njit(forceinline=True)
+
+
+def needs_compile(dispatcher) -> bool:
+    """True when calling ``dispatcher`` will compile it: it has no machine code in this process
+    and no index in its cache directory (deleted by the guard, or never written)."""
+    if dispatcher.overloads:
+        return False
+    cache = getattr(dispatcher, "_cache", None)
+    index = getattr(getattr(cache, "_cache_file", None), "_index_path", None)
+    return index is None or not os.path.isfile(index)

@@ -1,20 +1,89 @@
-"""The Numba cache guard: an edit to any source file clears the package's compiled cache."""
+"""The Numba cache guard (kneedyn._jit): a physics edit is picked up, any other edit keeps the cache.
 
+The end-to-end test works on a copy of the package in a temporary directory, with its own
+``NUMBA_CACHE_DIR``, in child processes (each a fresh interpreter, as a user's next command is):
+it compiles one small kernel (the ligaments' strain energy, :func:`strain_energy_history`), then
+edits the CLI and checks that the kernel loads from the cache, then edits the law's energy in
+``model/ligaments.py`` and checks that the result changes (a stale kernel would return the old
+value).
+"""
+
+from __future__ import annotations
+
+import ast
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import kneedyn
 from kneedyn import _jit
 
+PKG = Path(kneedyn.__file__).resolve().parent
 
-def test_cache_is_cleared_when_a_source_changes(tmp_path, monkeypatch):
-    pkg = tmp_path / "pkg"
-    (pkg / "model" / "__pycache__").mkdir(parents=True)
-    src = pkg / "model" / "ligaments.py"
-    src.write_text("K = 1\n")
-    cached = pkg / "model" / "__pycache__" / "ligaments.law_force-1.py311.nbi"
-    monkeypatch.setattr(_jit, "_PKG", pkg)
-    _jit._guard_cache()  # first stamp
-    cached.write_bytes(b"compiled")
-    _jit._guard_cache()  # nothing changed: the cache stays
-    assert cached.exists()
-    src.write_text("K = 2\n")  # an edit in any file
-    _jit._guard_cache()
-    assert not cached.exists()
-    assert (pkg / "__pycache__" / "kneedyn-numba.stamp").read_text() == _jit._source_hash()
+CHILD = """
+import json, numpy as np, kneedyn
+from kneedyn.model.assembly import build_system, strain_energy_history
+from kneedyn.simulate import model_elements
+S = build_system(model_elements(kneedyn.load_preset("moeinzadeh1983")))
+lengths = np.ascontiguousarray(np.array([[f.slack_length * 1.05 for f in model_elements(kneedyn.load_preset("moeinzadeh1983")).forces]]))
+u = float(strain_energy_history(S, lengths)[0])
+st = strain_energy_history.stats
+print(json.dumps({"file": kneedyn.__file__, "u": u, "hits": sum(st.cache_hits.values()), "misses": sum(st.cache_misses.values())}))
+"""
+
+
+def _compiled_modules() -> list[str]:
+    """The package's modules that define compiled functions (they import ``_jit``)."""
+    out = []
+    for p in sorted(PKG.rglob("*.py")):
+        tree = ast.parse(p.read_bytes())
+        if any(isinstance(n, ast.ImportFrom) and (n.module or "").endswith("_jit") for n in ast.walk(tree)):
+            parts = p.relative_to(PKG).with_suffix("").parts
+            out.append(".".join(("kneedyn", *parts)))
+    return out
+
+
+def test_no_compiled_module_depends_on_the_cli_studies_plots_or_presets():
+    modules = _compiled_modules()
+    assert "kneedyn.solve.newmark" in modules and "kneedyn.model.ligaments" in modules
+    for m in modules:
+        deps = {p.relative_to(PKG).as_posix() for p in _jit.dependencies(m)}
+        assert m.split(".")[-1] + ".py" in {Path(d).name for d in deps}
+        bad = {d for d in deps if d == "cli.py" or d.split("/")[0] in ("studies", "plots", "presets")}
+        assert not bad, f"{m} would be recompiled after an edit to {sorted(bad)}"
+    stepper = {p.relative_to(PKG).as_posix() for p in _jit.dependencies("kneedyn.solve.newmark")}
+    assert {"model/ligaments.py", "model/contact.py", "model/assembly.py", "solve/status.py"} <= stepper
+
+
+def _run_child(root: Path, cache: Path) -> dict:
+    env = dict(os.environ, PYTHONPATH=str(root), NUMBA_CACHE_DIR=str(cache))
+    done = subprocess.run([sys.executable, "-c", CHILD], env=env, capture_output=True, text=True, cwd=root, timeout=600)
+    assert done.returncode == 0, done.stderr[-2000:]
+    return json.loads(done.stdout.strip().splitlines()[-1])
+
+
+def test_a_cli_edit_keeps_the_cache_and_a_law_edit_is_picked_up(tmp_path):
+    root = tmp_path / "src"
+    shutil.copytree(PKG, root / "kneedyn", ignore=shutil.ignore_patterns("__pycache__"))
+    cache = tmp_path / "numba-cache"
+    first = _run_child(root, cache)
+    assert Path(first["file"]).resolve().is_relative_to(root.resolve())  # the copy ran, not the installed package
+    assert first["misses"] >= 1 and first["u"] > 0.0
+
+    cli = root / "kneedyn" / "cli.py"
+    cli.write_text(cli.read_text() + "\n# an edit that holds no compiled code\n")
+    second = _run_child(root, cache)
+    assert second["u"] == first["u"]
+    assert second["misses"] == 0 and second["hits"] >= 1, second  # loaded, not compiled
+
+    law = root / "kneedyn" / "model" / "ligaments.py"
+    text = law.read_text()
+    old = "        return par[m, 0] * stretch * stretch * stretch / 3.0\n"
+    assert old in text
+    law.write_text(text.replace(old, "        return 2.0 * par[m, 0] * stretch * stretch * stretch / 3.0\n"))
+    third = _run_child(root, cache)
+    assert third["misses"] >= 1
+    assert third["u"] == 2.0 * first["u"]  # the edited law ran: a stale kernel would return first["u"]
