@@ -34,7 +34,7 @@ from ..model.assembly import (borrowed, borrowed_array, check_contacts, element_
 from ..model.contact import ContactLaw, impact_impulse
 from .newmark import (_CHATTER, _FDOM, _FLEX, _MULT, _PDOM, _TDOM, _TENSION, _TRDOM, _TURN, EVENTS_PER_STEP,
                       _advance_piece, _borrowed_work, _step_work, _trial, add_normal_impulse, apply_event, consistent_state,
-                      first_event, illinois_point, illinois_update, initial_state, new_work, newton_solve,
+                      first_event, illinois_point, illinois_update, initial_state, newton_solve,
                       normal_mobility)
 from .status import Status
 

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
-from .._jit import jit, jit_inner, jit_inner_py, jit_ir
+from .._jit import jit, jit_inner, jit_ir
 
 from ..model.assembly import (Unknown, assemble, borrowed, borrowed_array, check_contacts, contact_rows,
                               element_state, load_forces, load_magnitude_limits, load_magnitudes,
