@@ -171,3 +171,43 @@ def needs_compile(dispatcher) -> bool:
     cache = getattr(dispatcher, "_cache", None)
     index = getattr(getattr(cache, "_cache_file", None), "_index_path", None)
     return index is None or not os.path.isfile(index)
+
+
+#: the environment variable that turns the compile announcement on: the ``kneedyn`` command sets
+#: it (the Python API stays quiet unless it is set)
+ANNOUNCE_ENV = "KNEEDYN_COMPILE_NOTICE"
+
+#: the first compile of each kernel on a 2-core machine like the project's (docs/performance.md,
+#: "The first compile"), for the announcement [s]
+COMPILE_ESTIMATE_S = {"fixed": 60, "fixed, with contact events": 90, "adaptive": 50,
+                      "adaptive, with contact events": 90, "batch": 70, "batch, with contact events": 100}
+
+
+class compile_notice:
+    """Around a kernel's first call: when :data:`ANNOUNCE_ENV` is "1" and the call will compile
+    (:func:`needs_compile`), one line on stderr with the expected time, and a spinner while it
+    runs (on a terminal). Nothing when the cache is warm."""
+
+    def __init__(self, dispatcher, kind: str):
+        self.active = os.environ.get(ANNOUNCE_ENV) == "1" and needs_compile(dispatcher)
+        self.kind = kind
+        self.status = None
+
+    def __enter__(self):
+        if not self.active:
+            return self
+        from rich.console import Console
+
+        console = Console(stderr=True, highlight=False, soft_wrap=True)
+        seconds = COMPILE_ESTIMATE_S.get(self.kind, 60)
+        console.print(f"compiling the {self.kind} solver for this machine, once: about {seconds} s "
+                      f"(later runs load it from the cache)")
+        if console.is_terminal:
+            self.status = console.status("compiling ...", spinner="dots")
+            self.status.__enter__()
+        return self
+
+    def __exit__(self, *exc):
+        if self.status is not None:
+            self.status.__exit__(*exc)
+        return False

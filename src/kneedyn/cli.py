@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import functools
+import os
 import sys
 import time
 from enum import Enum
@@ -36,6 +37,7 @@ def _root(
     version: Annotated[bool, typer.Option("--version", callback=_print_version, is_eager=True, help="Print the version.")] = False,
 ) -> None:
     """kneedyn: dynamic simulation of the human knee."""
+    os.environ.setdefault("KNEEDYN_COMPILE_NOTICE", "1")  # a first compile is announced (kneedyn._jit.compile_notice)
 
 
 #: the CLI's pulse shapes: the keys of the load-shape registry (``none``: no force)

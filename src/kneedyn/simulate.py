@@ -9,6 +9,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from ._jit import compile_notice
 from ._version import __version__
 from .errors import InputError
 from .model.assembly import Elements, System, Unknown, assemble, build_system, external_work
@@ -404,11 +405,13 @@ def integrate_elements(el: Elements, *, settings: SolverSettings = SolverSetting
     Z, V, A, LF, LL, LR, IT, LD, WE, EV = row_arrays(S, nsteps + 1, len(el.forces), len(el.loads))
     t_wall = time.perf_counter()
     W = new_work(S, z0, len(el.forces), len(el.loads))  # the run's work space, held here while the stepper borrows it
-    code, last, fail_step, info, turn_row, nev = fixed_stepper(S)(
-        S, W, float(dt), nsteps, 2, alpha_stop(settings), bool(settings.stop_at_turning_point),
-        math.radians(settings.turning_tolerance_deg), bool(settings.unilateral),
-        float(newton.rtol), atol, int(newton.max_iter), Z, V, A, LF, LL, LR, IT, LD, WE, EV,
-    )
+    kernel = fixed_stepper(S)
+    with compile_notice(kernel, "fixed, with contact events" if S.has_unilateral else "fixed"):
+        code, last, fail_step, info, turn_row, nev = kernel(
+            S, W, float(dt), nsteps, 2, alpha_stop(settings), bool(settings.stop_at_turning_point),
+            math.radians(settings.turning_tolerance_deg), bool(settings.unilateral),
+            float(newton.rtol), atol, int(newton.max_iter), Z, V, A, LF, LL, LR, IT, LD, WE, EV,
+        )
     wall = time.perf_counter() - t_wall
     status = Status(code)
     rows = last + 1
@@ -457,10 +460,12 @@ def integrate_batch(runs: Sequence[tuple[System, np.ndarray, np.ndarray]], setti
     nsteps, dt, newton = settings.steps, settings.dt, settings.newton
     m = nsteps + 1
     OUT = np.zeros((len(runs), len(HEAD) + summary_width(nf)))
-    batch_stepper(B)(B, Z0, ATOL, float(dt), nsteps, 2, alpha_stop(settings), bool(settings.stop_at_turning_point),
-                  math.radians(settings.turning_tolerance_deg), bool(settings.unilateral), float(newton.rtol),
-                  int(newton.max_iter), (np.arange(m) * dt).reshape(m, 1), np.zeros((m, 1)),
-                  *row_arrays(S0, m, nf, nl), OUT)
+    kernel = batch_stepper(B)
+    with compile_notice(kernel, "batch, with contact events" if S0.has_unilateral else "batch"):
+        kernel(B, Z0, ATOL, float(dt), nsteps, 2, alpha_stop(settings), bool(settings.stop_at_turning_point),
+               math.radians(settings.turning_tolerance_deg), bool(settings.unilateral), float(newton.rtol),
+               int(newton.max_iter), (np.arange(m) * dt).reshape(m, 1), np.zeros((m, 1)),
+               *row_arrays(S0, m, nf, nl), OUT)
     return OUT
 
 
@@ -478,12 +483,14 @@ def _integrate_adaptive(el: Elements, S: System, z0: np.ndarray, atol: np.ndarra
         Z, V, A, LF, LL, LR, IT, LD, WE, EV = row_arrays(S, rows, nf, nl)
         ST = np.zeros(len(STAT_FIELDS))
         W = new_work(S, z0, nf, nl)  # held here while the stepper borrows it
-        code, last, info, turn_row, nev = adaptive_stepper(S)(
-            S, W, float(settings.t_end), float(h0), float(settings.min_step), float(h_max), float(settings.tol),
-            np.array(CONTROL, dtype=np.float64), np.ones(nq), 2,
-            alpha_stop(settings), bool(settings.stop_at_turning_point), math.radians(settings.turning_tolerance_deg),
-            bool(settings.unilateral), float(newton.rtol), atol, int(newton.max_iter),
-            T, Z, V, A, LF, LL, LR, IT, LD, WE, EV, ST)
+        kernel = adaptive_stepper(S)
+        with compile_notice(kernel, "adaptive, with contact events" if S.has_unilateral else "adaptive"):
+            code, last, info, turn_row, nev = kernel(
+                S, W, float(settings.t_end), float(h0), float(settings.min_step), float(h_max), float(settings.tol),
+                np.array(CONTROL, dtype=np.float64), np.ones(nq), 2,
+                alpha_stop(settings), bool(settings.stop_at_turning_point), math.radians(settings.turning_tolerance_deg),
+                bool(settings.unilateral), float(newton.rtol), atol, int(newton.max_iter),
+                T, Z, V, A, LF, LL, LR, IT, LD, WE, EV, ST)
         if code != FULL:
             break
         rows *= 2
