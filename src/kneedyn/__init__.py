@@ -4,6 +4,9 @@
 >>> model = kneedyn.load_preset("moeinzadeh1983")
 >>> result = kneedyn.simulate(model, force=kneedyn.RectangularPulse(60.0, 0.05), t_end=0.3)
 """
+import sys
+import types
+
 from ._version import __version__ as __version__
 from .errors import InputError as InputError
 from .errors import KneedynError as KneedynError
@@ -50,3 +53,17 @@ def __getattr__(name: str):
 
 def __dir__():
     return sorted(__all__)
+
+
+class _Package(types.ModuleType):
+    """``kneedyn.simulate`` is the function, though ``kneedyn/simulate.py`` is also a module:
+    importing a submodule sets it as an attribute of its package, which would hide the lazily
+    imported function of the same name (the module stays reachable through ``sys.modules``)."""
+
+    def __setattr__(self, name, value):
+        if isinstance(value, types.ModuleType) and name in _LAZY and _LAZY[name] == f".{name}":
+            return
+        super().__setattr__(name, value)
+
+
+sys.modules[__name__].__class__ = _Package
