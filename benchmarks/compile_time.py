@@ -1,16 +1,26 @@
-"""Time the first compile of the kernels with an empty Numba cache; print JSON.
+"""Time the first compile of every kernel with an empty Numba cache, then the warm commands; print JSON.
 
-Runs a child process with ``NUMBA_CACHE_DIR`` set to a fresh temporary directory (the package's
-own cache is left alone), which imports kneedyn, runs the paper case's first fixed-step
-``simulate`` and then, with ``--all``, the error-controlled kernels of ``benchmarks/kernel.py``.
-With ``--sites`` the child also counts Numba's IR-level inlining: for each function inlined
-(``inline="always"``), its call sites and the seconds spent inlining it, its own inlining included
-(Numba copies a function's IR and reruns its untyped passes at every site, so the count of
-sites of a large function sets much of the compile time).
+A child process with ``NUMBA_CACHE_DIR`` set to a fresh temporary directory (the package's own
+cache is left alone) imports kneedyn and runs, one after the other, each timed on its own:
 
-    python benchmarks/compile_time.py [--all] [--sites]
+- ``first_fixed_simulate_s``: the paper case's first fixed-step ``simulate`` (rect 60 N);
+- ``then_adaptive_s``: error-controlled runs of the paper and the compliant knee;
+- ``then_events_s``: the rigid-unilateral knee, fixed steps and adaptive (the contact events);
+- ``then_batch_s``: a sweep chunk's batch kernel (``integrate_batch``) on two paper runs;
+- ``every_kernel_s``: their sum.
 
-Takes 3-7 minutes on this machine. Not part of ``make bench``; docs/performance.md quotes it.
+Then, with that cache now warm, the commands as a user types them (medians of ``--repeat``
+runs, wall time of the whole process): ``kneedyn --help``, and ``kneedyn run`` of the paper case
+(rect 60 N 0.05 s to 0.45 s, written to a CSV file).
+
+Only kneedyn's public API and the command line are used, so the same script times another
+installation: ``make bench`` runs it with this checkout's interpreter and then with the
+baseline's, one after the other (each compiles alone), and prints them side by side.
+
+    python benchmarks/compile_time.py [--sites] [--repeat 5]
+
+With ``--sites`` the child also counts Numba's IR-level inlining (``inline="always"``): for each
+inlined function, its call sites and the seconds spent inlining it, its own inlining included.
 """
 
 from __future__ import annotations
@@ -18,10 +28,15 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import statistics
 import subprocess
 import sys
 import tempfile
 import time
+from pathlib import Path
+
+RUN_ARGS = ["run", "--preset", "moeinzadeh1983", "--pulse", "rect", "--amplitude", "60", "--duration", "0.05",
+            "--t-end", "0.45"]
 
 
 def _count_inlining() -> dict:
@@ -44,45 +59,102 @@ def _count_inlining() -> dict:
     return stats
 
 
-def child(all_kernels: bool, sites: bool) -> dict:
+def child(sites: bool) -> dict:
     stats = _count_inlining() if sites else {}
     t = time.perf_counter()
     import kneedyn
-    from kneedyn.simulate import SolverSettings, integrate
+    from kneedyn.simulate import SolverSettings, integrate, integrate_batch, model_elements, prepare
 
     out = {"version": kneedyn.__version__, "file": kneedyn.__file__, "import_s": time.perf_counter() - t}
+    paper = kneedyn.load_preset("moeinzadeh1983")
     t = time.perf_counter()
-    kneedyn.simulate(kneedyn.load_preset("moeinzadeh1983"), force=kneedyn.RectangularPulse(60.0, 0.05), t_end=0.5)
+    kneedyn.simulate(paper, force=kneedyn.RectangularPulse(60.0, 0.05), t_end=0.5)
     out["first_fixed_simulate_s"] = time.perf_counter() - t
-    if all_kernels:
-        t = time.perf_counter()
-        settings = SolverSettings(t_end=0.6, stop_at_turning_point=True, adaptive=True)
-        for preset, amplitude in (("moeinzadeh1983", 60.0), ("moeinzadeh1983-compliant", 180.0)):
-            integrate(kneedyn.load_preset(preset), kneedyn.RectangularPulse(amplitude, 0.05), settings=settings)
-        out["then_adaptive_s"] = time.perf_counter() - t
+
+    t = time.perf_counter()
+    adaptive = SolverSettings(t_end=0.6, stop_at_turning_point=True, adaptive=True)
+    for preset, amplitude in (("moeinzadeh1983", 60.0), ("moeinzadeh1983-compliant", 180.0)):
+        integrate(kneedyn.load_preset(preset), kneedyn.RectangularPulse(amplitude, 0.05), settings=adaptive)
+    out["then_adaptive_s"] = time.perf_counter() - t
+
+    t = time.perf_counter()
+    unilateral = kneedyn.load_preset("moeinzadeh1983-unilateral")
+    for settings in (SolverSettings(t_end=0.1), SolverSettings(t_end=0.1, adaptive=True)):
+        integrate(unilateral, kneedyn.RectangularPulse(180.0, 0.05), settings=settings)
+    out["then_events_s"] = time.perf_counter() - t
+
+    t = time.perf_counter()
+    settings = SolverSettings(t_end=0.1)
+    runs = [prepare(model_elements(paper, kneedyn.RectangularPulse(a, 0.05)), settings) for a in (60.0, 80.0)]
+    integrate_batch(runs, settings)
+    out["then_batch_s"] = time.perf_counter() - t
+    out["every_kernel_s"] = sum(out[k] for k in ("first_fixed_simulate_s", "then_adaptive_s", "then_events_s",
+                                                 "then_batch_s"))
     if sites:
         ranked = sorted(stats.items(), key=lambda kv: -kv[1][1])
         out["inlined"] = [{"function": k, "sites": n, "seconds_incl": round(s, 1)} for k, (n, s) in ranked[:20]]
     return out
 
 
+def _wall(cmd: list[str], env: dict, cwd: str, repeat: int) -> float:
+    walls = []
+    for _ in range(repeat):
+        t = time.perf_counter()
+        subprocess.run(cmd, env=env, cwd=cwd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        walls.append(time.perf_counter() - t)
+    return statistics.median(walls)
+
+
+def measure(python: str, sites: bool = False, repeat: int = 5) -> dict:
+    """Every figure of this script for the installation of ``python``, in a fresh cache."""
+    with tempfile.TemporaryDirectory(prefix="kneedyn-numba-") as cache:
+        env = dict(os.environ, NUMBA_CACHE_DIR=cache)
+        cmd = [python, __file__, "--child"] + (["--sites"] if sites else [])
+        t = time.perf_counter()
+        done = subprocess.run(cmd, env=env, check=True, capture_output=True, text=True, cwd=cache)
+        out = json.loads(done.stdout.strip().splitlines()[-1])
+        out["process_s"] = time.perf_counter() - t
+        cli = [python, "-m", "kneedyn.cli"]
+        exe = Path(python).with_name("kneedyn")
+        if exe.is_file():  # the installed command, as a user runs it
+            cli = [str(exe)]
+        out["warm_help_s"] = _wall(cli + ["--help"], env, cache, repeat)
+        out["warm_run_s"] = _wall(cli + RUN_ARGS + ["--out", str(Path(cache) / "run.csv")], env, cache, repeat)
+    return out
+
+
+FIGURES = (("first_fixed_simulate_s", "first fixed-step simulate, empty cache [s]"),
+           ("then_adaptive_s", "  then the adaptive kernels [s]"),
+           ("then_events_s", "  then the contact events' kernels [s]"),
+           ("then_batch_s", "  then the batch kernel [s]"),
+           ("every_kernel_s", "every kernel, empty cache [s]"),
+           ("warm_help_s", "warm `kneedyn --help` [s]"),
+           ("warm_run_s", "warm `kneedyn run`, paper case [s]"))
+
+
+def print_side_by_side(a: dict, b: dict, label: str) -> None:
+    print("first compile and warm commands, each installation alone in an empty Numba cache:")
+    print(f"  {'':44s} {'this checkout':>14s} {label[:14]:>14s}   ratio")
+    for k, what in FIGURES:
+        x, y = a.get(k), b.get(k)
+        if x is None:
+            continue
+        ys = f"{y:14.2f}" if y is not None else f"{'-':>14s}"
+        ratio = f"{x / y:5.2f}" if y else "    -"
+        print(f"  {what:44s} {x:14.2f} {ys}   {ratio}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--all", action="store_true", help="also the error-controlled kernels")
     ap.add_argument("--sites", action="store_true", help="count and time Numba's inlining per function")
+    ap.add_argument("--repeat", type=int, default=5, help="runs of each warm command (their median)")
+    ap.add_argument("--python", default=sys.executable, help="the interpreter of the installation to time")
     ap.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.child:
-        print(json.dumps(child(args.all, args.sites)))
+        print(json.dumps(child(args.sites)))
         return
-    with tempfile.TemporaryDirectory(prefix="kneedyn-numba-") as cache:
-        env = dict(os.environ, NUMBA_CACHE_DIR=cache)
-        cmd = [sys.executable, __file__, "--child"] + (["--all"] if args.all else []) + (["--sites"] if args.sites else [])
-        t = time.perf_counter()
-        done = subprocess.run(cmd, env=env, check=True, capture_output=True, text=True)
-        out = json.loads(done.stdout.strip().splitlines()[-1])
-        out["process_s"] = time.perf_counter() - t
-    print(json.dumps(out, indent=1))
+    print(json.dumps(measure(args.python, args.sites, args.repeat), indent=1))
 
 
 if __name__ == "__main__":

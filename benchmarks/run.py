@@ -5,7 +5,9 @@
     .venv/bin/python benchmarks/run.py --runs 2000 --modes threads
     .venv/bin/python benchmarks/run.py --baseline OTHER/bin/python   # + the kernel of another install
 
-0. with ``--baseline PYTHON``: the kernel timing (:mod:`benchmarks.kernel`) run alternately by
+0. with ``--baseline PYTHON``: the first compile of every kernel and the warm ``kneedyn --help``
+   and ``kneedyn run`` (:mod:`benchmarks.compile_time`), this checkout and then the baseline,
+   each alone in an empty Numba cache, side by side; then the kernel timing (:mod:`benchmarks.kernel`) run alternately by
    this checkout's interpreter and the baseline's, rounds interleaved so that both see the same
    machine state; the medians of the rounds side by side;
 
@@ -106,8 +108,16 @@ def main() -> None:
     ap.add_argument("--baseline", default=None, help="python of a baseline installation: its kernel is timed side by side")
     ap.add_argument("--baseline-label", default="baseline")
     ap.add_argument("--rounds", type=int, default=5, help="interleaved rounds of the side-by-side kernel timing")
+    ap.add_argument("--no-compile", action="store_true",
+                    help="skip the first-compile and warm-command figures (benchmarks/compile_time.py)")
     args = ap.parse_args()
     figures: dict = {}
+    if args.baseline and not args.no_compile:
+        from compile_time import measure, print_side_by_side  # benchmarks/compile_time.py, beside this file
+
+        # one installation after the other, each alone in an empty Numba cache
+        figures["compile"] = {"this": measure(sys.executable), args.baseline_label: measure(args.baseline)}
+        print_side_by_side(figures["compile"]["this"], figures["compile"][args.baseline_label], args.baseline_label)
     if args.baseline:
         figures["side_by_side"] = side_by_side(args.baseline, args.baseline_label, args.rounds)
 
