@@ -23,9 +23,9 @@ module imports (the CLI, the studies, the plots, the presets) discards nothing.
 
 from __future__ import annotations
 
-import ast
 import hashlib
 import os
+import re
 import sys
 from functools import lru_cache
 from pathlib import Path
@@ -51,26 +51,35 @@ def _package_of(module: str, path: Path) -> str:
     return module if path.name == "__init__.py" else module.rpartition(".")[0]
 
 
+_IMPORT = re.compile(rb"^[ \t]*(?:from[ \t]+(\.*[\w.]*)[ \t]+import[ \t]+(\([^)]*\)|[^\n#]*)|import[ \t]+([^\n#]*))", re.M)
+
+
 @lru_cache(maxsize=None)
 def _imports(module: str) -> frozenset[str]:
-    """The package modules ``module`` imports (relative or absolute, at any depth of its code)."""
+    """The package modules ``module`` imports (relative or absolute, at any depth of its code).
+    A regular expression over the import statements, not a parse: every kneedyn process runs
+    this at import time (a parse of the dependencies took 85 ms, this a few)."""
     path = _module_file(module)
     if path is None:
         return frozenset()
     out: set[str] = set()
     package = _package_of(module, path)
-    for node in ast.walk(ast.parse(path.read_bytes())):
-        if isinstance(node, ast.Import):
-            out.update(a.name for a in node.names)
-        elif isinstance(node, ast.ImportFrom):
-            if node.level:
-                base = package.rsplit(".", node.level - 1)[0] if node.level > 1 else package
-                target = f"{base}.{node.module}" if node.module else base
-            else:
-                target = node.module or ""
-            out.add(target)
-            for a in node.names:  # ``from . import x``: x may be a module
-                out.add(f"{target}.{a.name}")
+    for m in _IMPORT.finditer(path.read_bytes()):
+        if m.group(3) is not None:  # import a.b, c as d
+            out.update(part.split()[0] for part in m.group(3).decode().split(",") if part.strip())
+            continue
+        source = m.group(1).decode()
+        level = len(source) - len(source.lstrip("."))
+        name = source[level:]
+        if level:
+            base = package.rsplit(".", level - 1)[0] if level > 1 else package
+            target = f"{base}.{name}" if name else base
+        else:
+            target = name
+        out.add(target)
+        for part in m.group(2).decode().strip("()").replace("\n", " ").split(","):  # ``from . import x``: x may be a module
+            if part.split():
+                out.add(f"{target}.{part.split()[0]}")
     return frozenset(m for m in out if _module_file(m) is not None and _module_file(m) != path)
 
 
