@@ -185,7 +185,7 @@ def hertz_energy(k, e, delta):
     return k * delta ** (e + 1.0) / (e + 1.0)
 
 
-@jit_inner
+@jit_inner_py  # also called from Python (through elastic_energy.py_func in the tests)
 def foundation_force(law, c0, h, radius, delta):
     """N [N] and dN/d delta of an elastic-foundation layer (``docs/model.md``, *Elastic
     foundation*): thickness h [m], c0 = w M [N/m] (out-of-plane width times the layer's
