@@ -159,7 +159,9 @@ jit = _guarded_njit()
 #: for the functions only compiled code calls: no CPython or C wrapper (a System's wrapper alone
 #: took seconds to compile), and LLVM's ``alwaysinline`` (``forceinline``): LLVM inlines each
 #: into its compiled callers, as fast as Numba's IR-level inlining made the hot loop, without
-#: its cost (Numba copied the IR and reran its passes at every call site)
+#: its cost (Numba copied the IR and reran its passes at every call site). Never call one from
+#: Python, not even through another function's ``py_func``: with no wrapper, that call crashes
+#: (use :data:`jit_inner_py` for such a function)
 jit_inner = _guarded_njit(forceinline=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 
 #: for the smallest helpers (a few lines, or glue that only loops over calls): inlined at Numba's
