@@ -107,6 +107,7 @@ def _wall(cmd: list[str], env: dict, cwd: str, repeat: int) -> float:
 
 def measure(python: str, sites: bool = False, repeat: int = 5) -> dict:
     """Every figure of this script for the installation of ``python``, in a fresh cache."""
+    python = str(Path(python).absolute())  # the children start in the cache directory
     with tempfile.TemporaryDirectory(prefix="kneedyn-numba-") as cache:
         env = dict(os.environ, NUMBA_CACHE_DIR=cache)
         cmd = [python, __file__, "--child"] + (["--sites"] if sites else [])

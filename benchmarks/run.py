@@ -111,12 +111,15 @@ def main() -> None:
     ap.add_argument("--no-compile", action="store_true",
                     help="skip the first-compile and warm-command figures (benchmarks/compile_time.py)")
     args = ap.parse_args()
+    sys.stdout.reconfigure(line_buffering=True)  # each figure as soon as it is measured, also into a file
     figures: dict = {}
     if args.baseline and not args.no_compile:
         from compile_time import measure, print_side_by_side  # benchmarks/compile_time.py, beside this file
 
         # one installation after the other, each alone in an empty Numba cache
-        figures["compile"] = {"this": measure(sys.executable), args.baseline_label: measure(args.baseline)}
+        figures["compile"] = {"this": measure(sys.executable)}
+        print("this checkout:", json.dumps(figures["compile"]["this"]))
+        figures["compile"][args.baseline_label] = measure(args.baseline)
         print_side_by_side(figures["compile"]["this"], figures["compile"][args.baseline_label], args.baseline_label)
     if args.baseline:
         figures["side_by_side"] = side_by_side(args.baseline, args.baseline_label, args.rounds)
