@@ -213,7 +213,7 @@ def _make_adaptive(events: bool):
         n = z.shape[0]
         nq = S.nq
         cap = T.shape[0]
-        nev = 0
+        nev = np.int64(0)  # not literals: as in kneedyn.solve.newmark
         accepted = 0
         rejected = 0
         h_small = np.inf
@@ -237,7 +237,7 @@ def _make_adaptive(events: bool):
         alpha_min = z[i_angle]
         row_min = 0
         turn_row = -1
-        row = 0
+        row = np.int64(0)
         t = 0.0
         h = h0
         restarted = True  # the algebraic unknowns' history starts afresh (the start, an event)

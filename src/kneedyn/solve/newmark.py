@@ -535,7 +535,7 @@ def _locate(S, W, k, zs, t0, h, f0, f1, rtol, atol, max_iter, dt, consistent):
     return 0, lo
 
 
-@jit
+@jit_ir
 def _record(EV, nev, t, kind, k, g, approach, impulse, loss):
     if nev < EV.shape[0]:
         EV[nev, 0] = t
@@ -790,7 +790,7 @@ def _make_run(events: bool):
         W = _borrowed_work(W)
         atol = b(atol)
         Z, V, A, LF, LL, LR, IT, LD, WE, EV = b(Z), b(V), b(A), b(LF), b(LL), b(LR), b(IT), b(LD), b(WE), b(EV)
-        nev = 0
+        nev = np.int64(0)  # not the literal 0: a literal's first typing would compile every callee taking nev twice
         z, res, jac, dz, wv, wacc, wQ, wC, cs = W.z, W.res, W.jac, W.dz, W.v, W.acc, W.Q, W.C, W.cs
         force, length, rate, vel, acc, xn, vn, an = W.force, W.length, W.rate, W.vel, W.a0, W.xn, W.vn, W.an
         mags, left, right, qs, qe, qj = W.mags, W.left, W.right, W.qs, W.qe, W.qj
