@@ -188,10 +188,11 @@ def needs_compile(dispatcher) -> bool:
 #: it (the Python API stays quiet unless it is set)
 ANNOUNCE_ENV = "KNEEDYN_COMPILE_NOTICE"
 
-#: the first compile of each kernel on a 2-core machine like the project's (docs/performance.md,
-#: "The first compile"), for the announcement [s]
-COMPILE_ESTIMATE_S = {"fixed": 60, "fixed, with contact events": 90, "adaptive": 50,
-                      "adaptive, with contact events": 90, "batch": 70, "batch, with contact events": 100}
+#: the first compile of each kernel from an empty cache on a 2-core machine like the project's
+#: (`make bench`, docs/performance.md "The first compile, recomposed": the fixed stepper 55-73 s,
+#: the adaptive one about 40 s more, the events' steppers about 130 s more), for the announcement [s]
+COMPILE_ESTIMATE_S = {"fixed": 65, "fixed, with contact events": 135, "adaptive": 100,
+                      "adaptive, with contact events": 190, "batch": 75, "batch, with contact events": 145}
 
 
 class compile_notice:
