@@ -27,6 +27,7 @@ import hashlib
 import os
 import re
 import sys
+import threading
 from functools import lru_cache
 from pathlib import Path
 
@@ -195,13 +196,18 @@ COMPILE_ESTIMATE_S = {"fixed": 65, "fixed, with contact events": 135, "adaptive"
                       "adaptive, with contact events": 190, "batch": 75, "batch, with contact events": 145}
 
 
+_announced: set[str] = set()
+
+
 class compile_notice:
     """Around a kernel's first call: when :data:`ANNOUNCE_ENV` is "1" and the call will compile
     (:func:`needs_compile`), one line on stderr with the expected time, and a spinner while it
     runs (on a terminal). Nothing when the cache is warm."""
 
     def __init__(self, dispatcher, kind: str):
-        self.active = os.environ.get(ANNOUNCE_ENV) == "1" and needs_compile(dispatcher)
+        self.active = (os.environ.get(ANNOUNCE_ENV) == "1" and kind not in _announced and needs_compile(dispatcher))
+        if self.active:  # once per kernel and process (a sweep's worker threads compile one kernel)
+            _announced.add(kind)
         self.kind = kind
         self.status = None
 
@@ -214,7 +220,7 @@ class compile_notice:
         seconds = COMPILE_ESTIMATE_S.get(self.kind, 60)
         console.print(f"compiling the {self.kind} solver for this machine, once: about {seconds} s "
                       f"(later runs load it from the cache)")
-        if console.is_terminal:
+        if console.is_terminal and threading.current_thread() is threading.main_thread():
             self.status = console.status("compiling ...", spinner="dots")
             self.status.__enter__()
         return self
