@@ -138,17 +138,12 @@ def _guard(module: str, dispatcher) -> None:
         pass
 
 
-#: every kneedyn dispatcher, for :func:`needs_compile` and the tests
-DISPATCHERS: list = []
-
-
 def _guarded_njit(**options):
     decorate = njit(cache=True, error_model="numpy", nogil=True, **options)
 
     def wrap(func):
         dispatcher = decorate(func)
         _guard(func.__module__, dispatcher)
-        DISPATCHERS.append(dispatcher)
         return dispatcher
 
     return wrap
