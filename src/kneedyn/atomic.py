@@ -5,8 +5,10 @@ directory, an interrupted process) leaves the old file as it was, and never a tr
 from __future__ import annotations
 
 import contextlib
+import fcntl
 import os
 import tempfile
+import uuid
 from pathlib import Path
 from typing import Callable, Iterator
 
@@ -66,3 +68,74 @@ def write_with(path: str | Path, writer: Callable[[Path], object]) -> Path:
     with atomic_path(path) as tmp:
         writer(tmp)
     return Path(path)
+
+
+@contextlib.contextmanager
+def _directory_lock(folder: Path) -> Iterator[None]:
+    """An exclusive lock on ``folder`` while a set of files in it is replaced (writers of the
+    same files, in this or another process, take turns: each set lands whole)."""
+    fd = os.open(folder, os.O_RDONLY)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX)
+        yield
+    finally:
+        os.close(fd)  # closing the descriptor releases the lock
+
+
+def write_files(files: dict[Path, bytes]) -> None:
+    """Write several files of one folder as a unit: every file goes to a temporary file first,
+    then, under a lock on the folder, each is renamed over its target; if a rename fails, the
+    targets already replaced get their old content back (or are removed if they were new).
+
+    A reader must still check that the files belong together (a content digest; a process killed
+    between two renames cannot roll back): :func:`kneedyn.solve.result.write_csv` records the
+    table's digest in its metadata.
+    """
+    paths = [Path(p) for p in files]
+    folder = paths[0].parent
+    if any(p.parent != folder for p in paths):
+        raise ValueError("write_files writes the files of one folder")
+    temps: list[Path] = []
+    backups: dict[Path, Path | None] = {}
+    try:
+        try:
+            folder.mkdir(parents=True, exist_ok=True)
+            for p in paths:
+                fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp" + p.suffix, dir=folder)
+                temps.append(Path(tmp))
+                with os.fdopen(fd, "wb") as fh:
+                    fh.write(files[p])
+                    fh.flush()
+                    os.fsync(fh.fileno())
+                os.chmod(tmp, 0o666 & ~_umask())
+        except OSError as exc:
+            raise WriteError(f"{paths[len(temps) - 1] if temps else paths[0]}: cannot write here ({exc.strerror or exc}); "
+                             "existing files are unchanged.") from None
+        with _directory_lock(folder):
+            done: list[Path] = []
+            try:
+                for p, tmp in zip(paths, temps):
+                    if p.is_dir():
+                        raise IsADirectoryError(21, "a directory is in the way", str(p))
+                    backup = None
+                    if p.exists():  # a second name for the old file, to put it back if a later rename fails
+                        backup = folder / f".{p.name}.{os.getpid()}.{uuid.uuid4().hex[:8]}.old"
+                        os.link(p, backup)
+                    backups[p] = backup
+                    os.replace(tmp, p)
+                    done.append(p)
+            except OSError as exc:
+                for p in reversed(done):
+                    with contextlib.suppress(OSError):
+                        if backups[p] is not None:
+                            os.replace(backups[p], p)
+                        else:
+                            p.unlink()
+                raise WriteError(f"{exc.filename or p}: the write failed ({exc.strerror or exc}); the existing files are "
+                                 "unchanged.") from None
+    finally:
+        for tmp in temps:
+            tmp.unlink(missing_ok=True)
+        for b in backups.values():
+            if b is not None:
+                b.unlink(missing_ok=True)

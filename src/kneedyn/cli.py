@@ -32,17 +32,32 @@ def _print_version(value: bool) -> None:
         raise typer.Exit()
 
 
+def _terminate(signum, frame) -> None:
+    """SIGTERM ends the command as Ctrl-C does: the writes under way remove their temporary files."""
+    raise SystemExit(128 + signum)
+
+
 @app.callback()
 def _root(
     version: Annotated[bool, typer.Option("--version", callback=_print_version, is_eager=True, help="Print the version.")] = False,
+    debug: Annotated[bool, typer.Option("--debug", help="Show the traceback of an unexpected error.")] = False,
 ) -> None:
     """kneedyn: dynamic simulation of the human knee."""
+    import signal
+    import threading
+
     os.environ.setdefault("KNEEDYN_COMPILE_NOTICE", "1")  # a first compile is announced (kneedyn._jit.compile_notice)
+    if debug:
+        os.environ["KNEEDYN_DEBUG"] = "1"
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGTERM, _terminate)
 
 
 #: the CLI's pulse shapes: the keys of the load-shape registry (``none``: no force)
 PulseShape = Enum("PulseShape", {k.upper(): k for k in ("rect", "expsine", "table", "none")}, type=str)
 Outside = Enum("Outside", {k.upper(): k for k in ("zero", "hold")}, type=str)
+#: the quadriceps' pulse shapes (a tabulated quadriceps goes in a --loads file)
+QuadPulse = Enum("QuadPulse", {k.upper(): k for k in ("rect", "expsine")}, type=str)
 
 
 def fail(message: str, code: int = 2) -> None:
@@ -62,8 +77,44 @@ def input_errors(command):
         except OSError as exc:  # a directory that cannot be made, a file that cannot be read
             where = exc.filename if exc.filename is not None else "a file"
             fail(f"{where}: {exc.strerror or exc}.")
+        except MemoryError:
+            fail("the computation needs more memory than this machine has; ask for fewer rows, runs or frames.")
+        except (typer.Exit, typer.Abort, KeyboardInterrupt, SystemExit):
+            raise
+        except Exception as exc:  # the net under the checks: one sentence, exit 3
+            if os.environ.get("KNEEDYN_DEBUG"):
+                raise
+            fail(f"unexpected {type(exc).__name__}: {exc}. This is a bug in kneedyn; please report it with the command "
+                 "line (rerun with kneedyn --debug ... to see the traceback).", code=3)
 
     return wrapper
+
+
+def _geometry(knee) -> dict:
+    """A model's description without its loads (a result's metadata keeps the loads' histories
+    apart, and the export needs bodies, profiles and ligaments only)."""
+    d = knee.to_dict()
+    d.pop("loads", None)
+    return d
+
+
+def check_out_dir(path: Path) -> None:
+    """Refuse an output directory that is a file."""
+    if path.exists() and not path.is_dir():
+        raise KneedynError(f"--out: {path} is a file; the output is a directory (give a new or an existing directory).")
+
+
+def check_out_not_input(out_file: Optional[Path], *inputs: Optional[Path]) -> None:
+    """Refuse an output (or its JSON sidecar) that is one of the command's input files."""
+    if out_file is None:
+        return
+    targets = [out_file, out_file.with_suffix(".json")] if out_file.suffix.lower() == ".csv" else [out_file]
+    for src in inputs:
+        if src is None or not src.exists():
+            continue
+        for t in targets:
+            if t.exists() and os.path.samefile(t, src):
+                raise KneedynError(f"--out: {out_file} would overwrite the input file {src}; choose another output name.")
 
 
 def resolve_model(preset: Optional[str], model_file: Optional[Path]):
@@ -93,7 +144,10 @@ def save_figure(fig, path: Path) -> None:
     out.print(f"wrote {path}")
 
 
-def make_load(shape: PulseShape, amplitude: float, duration: float, pulse_file: Optional[Path], outside: str = "zero"):
+def make_load(shape: PulseShape, amplitude: float, duration: float, pulse_file: Optional[Path], outside: str = "zero",
+              prefix: str = "--"):
+    """The load history the options describe; a bad value is reported under its option (``prefix``
+    + amplitude or duration)."""
     from .model.loads import LoadShape, TabulatedLoad, pulse
 
     if shape.value == LoadShape.TABLE.key:
@@ -105,7 +159,31 @@ def make_load(shape: PulseShape, amplitude: float, duration: float, pulse_file: 
     try:
         return pulse(shape.value, amplitude, duration)
     except InputError as exc:
-        raise InputError(f"--{exc.field.split('.')[-1]}", str(exc).split(": ", 1)[1]) from None
+        raise InputError(f"{prefix}{exc.field.split('.')[-1]}", str(exc).split(": ", 1)[1]) from None
+
+
+def _expsine_peak(load: dict) -> float:
+    """The largest value of the exp-sine shape per unit amplitude, for the load's decay c."""
+    import numpy as np
+
+    u = np.linspace(0.0, 1.0, 20001)
+    return float((np.exp(-load.get("decay", 4.73) * u * u) * np.sin(np.pi * u)).max())
+
+
+def _options_in_effect(pulse, amplitude, duration, moment_amplitude, moment_duration, quadriceps_amplitude,
+                       quadriceps_duration, quadriceps_pulse) -> None:
+    """Refuse an option that would do nothing (given without the option it qualifies)."""
+    if pulse.value == "none" and (amplitude is not None or duration is not None):
+        raise KneedynError("--pulse none applies no force, so --amplitude and --duration do nothing: drop them or choose a "
+                           "pulse shape.")
+    if pulse.value == "table" and (amplitude is not None or duration is not None):
+        raise KneedynError("--pulse table takes its times and values from --pulse-file, so --amplitude and --duration do "
+                           "nothing: drop them.")
+    if moment_duration is not None and moment_amplitude == 0.0:
+        raise KneedynError("--moment-duration applies to a moment: give --moment-amplitude too, or leave it out.")
+    for name, value in (("--quadriceps-duration", quadriceps_duration), ("--quadriceps-pulse", quadriceps_pulse)):
+        if value is not None and quadriceps_amplitude is None:
+            raise KneedynError(f"{name} applies to the quadriceps: give --quadriceps-amplitude too, or leave {name} out.")
 
 
 def summary_table(result) -> Table:
@@ -134,12 +212,15 @@ def summary_table(result) -> Table:
     if tp:
         tab.add_row(escape("turning point flexion [deg]"), f"{tp['flexion']:.2f}", f"{tp['time']:.4f}")
     t = result.table
-    if "gap" in t:  # a compliant contact
-        k = int(t["gap"].to_numpy().argmin())
-        tab.add_row(escape("largest penetration [mm]"), f"{-1e3 * t['gap'].iloc[k]:.3f}", f"{t['time'].iloc[k]:.4f}")
+    if "gap" in t:  # a contact that can part
+        law = result.metadata["model"].get("contact", {}).get("law", "")
+        if law != "rigid-unilateral":  # a rigid contact does not penetrate
+            k = int(t["gap"].to_numpy().argmin())
+            tab.add_row(escape("largest penetration [mm]"), f"{-1e3 * t['gap'].iloc[k]:.3f}", f"{t['time'].iloc[k]:.4f}")
         apart = t["gap"].to_numpy() > 1e-9
-        first = f"{t['time'].to_numpy()[apart][0]:.4f}" if apart.any() else "-"
-        tab.add_row(escape("time apart [%] (first lift-off)"), f"{100 * apart.mean():.1f}", first)
+        tab.add_row(escape("share of the run apart [%]"), f"{100 * apart.mean():.1f}", "")
+        if apart.any():
+            tab.add_row(escape("first lift-off"), "", f"{t['time'].to_numpy()[apart][0]:.4f}")
     ct = result.metadata["contact_tension"]
     if ct["occurred"]:
         tab.add_row("[yellow]" + escape("contact tension: most negative N [N]") + "[/]", f"{ct['min_N']:.2f}",
@@ -156,7 +237,7 @@ def run(
     pulse: Annotated[PulseShape, typer.Option(help="Force pulse shape.")] = PulseShape.RECT,
     amplitude: Annotated[Optional[float], typer.Option(help="Pulse amplitude A [N] of the external force; positive extends "
                                                       "(default 60 N, or none when the quadriceps drives the run).")] = None,
-    duration: Annotated[float, typer.Option(help="Pulse duration t0 [s].")] = 0.05,
+    duration: Annotated[Optional[float], typer.Option(help="Pulse duration t0 [s] (default 0.05 s).")] = None,
     pulse_file: Annotated[Optional[Path], typer.Option(help="CSV of (time [s], force [N]) for --pulse table; linear between rows.")] = None,
     pulse_outside: Annotated[Optional[Outside], typer.Option(help="The --pulse-file force before its first and after its last row: zero (a pulse; "
                                                         "a non-zero end value is a jump) or hold (the end values hold).")] = None,
@@ -165,8 +246,9 @@ def run(
     loads_file: Annotated[Optional[Path], typer.Option("--loads", help="TOML file of [[loads]] (force, moment, line) added to the run.")] = None,
     quadriceps_amplitude: Annotated[Optional[float], typer.Option(help="Quadriceps force amplitude [N] (a model with a patella, "
                                                                 "e.g. --preset knee-with-patella).")] = None,
-    quadriceps_duration: Annotated[float, typer.Option(help="Quadriceps pulse duration [s].")] = 0.1,
-    quadriceps_pulse: Annotated[PulseShape, typer.Option(help="Quadriceps pulse shape (rect or expsine).")] = PulseShape.EXPSINE,
+    quadriceps_duration: Annotated[Optional[float], typer.Option(help="Quadriceps pulse duration [s] (default 0.1 s).")] = None,
+    quadriceps_pulse: Annotated[Optional[QuadPulse], typer.Option(help="Quadriceps pulse shape (default expsine: A exp(-c (t/t0)^2) "
+                                                                 "sin(pi t/t0), whose peak is below A; rect: A for t0).")] = None,
     t_end: Annotated[float, typer.Option(help="End time [s].")] = 0.6,
     dt: Annotated[Optional[float], typer.Option(help="Time step [s] (default: the model's, else the paper's 1e-4 s).")] = None,
     stop_flexion: Annotated[float, typer.Option(help="Stop when flexion reaches this [deg] (-6: 6 deg hyperextension).")] = -6.0,
@@ -188,6 +270,10 @@ def run(
     from .solve.result import SimulationFailed
 
     knee = resolve_model(preset, model)
+    _options_in_effect(pulse, amplitude, duration, moment_amplitude, moment_duration, quadriceps_amplitude,
+                       quadriceps_duration, quadriceps_pulse)
+    check_out_not_input(out_file, pulse_file, loads_file, model)
+    duration = 0.05 if duration is None else duration
     if pulse_outside is not None and pulse.value != LoadShape.TABLE.key:
         raise KneedynError("--pulse-outside: only a --pulse table load has an outside; drop it or use --pulse table.")
     if amplitude is None and quadriceps_amplitude is not None and pulse.value != LoadShape.TABLE.key:
@@ -199,17 +285,16 @@ def run(
     if moment_amplitude != 0.0:
         if pulse.value not in ("rect", "expsine"):
             raise KneedynError("--moment-amplitude: the moment takes the force's pulse shape, so --pulse must be rect or expsine.")
-        moment = make_load(pulse, moment_amplitude, moment_duration if moment_duration is not None else duration, None)
+        moment = make_load(pulse, moment_amplitude, moment_duration if moment_duration is not None else duration, None,
+                           prefix="--moment-")
     extra = []
     if loads_file is not None:
         from .presets import load_loads
 
         extra = load_loads(loads_file)
     if quadriceps_amplitude is not None:
-        if quadriceps_pulse.value not in ("rect", "expsine"):
-            raise KneedynError("--quadriceps-pulse: the quadriceps takes a rect or expsine pulse (a table goes in a --loads "
-                               "file: [[loads]] body = \"patella\", kind = \"line\").")
-        history = make_load(quadriceps_pulse, quadriceps_amplitude, quadriceps_duration, None)
+        history = make_load(PulseShape((quadriceps_pulse or QuadPulse.EXPSINE).value), quadriceps_amplitude,
+                            0.1 if quadriceps_duration is None else quadriceps_duration, None, prefix="--quadriceps-")
         try:
             extra = [*extra, knee.quadriceps(history)]
         except InputError as exc:
@@ -244,6 +329,20 @@ def run(
                   f"between t = {ct['first_time_s']:.4f} and {ct['last_time_s']:.4f} s, most negative N = {ct['min_N']:.3g} N; "
                   "use --unilateral to make this an error, or a rigid-unilateral contact (--preset "
                   "moeinzadeh1983-unilateral) to let the tibia lift off there.", highlight=False)
+    import numpy as np
+
+    t = result.table
+    if "gap" in t and "separations" not in result.metadata:  # a compliant contact: its spells apart from the rows
+        apart = t["gap"].to_numpy() > 1e-9
+        spells = int(np.count_nonzero(apart[1:] & ~apart[:-1]) + apart[0])
+        if spells:
+            out.print(f"the contact parted {spells} time(s), apart for {100 * apart.mean():.1f} % of the run (first at "
+                      f"t = {t['time'].to_numpy()[apart][0]:.4f} s); the gap column holds the separation [m].",
+                      highlight=False)
+    drives = [ld for ld in result.metadata["loads"].values() if ld.get("shape") == "expsine" and "amplitude" in ld]
+    if drives:
+        out.print(f"note: an exp-sine pulse A exp(-c (t/t0)^2) sin(pi t/t0) peaks at {_expsine_peak(drives[0]):.3f} A "
+                  f"(c = {drives[0].get('decay', 4.73):g}), below its amplitude A.", highlight=False)
     for name, sep in result.metadata.get("separations", {}).items():
         out.print(f"{name}: {sep['lift_offs']} lift-off(s), {sep['impacts']} impact(s), longest spell apart "
                   f"{1e3 * sep['longest_apart_s']:.1f} ms{' (apart at the end)' if sep['apart_at_end'] else ''}, "
@@ -309,6 +408,7 @@ def paper(
     from .studies.paper import paper_cases
     from .studies.report import write_paper
 
+    check_out_dir(out_dir)
     knee = resolve_model(preset, model)
     from .plots.paper_figures import FIGURES
 
@@ -396,6 +496,7 @@ def sweep(
             raise KneedynError(f"--scheduler: {scheduler!r} is not a Dask scheduler address; give tcp://host:port.")
     study = Study.from_file(study_file)
     target = out_dir or Path(f"sweep-{study.spec.study.name}")
+    check_out_dir(target)
     started = time.perf_counter()
 
     with Progress(TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
@@ -421,19 +522,42 @@ def sweep(
               f"{stats.rate:.1f} runs/s; results in {target}/runs")
 
 
-def _numbers(text: str, option: str) -> list[float]:
-    """``a,b,c`` or ``start:stop:step`` (stop included) as numbers."""
+#: the most frames of one animation (each is drawn and held by the GIF writer)
+MAX_FRAMES = 20_000
+
+#: the most values a list option expands to (each is a run or an equilibrium to solve)
+MAX_VALUES = 10_000
+
+
+def _numbers(text: str, option: str, positive: bool = False) -> list[float]:
+    """``a,b,c`` or ``start:stop:step`` (stop included) as numbers: at least one, each finite
+    (and > 0 with ``positive``), at most :data:`MAX_VALUES` of them."""
+    import math
+
     import numpy as np
 
     try:
         if ":" in text:
             a, b, c = (float(v) for v in text.split(":"))
-            if c == 0.0 or (b - a) / c < 0:
+            if not all(math.isfinite(v) for v in (a, b, c)) or c == 0.0 or (b - a) / c < 0:
                 raise ValueError
-            return [float(v) for v in np.round(np.arange(a, b + 0.5 * c, c), 12)]
-        return [float(v) for v in text.split(",") if v.strip()]
+            if (b - a) / c + 1 > MAX_VALUES:
+                raise KneedynError(f"{option}: {text!r} expands to {int((b - a) / c) + 1:,} values; at most "
+                                   f"{MAX_VALUES:,} are solved in one command.")
+            values = [float(v) for v in np.round(np.arange(a, b + 0.5 * c, c), 12)]
+        else:
+            values = [float(v) for v in text.split(",") if v.strip()]
     except ValueError:
         raise KneedynError(f"{option}: expected numbers as a,b,c or start:stop:step, got {text!r}.") from None
+    if not values:
+        raise KneedynError(f"{option}: expected at least one number, got {text!r}.")
+    if len(values) > MAX_VALUES:
+        raise KneedynError(f"{option}: {len(values):,} values; at most {MAX_VALUES:,} are solved in one command.")
+    if not all(math.isfinite(v) for v in values):
+        raise KneedynError(f"{option}: every value must be a finite number, got {text!r}.")
+    if positive and min(values) <= 0.0:
+        raise KneedynError(f"{option}: every value must be > 0, got {min(values):g}.")
+    return values
 
 
 def _study_outputs(table, out_path: Path, plot: Optional[Path], figure, meta: dict, units: dict) -> None:
@@ -504,7 +628,9 @@ def kick(
     from .studies.patella import KICK_UNITS, kick as run_kick
 
     knee = resolve_model(preset or (None if model else "knee-with-patella"), model)
-    amps, durs = _numbers(amplitudes, "--amplitudes"), _numbers(durations, "--durations")
+    amps, durs = _numbers(amplitudes, "--amplitudes", positive=True), _numbers(durations, "--durations", positive=True)
+    if len(amps) * len(durs) > MAX_VALUES:
+        raise KneedynError(f"--amplitudes, --durations: {len(amps) * len(durs):,} runs; at most {MAX_VALUES:,} in one command.")
     with out.status(f"{len(amps) * len(durs)} runs ..."):
         table = run_kick(knee, amps, durs)
     tab = Table(title=f"kick: {knee.name}")
@@ -578,8 +704,15 @@ def animate(
         raise KneedynError("--fps must be >= 1 and --slow-motion > 0.")
     check_figure_path(snapshot, "--snapshot", "picture")
     res = read_result(result_file)
+    if "time" not in res.table or "alpha" not in res.table:
+        raise KneedynError(f"{result_file}: not the table of a run (kneedyn run --out); a quasi-static or study table has "
+                           "no motion to animate.")
     model = KneeModel.from_dict(res.metadata["model"])
     t = res.table
+    frames = float(t["time"].iloc[-1]) * slow_motion * fps
+    if frames > MAX_FRAMES:
+        raise KneedynError(f"--fps, --slow-motion: {frames:,.0f} frames; at most {MAX_FRAMES:,} fit in one animation "
+                           "(lower --fps or --slow-motion).")
     make_gif(model, t, out_file, fps=fps, slow_motion=slow_motion)
     out.print(f"wrote {out_file} ({t['time'].iloc[-1]:.3f} s of motion)")
     if snapshot is not None:
@@ -621,7 +754,7 @@ def export_opensim(
         knee = ran
     else:
         knee = resolve_model(preset, model)
-        if result is not None and knee.to_dict() != ran.to_dict():
+        if result is not None and _geometry(knee) != _geometry(ran):
             raise KneedynError(f"--motion: {motion} was computed with another model ({ran.name!r}, other parameters); "
                                "drop --preset/--model to export the motion's own model.")
     from .osim_export import export

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 
 class KneedynError(Exception):
     """Base class of kneedyn's user-facing errors (the CLI prints the message and exits 2)."""
@@ -45,3 +47,33 @@ def input_error_from(exc, default: str, quantity_paths: bool = False) -> InputEr
         hint = difflib.get_close_matches(str(err["loc"][-1]), missing, n=1)
         return InputError(where, "unknown field" + (f" (did you mean {hint[0]!r}?)." if hint else " (check its spelling)."))
     return InputError(where, f"{err['msg'][0].lower()}{err['msg'][1:]} (got {err.get('input')!r}).")
+
+
+def check_number(value, field: str, optional: bool = False) -> None:
+    """Refuse a value that is not a real number (a str, None, a bool) with a sentence naming ``field``."""
+    import numbers
+
+    if optional and value is None:
+        return
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise InputError(field, f"expected a number, got {type(value).__name__} {value!r}.")
+
+
+def check_flag(value, field: str) -> None:
+    """Refuse a value that is not True or False."""
+    import numpy as np
+
+    if not isinstance(value, (bool, np.bool_)):
+        raise InputError(field, f"expected True or False, got {type(value).__name__} {value!r}.")
+
+
+#: what an element's name may be: it names result columns (letters, digits, _ . -; a letter first)
+NAME_PATTERN = re.compile(r"[A-Za-z][A-Za-z0-9_.-]{0,63}")
+
+
+def check_name(name, field: str) -> None:
+    """Refuse a name that cannot be a column of a CSV table read back (``#`` starts a comment,
+    commas and quotes split cells, a newline a row)."""
+    if not isinstance(name, str) or not NAME_PATTERN.fullmatch(name):
+        raise InputError(field, f"the name {name!r} must start with a letter and hold only letters, digits, '_', '.' and "
+                         "'-' (it names result columns), at most 64 characters.")

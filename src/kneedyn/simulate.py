@@ -11,14 +11,14 @@ import numpy as np
 
 from ._jit import compile_notice
 from ._version import __version__
-from .errors import InputError
+from .errors import InputError, check_flag, check_number
 from .model.assembly import Elements, System, Unknown, assemble, build_system, external_work
 from .model.contact import ContactLaw
 from .model.knee import KneeModel
 from .model.loads import BodyLoad, Load, ZeroLoad, paper_force, paper_moment
 from .solve.adaptive import CONTROL, DEFAULT_TOL, FULL, STAT_FIELDS, adaptive_stepper, resample
 from .solve.newmark import EVENT_FIELDS, NewtonSettings, fixed_stepper, new_work
-from .solve.result import (EVENT_KINDS, Result, SimulationFailed, build_table, column_units, event_records,
+from .solve.result import (EVENT_KINDS, Result, SimulationFailed, build_table, check_columns, column_units, energy_audit, event_records,
                            patella_summary, separation_summary, summarize)
 from .solve.status import DESCRIPTION, Status
 
@@ -47,6 +47,14 @@ class SolverSettings:
     min_step: float = 1e-9  #: the shortest adaptive step [s]: a step that fails there stops the run
 
     def __post_init__(self) -> None:
+        for name in ("t_end", "dt", "turning_tolerance_deg", "tol", "min_step"):
+            check_number(getattr(self, name), name)
+        for name in ("stop_flexion_deg", "output_dt", "max_step"):
+            check_number(getattr(self, name), name, optional=True)
+        for name in ("stop_at_turning_point", "unilateral", "adaptive"):
+            check_flag(getattr(self, name), name)
+        if not isinstance(self.newton, NewtonSettings):
+            raise InputError("newton", f"expected a kneedyn NewtonSettings, got {type(self.newton).__name__}.")
         if not (math.isfinite(self.dt) and self.dt > 0.0):
             raise InputError("dt", f"the time step must be a finite number > 0 s, got {self.dt}.")
         if not (math.isfinite(self.t_end) and self.t_end > 0.0):
@@ -77,6 +85,11 @@ class SolverSettings:
     def _check_adaptive(self) -> None:
         if not (math.isfinite(self.tol) and self.tol > 0.0):
             raise InputError("tol", f"the local error tolerance must be a finite number > 0 (m and rad), got {self.tol}.")
+        floor = min(self.newton.atol_length, self.newton.atol_angle)
+        if self.tol < floor:
+            raise InputError("tol", f"a local error of {self.tol:g} per step is below the Newton iteration's floor "
+                             f"({floor:g} m and rad, NewtonSettings.atol_length and atol_angle), which no step can "
+                             f"resolve: give tol >= {floor:g}.")
         if not (math.isfinite(self.min_step) and 0.0 < self.min_step <= self.dt):
             raise InputError("min_step", f"the shortest step must be > 0 s and at most the first step dt = {self.dt:g} s, "
                              f"got {self.min_step}.")
@@ -114,8 +127,13 @@ class SolverSettings:
         return out
 
 
+#: a contact force counts as tension below -TENSION_FLOOR x its largest magnitude (a converged
+#: Newton iterate of a force that touches zero carries round-off of that order, not a pull)
+TENSION_FLOOR = 1e-6
+
+
 def _tension_record(time_s: np.ndarray, nforce: np.ndarray) -> dict[str, Any]:
-    neg = nforce < 0.0
+    neg = nforce < -TENSION_FLOOR * max(float(np.abs(nforce).max()) if nforce.size else 0.0, 1.0)
     if not neg.any():
         return {"occurred": False}
     idx = np.flatnonzero(neg)
@@ -195,12 +213,19 @@ def simulate(
     >>> r.table["flexion"].iloc[-1] < r.table["flexion"].iloc[0]
     True
     """
+    model_dt = dt is None and getattr(model, "recommended_dt", None) is not None
     if dt is None:
         dt = getattr(model, "recommended_dt", None) or DEFAULT_DT
-    settings = SolverSettings(t_end=t_end, dt=dt, stop_flexion_deg=stop_flexion_deg,
-                              stop_at_turning_point=stop_at_turning_point, turning_tolerance_deg=turning_tolerance_deg,
-                              unilateral=unilateral, newton=newton, adaptive=adaptive, tol=tol, output_dt=output_dt,
-                              max_step=max_step, min_step=min_step)
+    try:
+        settings = SolverSettings(t_end=t_end, dt=dt, stop_flexion_deg=stop_flexion_deg,
+                                  stop_at_turning_point=stop_at_turning_point, turning_tolerance_deg=turning_tolerance_deg,
+                                  unilateral=unilateral, newton=newton, adaptive=adaptive, tol=tol, output_dt=output_dt,
+                                  max_step=max_step, min_step=min_step)
+    except InputError as exc:
+        if model_dt and exc.field in ("dt", "t_end", "min_step", "max_step"):
+            raise InputError(exc.field, f"{str(exc).split(': ', 1)[1]} (dt = {dt:g} s is the model file's [solver] dt; "
+                             "give dt (kneedyn run --dt) to override it).") from None
+        raise
     raw = integrate(model, force, moment, loads=loads, settings=settings)
     table = raw.table()
     meta: dict[str, Any] = {
@@ -229,7 +254,9 @@ def simulate(
     if turning:
         meta["turning_point"] = turning
     meta["stiffness"] = stiffness = raw.stiffness_check()
-    meta["warnings"] = [stiffness["warning"]] if stiffness["warning"] else []
+    rigid = {c.columns[0]: table[c.columns[0]].to_numpy() for c in raw.elements.contacts if c.law.unknowns}
+    meta["energy_audit"] = audit = energy_audit(table, rigid)
+    meta["warnings"] = ([stiffness["warning"]] if stiffness["warning"] else []) + audit["warnings"]
     meta["message"] = raw.message
     result = Result(table=table, metadata=meta, wall_time=raw.wall)
     if throw and raw.status.is_error:
@@ -320,7 +347,12 @@ class RawRun:
         t_at = float(self.time[at])
         out: dict[str, Any] = {"omega_max_rad_s": best, "at_s": t_at, "omega_max_dt": wdt, "limit_omega_dt": OMEGA_DT_LIMIT,
                                "period_error_estimate": wdt * wdt / 12.0, "warning": ""}
-        if wdt > OMEGA_DT_LIMIT:
+        if wdt > OMEGA_DT_LIMIT and "adaptive" in self.settings:
+            # the local error estimate controls each step's accuracy; a long step taken where the
+            # stiff mode is not excited is what error control is for, not a loss of accuracy
+            out["note"] = (f"omega dt = {wdt:.3g} at the longest step; no warning: the steps are error-controlled "
+                           f"(tol {self.settings['adaptive']['tol']:g}).")
+        elif wdt > OMEGA_DT_LIMIT:
             out["warning"] = (f"the stiffest mode (omega = {best:.4g} rad/s at t = {t_at:.4g} s) has omega dt = {wdt:.3g} > "
                               f"{OMEGA_DT_LIMIT:g}: its period is resolved by {2 * math.pi / wdt:.1f} steps (error about "
                               f"{100 * wdt * wdt / 12:.2g} %); the results may miss the documented accuracy: reduce "
@@ -373,6 +405,7 @@ def prepare(el: Elements, settings: SolverSettings) -> tuple[System, np.ndarray,
         raise InputError("stop_flexion", f"the flexion limit {settings.stop_flexion_deg:g} deg is not below the starting "
                          f"flexion {flex0:.2f} deg: the run would stop at once (the limit ends an extension).")
     S = build_system(el)
+    check_columns(el)
     z0 = el.start_vector()
     return S, z0, newton_floors(settings.newton, S, z0, settings.dt)
 
@@ -476,7 +509,7 @@ def _integrate_adaptive(el: Elements, S: System, z0: np.ndarray, atol: np.ndarra
     n, nq, nf, nl = S.kind.shape[0], S.nq, len(el.forces), len(el.loads)
     stop_flexion_deg = settings.stop_flexion_deg
     h_max = settings.t_end if settings.max_step is None else min(settings.max_step, settings.t_end)
-    rows = max(1024, int(4 * settings.t_end / h0))  # enough for most runs; doubled and rerun when not
+    rows = min(max(1024, int(4 * settings.t_end / h0)), 1 << 20)  # enough for most runs; doubled and rerun when not
     t_wall = time.perf_counter()
     while True:
         T = np.zeros(rows)
@@ -493,7 +526,10 @@ def _integrate_adaptive(el: Elements, S: System, z0: np.ndarray, atol: np.ndarra
                 T, Z, V, A, LF, LL, LR, IT, LD, WE, EV, ST)
         if code != FULL:
             break
-        rows *= 2
+        if rows >= MAX_STEPS:  # the rows computed so far are kept
+            code = int(Status.ROW_LIMIT)
+            break
+        rows = min(2 * rows, MAX_STEPS)
     wall = time.perf_counter() - t_wall
     status = Status(code)
     stats = dict(zip(STAT_FIELDS, (float(x) for x in ST)))
@@ -538,6 +574,8 @@ def _message_adaptive(status: Status, t_last: float, flex_last: float, n_rows: i
     if status == Status.CONTACT_TENSION:
         return (f"The contact would have to pull at t = {t_fail:.6f} s (N = {info:.3g} N) and unilateral contact was "
                 f"requested; the {n_rows} rows before it are kept.")
+    if status.at_model_limit:
+        return _domain_message(base, f"{t_fail:.6f}", n_rows)
     return f"The run stopped near t = {t_fail:.6f} s: {base}; the {n_rows} rows before it are kept."
 
 
@@ -619,4 +657,13 @@ def _message(status: Status, t_last: float, flex_last: float, n_rows: int, fail_
     if status == Status.CONTACT_TENSION:
         return (f"The contact would have to pull at step {fail_step} (t = {t_fail:.{d}f} s, N = {info:.3g} N) and "
                 f"unilateral contact was requested; the {n_rows} rows before it are kept.")
+    if status.at_model_limit:
+        return _domain_message(base, f"{t_fail:.{d}f}", n_rows)
     return f"The run stopped at step {fail_step} (t = {t_fail:.{d}f} s): {base}; the {n_rows} rows before it are kept."
+
+
+def _domain_message(base: str, t_text: str, n_rows: int) -> str:
+    """A run that ended where a profile's data end (not an error: the rows before are valid)."""
+    return (f"The run ended at t = {t_text} s, before its end time, because {base}: the profile's digitized data end "
+            f"there, so the model cannot go further (not a numerical failure); the {n_rows} rows up to it are valid. "
+            "The paper's runs stop there too; --stop-at-turning ends an extension at its turning point instead.")

@@ -91,3 +91,110 @@ def test_paper_into_a_path_under_a_file_is_one_sentence(tmp_path):
     r = CliRunner().invoke(app, ["paper", "--out", str(blocker / "paper-out")])
     assert r.exit_code == 2, r.output
     assert "Traceback" not in r.output and "a-file" in r.output
+
+
+def _saved(result, tmp_path, name="run.csv"):
+    f = tmp_path / name
+    result.save(f)
+    return f
+
+
+@pytest.mark.parametrize("edit", ["cell", "cut", "nan", "swap"])
+def test_an_edited_csv_is_refused_by_its_digest(result, tmp_path, edit):
+    f = _saved(result, tmp_path, "t.csv")
+    if edit == "cut":
+        f.write_bytes(f.read_bytes()[:-10])
+    else:
+        df = pd.read_csv(f)
+        if edit == "cell":
+            df.iloc[len(df) // 2, 3] = 9999.0
+        elif edit == "nan":
+            df.iloc[len(df) // 2, 3] = float("nan")
+        else:
+            cols = list(df.columns)
+            cols[3], cols[4] = cols[4], cols[3]
+            df = df[cols]
+            df.columns = list(pd.read_csv(f, nrows=0).columns)
+        df.to_csv(f, index=False, float_format="%.12g")
+    with pytest.raises(kneedyn.InputError, match="bytes are not those its metadata"):
+        kneedyn.read_result(f)
+
+
+def test_an_edited_parquet_is_refused_by_its_digest(result, tmp_path):
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    f = _saved(result, tmp_path, "t.parquet")
+    tab = pq.read_table(f)
+    df = tab.to_pandas()
+    df.iloc[3, 2] += 1e-9
+    pq.write_table(pa.Table.from_pandas(df, preserve_index=False).replace_schema_metadata(tab.schema.metadata), f)
+    with pytest.raises(kneedyn.InputError, match="values are not those its metadata"):
+        kneedyn.read_result(f)
+
+
+def test_a_table_with_another_runs_metadata_is_refused(result, tmp_path):
+    """What a kill between the two renames would leave: a new table beside the old metadata."""
+    f = _saved(result, tmp_path)
+    other = kneedyn.simulate(kneedyn.load_preset("moeinzadeh1983"), force=kneedyn.RectangularPulse(60.0, 0.05), t_end=0.05,
+                             dt=5e-4)
+    other.save(tmp_path / "other.csv")
+    os.replace(tmp_path / "other.csv", f)
+    with pytest.raises(kneedyn.InputError, match="bytes are not those"):
+        kneedyn.read_result(f)
+
+
+def test_a_pair_whose_second_file_cannot_be_written_leaves_the_old_pair(result, tmp_path, monkeypatch):
+    f = _saved(result, tmp_path)
+    old_csv, old_json = f.read_bytes(), (tmp_path / "run.json").read_bytes()
+    real = os.replace
+    calls = []
+
+    def second_fails(src, dst):
+        calls.append(dst)
+        if len(calls) == 2:
+            raise PermissionError(1, "Operation not permitted", str(dst))
+        return real(src, dst)
+
+    monkeypatch.setattr(os, "replace", second_fails)
+    short = kneedyn.simulate(kneedyn.load_preset("moeinzadeh1983"), force=kneedyn.RectangularPulse(60.0, 0.05), t_end=0.01)
+    with pytest.raises(WriteError, match="unchanged"):
+        short.save(f)
+    monkeypatch.setattr(os, "replace", real)
+    assert f.read_bytes() == old_csv and (tmp_path / "run.json").read_bytes() == old_json
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run.csv", "run.json"]  # nothing hidden left behind
+    assert len(kneedyn.read_result(f).table) == len(result.table)
+
+
+def test_a_directory_in_the_way_of_the_metadata_is_refused_before_anything_is_written(result, tmp_path):
+    f = _saved(result, tmp_path)
+    old = f.read_bytes()
+    (tmp_path / "run.json").unlink()
+    (tmp_path / "run.json").mkdir()
+    with pytest.raises(kneedyn.InputError, match="directory"):
+        result.save(f)
+    assert f.read_bytes() == old
+
+
+def test_an_unrelated_json_beside_the_table_is_not_overwritten(result, tmp_path):
+    notes = tmp_path / "notes.json"
+    notes.write_text('{"my": "notes"}')
+    with pytest.raises(kneedyn.InputError, match="not the metadata of a kneedyn table"):
+        result.save(tmp_path / "notes.csv")
+    assert notes.read_text() == '{"my": "notes"}' and not (tmp_path / "notes.csv").exists()
+
+
+def test_two_writers_of_one_pair_always_leave_a_matching_pair(tmp_path):
+    import threading
+
+    model = kneedyn.load_preset("moeinzadeh1983")
+    runs = [kneedyn.simulate(model, force=kneedyn.RectangularPulse(a, 0.05), t_end=0.01) for a in (40.0, 80.0)]
+    f = tmp_path / "both.csv"
+    for _ in range(15):
+        threads = [threading.Thread(target=r.save, args=(f,)) for r in runs]
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join()
+        back = kneedyn.read_result(f)  # refuses a mismatched pair
+        assert back.metadata["loads"]["force"]["amplitude"] in (40.0, 80.0)

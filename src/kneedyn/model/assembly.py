@@ -33,7 +33,7 @@ from numba.core import cgutils, types
 from numba.extending import intrinsic
 
 from .._jit import jit, jit_inner, jit_inner_py, jit_ir
-from ..errors import InputError
+from ..errors import InputError, check_name
 from .contact import (ContactLaw, add_compliant_contact, add_rigid_contact, contact_gap, contact_rate, elastic_energy,
                       femoral_normal, hertz_force)
 from .ligaments import N_LAW_PARAMS, LigamentLaw, add_two_point, law_energy, law_force, two_point_geometry
@@ -212,8 +212,47 @@ def _profile_table(profiles: tuple[AttachedProfile, ...]):
     return c, n, dom, frame
 
 
+def _index(value, field: str, low: int, high: int, what: str) -> None:
+    """Refuse an index the compiled tables cannot hold (the kernels do no bounds checks)."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or not low <= value < high:
+        raise InputError(field, f"{what} must be an index from {low} to {high - 1}, got {value!r}.")
+
+
+def check_indices(el: Elements) -> None:
+    """Every index that reaches compiled code, checked once, with the element it belongs to."""
+    nb, npf = len(el.bodies), len(el.profiles)
+    if nb == 0:
+        raise InputError("bodies", "the model needs at least one moving body.")
+    bodies = f"the body (-1: the femur, 0 to {nb - 1}: {', '.join(b.name for b in el.bodies)})"
+    for p in el.profiles:
+        _index(p.body, f"profiles.{p.name}.body", GROUND, nb, bodies)
+    for c in el.contacts:
+        if len(c.profiles) != 2:
+            raise InputError(f"contacts.{c.name}.profiles", "a contact pair names two profiles.")
+        for j in c.profiles:
+            _index(j, f"contacts.{c.name}.profiles", 0, npf, "a contact pair's profile")
+    for f in el.forces:
+        _index(f.body_a, f"force_elements.{f.name}.body_a", GROUND, nb, bodies)
+        _index(f.body_b, f"force_elements.{f.name}.body_b", GROUND, nb, bodies)
+    moving = ", ".join(f"{k} ({b.name})" for k, b in enumerate(el.bodies))
+    for ld in el.loads:
+        if isinstance(ld.body, bool) or not isinstance(ld.body, (int, np.integer)) or not 0 <= ld.body < nb:
+            raise InputError(f"loads.{ld.name}.body", f"load {ld.name!r} acts on body {ld.body!r}, and this model's moving "
+                             f"bodies are {moving}.")
+    for kind, items in (("bodies", el.bodies), ("profiles", el.profiles), ("contacts", el.contacts),
+                        ("force_elements", el.forces), ("loads", el.loads)):
+        for item in items:
+            check_name(item.name, f"{kind}.{item.name}")
+    for f in el.forces:
+        if f.bundle is not None:
+            check_name(f.bundle, f"force_elements.{f.name}.bundle")
+
+
+
+
 def build_system(el: Elements) -> System:
-    """Pack :class:`Elements` into the compiled structure."""
+    """Pack :class:`Elements` into the compiled structure (after :func:`check_indices`)."""
+    check_indices(el)
     nb = len(el.bodies)
     mass = np.array([v for b in el.bodies for v in (b.mass, b.mass, b.inertia)], dtype=np.float64)
     prof_c, prof_n, prof_dom, prof_frame = _profile_table(el.profiles)

@@ -396,7 +396,7 @@ class TibiofemoralContact:
 
     law: ContactLaw = ContactLaw.RIGID
     stiffness: float | None = None
-    exponent: float = 1.5
+    exponent: float | None = None  #: e of the Hertz-type laws (None: 1.5)
     dissipation: float = 0.0  #: c [s/m] of ``hunt-crossley`` (OpenSim's HuntCrossleyForce convention)
     restitution: float | None = None  #: e of the restitution laws (and of ``hunt-crossley`` instead of c)
     modulus: float | None = None  #: E [Pa] of an elastic-foundation layer
@@ -405,13 +405,42 @@ class TibiofemoralContact:
     width: float | None = None  #: the contact's out-of-plane width w [m]
 
     FOUNDATION = ("modulus", "poisson", "thickness", "width")
+    #: the parameters each law takes; any other one given is refused (it would be ignored)
+    PARAMETERS = {
+        ContactLaw.RIGID: (),
+        ContactLaw.RIGID_UNILATERAL: ("restitution",),
+        ContactLaw.HERTZ: ("stiffness", "exponent"),
+        ContactLaw.HUNT_CROSSLEY: ("stiffness", "exponent", "dissipation", "restitution"),
+        ContactLaw.LANKARANI_NIKRAVESH: ("stiffness", "exponent", "restitution"),
+        ContactLaw.FLORES: ("stiffness", "exponent", "restitution"),
+        ContactLaw.ELASTIC_FOUNDATION: FOUNDATION,
+        ContactLaw.ELASTIC_FOUNDATION_LOG: FOUNDATION,
+    }
 
     @property
     def foundation(self) -> bool:
         return self.law in (ContactLaw.ELASTIC_FOUNDATION, ContactLaw.ELASTIC_FOUNDATION_LOG)
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "law", ContactLaw(self.law))
+        law = self.law
+        if isinstance(law, str):
+            law = ContactLaw.from_key(law)
+        elif isinstance(law, bool) or not isinstance(law, (int, ContactLaw)) or law not in set(ContactLaw):
+            raise InputError("contact.law", f"expected a contact law ({', '.join(m.key for m in ContactLaw)}), got {law!r}.")
+        object.__setattr__(self, "law", ContactLaw(law))
+        fields = ("stiffness", "exponent", "dissipation", "restitution", *self.FOUNDATION)
+        for k in fields:
+            v = getattr(self, k)
+            if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float))):
+                raise InputError(f"contact.{k}", f"expected a number, got {type(v).__name__} {v!r}.")
+        given = [k for k in fields if getattr(self, k) is not None and not (k == "dissipation" and self.dissipation == 0.0)]
+        takes = self.PARAMETERS[self.law]
+        for k in given:
+            if k not in takes:
+                raise InputError(f"contact.{k}", f"a {self.law.key} contact has no {k} (it would be ignored); its "
+                                 f"parameters are {', '.join(takes) if takes else 'none'}.")
+        if self.exponent is None:
+            object.__setattr__(self, "exponent", 1.5)
         given = [k for k in self.FOUNDATION if getattr(self, k) is not None]
         if given and not self.foundation:
             raise InputError(f"contact.{given[0]}", f"a {self.law.key} contact has no {given[0]}; it belongs to "

@@ -123,6 +123,10 @@ class KneeModel:
 
     def replace(self, **changes: Any) -> "KneeModel":
         """A copy with ``changes`` applied (see :func:`dataclasses.replace`)."""
+        known = {f.name for f in dataclasses.fields(self)}
+        for key in changes:
+            if key not in known:
+                raise InputError(key, f"a KneeModel has no field {key!r}; its fields are {', '.join(sorted(known))}.")
         return dataclasses.replace(self, **changes)
 
     def ligament(self, name: str) -> Ligament:
@@ -288,5 +292,5 @@ def _contact_from(d: dict[str, Any]) -> TibiofemoralContact:
     if law in (ContactLaw.ELASTIC_FOUNDATION, ContactLaw.ELASTIC_FOUNDATION_LOG):
         return TibiofemoralContact(law, modulus=d["modulus_Pa"], poisson=d["poisson"], thickness=d["thickness_m"],
                                    width=d["width_m"])
-    return TibiofemoralContact(law, d["stiffness"], d.get("exponent", 1.5), d.get("dissipation_s_per_m", 0.0),
+    return TibiofemoralContact(law, d["stiffness"], d.get("exponent"), d.get("dissipation_s_per_m", 0.0),
                                d.get("restitution"))

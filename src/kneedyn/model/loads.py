@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 from .._jit import jit, jit_inner
 
-from ..errors import InputError
+from ..errors import InputError, check_name, check_number
 from .ligaments import add_tension, two_point_geometry
 
 
@@ -201,6 +201,8 @@ class ZeroLoad(Load):
 
 
 def _check_pulse(amplitude: float, duration: float, start: float) -> None:
+    for name, v in (("amplitude", amplitude), ("duration", duration), ("start", start)):
+        check_number(v, f"load.{name}")
     if not math.isfinite(amplitude):
         raise InputError("load.amplitude", f"the amplitude must be a finite number, got {amplitude}.")
     if not (math.isfinite(duration) and duration > 0.0):
@@ -409,10 +411,19 @@ class BodyLoad:
         if not isinstance(self.history, Load):
             raise InputError(f"loads.{self.name}", f"expected a kneedyn load history (RectangularPulse, ExpSinePulse, "
                              f"TabulatedLoad), got {type(self.history).__name__}.")
-        object.__setattr__(self, "kind", BodyLoadKind(self.kind))
-        d = tuple(float(v) for v in self.direction)
-        p = tuple(float(v) for v in self.point)
-        f = tuple(float(v) for v in self.femur)
+        check_name(self.name, "loads.name")
+        try:
+            object.__setattr__(self, "kind", BodyLoadKind(self.kind))
+        except ValueError:
+            raise InputError(f"loads.{self.name}.kind", f"expected a BodyLoadKind (force, moment, line), got {self.kind!r}.") from None
+        if isinstance(self.body, bool) or not isinstance(self.body, (int, np.integer)):
+            raise InputError(f"loads.{self.name}.body", f"the body is an index (0: the tibia), got {self.body!r}.")
+        try:
+            d = tuple(float(v) for v in self.direction)
+            p = tuple(float(v) for v in self.point)
+            f = tuple(float(v) for v in self.femur)
+        except (TypeError, ValueError):
+            raise InputError(f"loads.{self.name}", "direction, point and femur must be two finite numbers each.") from None
         if len(d) != 2 or len(p) != 2 or len(f) != 2 or not all(math.isfinite(v) for v in (*d, *p, *f)):
             raise InputError(f"loads.{self.name}", "direction, point and femur must be two finite numbers each.")
         object.__setattr__(self, "femur", f)

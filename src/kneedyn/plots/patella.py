@@ -65,10 +65,15 @@ def kick_figure(table):
     duration; and the same peak per newton of quadriceps force."""
     with style() as plt:
         fig, (a1, a2) = plt.subplots(1, 2, figsize=(9.0, 3.8))
+        marks = ("o", "s", "^", "D", "v", "P")
+        dashes = ("-", "--", "-.", ":")
         for k, (d, g) in enumerate(table.groupby("duration")):
             g = g.sort_values("amplitude")
-            a1.plot(g["amplitude"], g["peak_N_pf"], "o-", color=SERIES[k % len(SERIES)], label=f"{1e3 * d:g} ms")
-            a2.plot(g["amplitude"], g["peak_N_pf_per_quad"], "o-", color=SERIES[k % len(SERIES)], label=f"{1e3 * d:g} ms")
+            # marker, dash and width differ per duration: lines that coincide stay visible
+            style_k = dict(color=SERIES[k % len(SERIES)], marker=marks[k % len(marks)], ls=dashes[k % len(dashes)],
+                           lw=2.4 - 0.4 * (k % 4), ms=7 - k % 4, mfc="none", label=f"{1e3 * d:g} ms")
+            a1.plot(g["amplitude"], g["peak_N_pf"], **style_k)
+            a2.plot(g["amplitude"], g["peak_N_pf_per_quad"], **style_k)
         a1.set_xlabel("quadriceps pulse amplitude [N]")
         a1.set_ylabel("peak patellofemoral force [N]")
         a1.set_title("kick: transient patellofemoral force")

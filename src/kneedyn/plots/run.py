@@ -29,7 +29,13 @@ def run_figure(result: Result):
         ax.set(xlabel="time [s]", ylabel="ligament force [N]", title="(b) ligament forces")
         ax.legend(loc="best")
         ax = axes[1, 0]
-        ax.plot(t["time"], t["N"], color=SERIES[0])
+        ax.plot(t["time"], t["N"], color=SERIES[0], label="tibiofemoral N")
+        for col, label, color in (("N_pf", "patellofemoral N_pf", SERIES[1]), ("F_PT", "patellar tendon F_PT", SERIES[5]),
+                                  ("F_quad", "quadriceps F_quad", SERIES[4])):
+            if col in t:  # a knee with a patella: the extensor mechanism's forces beside N
+                ax.plot(t["time"], t[col], color=color, lw=1.0, label=label)
+        if "N_pf" in t:
+            ax.legend(loc="best", fontsize=7)
         neg = t["N"] < 0
         if neg.any():
             ax.fill_between(t["time"], t["N"], 0, where=neg, color=SERIES[1], alpha=0.4, label="tension (N < 0)")
@@ -43,14 +49,18 @@ def run_figure(result: Result):
             gx.axhline(0.0, color=SERIES[3], lw=0.5, ls=":")
             gx.set_ylabel("gap [mm] (< 0: overlap)", color=SERIES[3])
             ax.legend(loc="upper right")
-        ax.set(xlabel="time [s]", ylabel="contact force N [N]", title="(c) contact force")
+        ax.set(xlabel="time [s]", ylabel="force [N]", title="(c) contact force" + (" and extensor forces" if "N_pf" in t else ""))
         ax = axes[1, 1]
         ax.plot(t["flexion"], t["xc"] * 1e3, color=SERIES[1], label="femoral xc")
         ax.plot(t["flexion"], t["xpc"] * 1e3, color=SERIES[3], label="tibial x'c")
         ax.invert_xaxis()
         ax.set(xlabel="flexion angle [deg]", ylabel="contact point [mm]", title="(d) contact points")
         ax.legend(loc="best")
-        what = load.get("shape", "")
+        if load.get("shape") == "none" and "F_quad" in meta["loads"]:
+            load = meta["loads"]["F_quad"]
+            what = "quadriceps " + load.get("shape", "")
+        else:
+            what = load.get("shape", "")
         if "amplitude" in load:
             what += f" {load['amplitude']:g} N, {load['duration']:g} s"
         fig.suptitle(f"kneedyn {meta.get('version', '')}: {meta['model']['name']}, {what}; {meta['message']}",

@@ -143,7 +143,7 @@ class ContactSpec(_Section):
 
     law: Literal[tuple(m.key for m in ContactLaw)] = ContactLaw.RIGID.key  # type: ignore[valid-type]
     stiffness: QFloat | None = None
-    exponent: float = 1.5
+    exponent: float | None = None
     dissipation: QFloat | None = None
     restitution: QFloat | None = None
     modulus: QFloat | None = None
@@ -369,7 +369,7 @@ def model_from_dict(data: dict[str, Any], source: str = "") -> KneeModel:
         if cs is None:
             return TibiofemoralContact()
         stiffness = None if cs.stiffness is None else take(f"{base}.stiffness", "contact.stiffness", cs.stiffness,
-                                                            f"N/m^{cs.exponent:g}")
+                                                            f"N/m^{1.5 if cs.exponent is None else cs.exponent:g}")
         dissipation = 0.0 if cs.dissipation is None else take(f"{base}.dissipation", "contact.dissipation", cs.dissipation)
         restitution = None if cs.restitution is None else take(f"{base}.restitution", "contact.restitution", cs.restitution)
         layer = {k: take(f"{base}.{k}", f"contact.{k}", getattr(cs, k)) for k in TibiofemoralContact.FOUNDATION

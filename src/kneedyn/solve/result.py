@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import hashlib
 import json
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -10,7 +12,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from ..atomic import write_text, write_with
+from ..atomic import write_files, write_with
 from ..errors import InputError, KneedynError
 from ..model.assembly import (Elements, System, contact_histories, damping_dissipation, gravity_potential, kinetic_energy,
                               strain_energy_history)
@@ -57,6 +59,19 @@ def table_layout(el: Elements) -> list[tuple[str, str]]:
         cols.append(("E_damp", "J"))
     cols += [("W_ext", "J"), ("iterations", "1")]
     return cols
+
+
+def check_columns(el: Elements) -> None:
+    """Refuse a model whose element names make two result columns alike (a load named
+    ``flexion``, a bundle ``ext`` beside the load ``F_ext``, a ligament ``PT`` beside the patellar
+    tendon): one would overwrite the other."""
+    seen: dict[str, int] = {}
+    for name, _ in table_layout(el):
+        seen[name] = seen.get(name, 0) + 1
+    twice = [n for n, k in seen.items() if k > 1]
+    if twice:
+        raise InputError("names", f"two result columns would be named {twice[0]!r}: rename the load, ligament or bundle "
+                         f"that makes it (a load's name is its column; a ligament or bundle X makes F_X, L_X, dL_X, Ldot_X).")
 
 
 def _has_patella(el: Elements) -> bool:
@@ -147,6 +162,67 @@ def build_table(el: Elements, S: System, time: np.ndarray, Z, V, LF, LL, LR, IT,
     cols["W_ext"] = W
     cols["iterations"] = IT
     return pd.DataFrame(cols)
+
+
+#: the energy balance a run must close to (:func:`energy_audit`): the largest |W_ext - (E - E(0))|
+#: as a share of the largest energy met; the presets' runs close to 1e-4 or better (docs/model.md)
+ENERGY_TOLERANCE = 0.01
+#: the two-step alternation of a contact multiplier (:func:`energy_audit`) that is reported as noise
+RIPPLE_TOLERANCE = 0.10
+
+
+def energy_accounted(t) -> np.ndarray:
+    """KE + U_lig (+ U_grav, E_damp, U_contact, E_contact where the model has them) [J], what
+    W_ext must equal (less their values at the start)."""
+    e = t["KE"] + t["U_lig"]
+    for col in ("U_grav", "E_damp", "U_contact", "E_contact"):
+        if col in t:
+            e = e + t[col]
+    return np.asarray(e, dtype=np.float64)
+
+
+def energy_audit(t: pd.DataFrame, multipliers: dict[str, np.ndarray]) -> dict[str, Any]:
+    """The run's energy balance and its contact forces' step-to-step noise, with a warning when
+    either is out of bounds.
+
+    ``balance_error`` = max |W_ext - (E - E(0))| / max(|W_ext|, |E - E(0)|) over the rows, E the
+    stored and dissipated energies of :func:`energy_accounted`: a step that creates energy
+    (a contact stiffness the step cannot follow, a nearly incompressible layer) shows here.
+    ``ripple`` = max |N_i - (N_(i-1) + N_(i+1))/2| / max |N| of each rigid pair's multiplier:
+    the undamped period-2 mode of the trapezoidal rule on the constraint forces.
+    """
+    out: dict[str, Any] = {"tolerance": ENERGY_TOLERANCE, "ripple_tolerance": RIPPLE_TOLERANCE, "warnings": []}
+    e = energy_accounted(t)
+    w = t["W_ext"].to_numpy(dtype=np.float64)
+    ok = np.isfinite(w) & np.isfinite(e)
+    if ok.sum() >= 2:
+        de = e[ok] - e[ok][0]
+        scale = max(float(np.abs(w[ok]).max()), float(np.abs(de).max()))
+        err = float(np.abs(w[ok] - de).max() / scale) if scale > 1e-12 else 0.0
+        out.update(balance_error=err, energy_scale_J=scale)
+        if err > ENERGY_TOLERANCE:
+            k = int(np.argmax(np.abs(w[ok] - de)))
+            out["warnings"].append(
+                f"the energy balance does not close: at t = {t['time'].to_numpy()[ok][k]:.4g} s the work of the loads "
+                f"({w[ok][k]:.4g} J) and the change of stored and dissipated energy ({de[k]:.4g} J) differ by "
+                f"{100 * err:.2g} % of the largest energy of the run (tolerance {100 * ENERGY_TOLERANCE:g} %): the step "
+                "is too long for the stiffest element or the contact law (reduce dt, or soften the law).")
+    else:
+        out.update(balance_error=None, energy_scale_J=None)
+    ripple = {}
+    for name, n in multipliers.items():
+        peak = float(np.abs(n).max()) if n.size else 0.0
+        if n.size < 3 or peak <= 0.0:
+            continue
+        r = float(np.abs(n[1:-1] - 0.5 * (n[:-2] + n[2:])).max() / peak)
+        ripple[name] = r
+        if r > RIPPLE_TOLERANCE:
+            out["warnings"].append(
+                f"the contact force {name} alternates from step to step by up to {100 * r:.3g} % of its peak "
+                f"({peak:.4g} N): numerical noise of the constraint force (a time step far below the paper's 1e-4 s, "
+                "or an impact that rings); the positions are unaffected, the force is not to be trusted row by row.")
+    out["ripple"] = ripple
+    return out
 
 
 def ripple_mean(x: np.ndarray) -> np.ndarray:
@@ -334,7 +410,7 @@ def write_mot(result: "Result", path: Path) -> Path:
 
     def write(tmp: Path) -> None:
         with tmp.open("w", newline="\n") as fh:
-            fh.write(f"kneedyn_{meta['model']['name']}\n")
+            fh.write("kneedyn_" + "_".join(str(meta["model"]["name"]).split()) + "\n")  # one line, whatever the name
             fh.write("version=1\n")
             fh.write(f"nRows={len(df)}\n")
             fh.write(f"nColumns={df.shape[1]}\n")
@@ -358,27 +434,67 @@ def _with_layout(df: pd.DataFrame, metadata: dict[str, Any]) -> dict[str, Any]:
     return {**metadata, "table": {"rows": int(len(df)), "columns": list(map(str, df.columns)), "first_column_last_value": last}}
 
 
+def as_path(value: Any, field: str) -> Path:
+    """``value`` as a Path, or an InputError naming ``field``."""
+    if not isinstance(value, (str, os.PathLike)):
+        raise InputError(field, f"expected a file path, got {type(value).__name__}.")
+    return Path(value)
+
+
 def sidecar(path: str | Path) -> Path:
     """The JSON file holding a CSV result's metadata: ``run.csv`` -> ``run.json``."""
     return Path(path).with_suffix(".json")
 
 
+def frame_digest(df: pd.DataFrame) -> str:
+    """SHA-256 of a table's column names, dtypes and values (what a Parquet file stores exactly)."""
+    h = hashlib.sha256()
+    for c in df.columns:
+        a = np.ascontiguousarray(df[c].to_numpy())
+        h.update(f"{c}\0{a.dtype.str}\0".encode())
+        h.update(a.tobytes() if a.dtype != object else repr(a.tolist()).encode())
+    return h.hexdigest()
+
+
+def _check_sidecar_free(side: Path) -> None:
+    """Refuse to overwrite a JSON file beside a CSV that is not a kneedyn sidecar."""
+    if side.is_dir():
+        raise InputError(str(side), "a directory has the name of the table's metadata file; choose another output name.")
+    if not side.exists():
+        return
+    try:
+        old = json.loads(side.read_bytes())
+    except (OSError, ValueError):
+        old = None
+    if not (isinstance(old, dict) and isinstance(old.get("table"), dict) and "columns" in old["table"]):
+        raise InputError(str(side), "this file is not the metadata of a kneedyn table, and writing the table here would "
+                         "overwrite it; choose another output name.")
+
+
 def write_csv(df: pd.DataFrame, path: Path, metadata: dict[str, Any], float_format: str = "%.6g") -> Path:
     """A plain CSV table (header row first; any tool reads it as it is) and its metadata as JSON
-    beside it (``<name>.json``), both written atomically, the table first."""
+    beside it (``<name>.json``), written as a unit (:func:`kneedyn.atomic.write_files`); the
+    metadata records the SHA-256 of the table's bytes, which :func:`read_result` checks."""
+    path = Path(path)
+    side = sidecar(path)
+    _check_sidecar_free(side)
+    body = df.to_csv(index=False, float_format=float_format, lineterminator="\n").encode()
     meta = _with_layout(df, metadata)
-    write_with(path, lambda tmp: df.to_csv(tmp, index=False, float_format=float_format))
-    write_text(sidecar(path), json.dumps(meta, indent=1, sort_keys=True, default=_json_default) + "\n")
-    return Path(path)
+    meta["table"]["sha256"] = hashlib.sha256(body).hexdigest()
+    text = json.dumps(meta, indent=1, sort_keys=True, default=_json_default) + "\n"
+    write_files({path: body, side: text.encode()})
+    return path
 
 
 def write_parquet(df: pd.DataFrame, path: Path, metadata: dict[str, Any]) -> Path:
-    """Parquet with the metadata JSON under the schema key ``kneedyn`` (pandas' own key kept), atomically."""
+    """Parquet with the metadata JSON under the schema key ``kneedyn`` (pandas' own key kept), atomically;
+    the metadata records the digest of the table's values (:func:`frame_digest`)."""
     import pyarrow as pa
     import pyarrow.parquet as pq
 
     tab = pa.Table.from_pandas(df, preserve_index=False)
     meta = _with_layout(df, metadata)
+    meta["table"]["values_sha256"] = frame_digest(df)
     tab = tab.replace_schema_metadata({**(tab.schema.metadata or {}), METADATA_KEY.encode(): _meta_json(meta).encode()})
     return write_with(path, lambda tmp: pq.write_table(tab, tmp))
 
@@ -386,9 +502,11 @@ def write_parquet(df: pd.DataFrame, path: Path, metadata: dict[str, Any]) -> Pat
 def read_metadata(path: str | Path) -> dict[str, Any]:
     """The metadata of a CSV (its JSON sidecar, or an older file's first comment line) or Parquet
     file written by kneedyn."""
-    path = Path(path)
+    path = as_path(path, "path")
     if not path.is_file():
         raise InputError(str(path), "the file does not exist." if not path.exists() else "this is a directory, not a file.")
+    if path.suffix.lower() not in (".csv", ".parquet", ".pq"):
+        raise InputError(str(path), "kneedyn reads back the .csv and .parquet files it writes (a .mot is for OpenSim).")
     if path.suffix.lower() == ".csv":
         side = sidecar(path)
         if side.is_file():
@@ -404,7 +522,10 @@ def read_metadata(path: str | Path) -> dict[str, Any]:
         prefix = f"# {METADATA_KEY}: "
         if not first.startswith(prefix):
             raise InputError(str(path), f"not a kneedyn result (no metadata: {side.name} is missing).")
-        return json.loads(first[len(prefix):])
+        try:
+            return json.loads(first[len(prefix):])
+        except json.JSONDecodeError as exc:
+            raise InputError(str(path), f"the metadata line is not valid JSON ({exc}).") from None
     import pyarrow as pa
     import pyarrow.parquet as pq
 
@@ -414,7 +535,10 @@ def read_metadata(path: str | Path) -> dict[str, Any]:
         raise InputError(str(path), f"not a readable Parquet file ({exc}).") from None
     if raw is None:
         raise InputError(str(path), "not a kneedyn file (no metadata).")
-    return json.loads(raw)
+    try:
+        return json.loads(raw)
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise InputError(str(path), f"the metadata in the file is not valid JSON ({exc}).") from None
 
 
 def summarize(time: np.ndarray, flexion: np.ndarray, nforce: np.ndarray, ligament_forces: dict[str, np.ndarray],
@@ -465,10 +589,15 @@ def read_result(path: str | Path) -> Result:
     metadata (fewer rows, other columns, another last row: a truncated or edited file)."""
     import pyarrow as pa
 
-    path = Path(path)
+    path = as_path(path, "path")
     meta = read_metadata(path)
-    if "model" not in meta:
+    if not isinstance(meta, dict) or "model" not in meta:
         raise InputError(str(path), "not a kneedyn run result (its metadata has no model; a sweep part or a report table?).")
+    layout = meta.get("table")
+    if isinstance(layout, dict) and "sha256" in layout and path.suffix.lower() == ".csv":
+        if hashlib.sha256(path.read_bytes()).hexdigest() != layout["sha256"]:
+            raise InputError(str(path), f"the table's bytes are not those its metadata ({sidecar(path).name}) records: the "
+                             "table was edited, cut short, or belongs to another run.")
     try:
         if path.suffix.lower() == ".csv":
             table = pd.read_csv(path, comment="#")
@@ -476,7 +605,8 @@ def read_result(path: str | Path) -> Result:
             table = pd.read_parquet(path)
     except (pa.ArrowInvalid, OSError, pd.errors.ParserError, UnicodeDecodeError, ValueError) as exc:
         raise InputError(str(path), f"the table cannot be read ({exc}).") from None
-    layout = meta.get("table")
+    if isinstance(layout, dict) and "values_sha256" in layout and frame_digest(table) != layout["values_sha256"]:
+        raise InputError(str(path), "the table's values are not those its metadata records: the file was edited.")
     if layout is not None:
         if len(table) != layout["rows"] or list(table.columns) != layout["columns"]:
             raise InputError(str(path), f"the table has {len(table)} rows and {table.shape[1]} columns but its metadata records "

@@ -18,6 +18,7 @@ class Status(IntEnum):
     TROCHLEA_DOMAIN = 9
     PATELLA_DOMAIN = 10
     CONTACT_CHATTER = 11
+    ROW_LIMIT = 12
 
     @property
     def completed(self) -> bool:
@@ -49,4 +50,6 @@ DESCRIPTION = {
     Status.NON_FINITE: "the solution became non-finite",
     Status.SINGULAR: "the Newton matrix became singular",
     Status.CONTACT_CHATTER: "a rigid-unilateral contact lifted off and struck again more often than a step can hold (chatter)",
+    Status.ROW_LIMIT: "the error-controlled steps needed more rows than a run may hold (10,000,000); the rows computed "
+                      "are kept: loosen tol, raise min_step or shorten t_end",
 }

@@ -38,14 +38,14 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, ValidationError
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from ..errors import InputError, input_error_from
 from ..simulate import SolverSettings, integrate
 from ..solve.result import known_outputs
 from ..tables import read_toml
 from .parameters import base_value, with_values
-from .study import LoadSection, ModelRef, pulse_from
+from .study import STUDY_NAME, LoadSection, ModelRef, pulse_from
 
 
 class _Strict(BaseModel):
@@ -53,12 +53,12 @@ class _Strict(BaseModel):
 
 
 class CalibrationSection(_Strict):
-    name: str
+    name: str = Field(pattern=STUDY_NAME)
     model: ModelRef = ModelRef(preset="moeinzadeh1983")
-    diff_step: float = 0.01
-    max_evaluations: int = 200
-    n_starts: int = 16
-    n_local: int = 3
+    diff_step: float = Field(0.01, gt=0.0, lt=1.0, allow_inf_nan=False)
+    max_evaluations: int = Field(200, ge=1)
+    n_starts: int = Field(16, ge=1)
+    n_local: int = Field(3, ge=1)
     seed: int = 1983
 
 
@@ -66,13 +66,22 @@ class FitParam(_Strict):
     bounds: tuple[float, float]
     start: float | None = None
 
+    @model_validator(mode="after")
+    def _start_within(self):
+        lo, hi = self.bounds
+        if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+            raise ValueError(f"bounds must be two finite numbers [lower, upper] with lower < upper, got {list(self.bounds)}")
+        if self.start is not None and not (math.isfinite(self.start) and lo <= self.start <= hi):
+            raise ValueError(f"the start value {self.start} is outside its bounds {list(self.bounds)}")
+        return self
+
 
 class Target(_Strict):
     load: LoadSection = LoadSection()
     output: str
-    value: float
-    scale: float = 1.0
-    weight: float = 1.0
+    value: float = Field(allow_inf_nan=False)
+    scale: float = Field(1.0, gt=0.0, allow_inf_nan=False)
+    weight: float = Field(1.0, gt=0.0, allow_inf_nan=False)
 
 
 class CalibrationSpec(_Strict):

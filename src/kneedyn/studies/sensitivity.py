@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
 from ..errors import InputError
+from ..tables import read_json
 from .sweep import read_runs
 
 
@@ -22,8 +22,12 @@ def analyze(out_dir: str | Path) -> tuple[pd.DataFrame, list[str]]:
     meta_path = out / "study.json"
     if not meta_path.is_file():
         raise InputError(str(out), "not a sweep directory (no study.json).")
-    meta = json.loads(meta_path.read_text())
-    method = meta["study"]["design"]["method"]
+    meta = read_json(meta_path, "the sweep's study.json")
+    try:
+        method = meta["study"]["design"]["method"]
+        meta["problem"]
+    except (KeyError, TypeError):
+        raise InputError(str(meta_path), "the sweep's study.json lacks its design; rerun the sweep.") from None
     if method == "grid":
         raise InputError("design.method", "sensitivity indices need a sobol or morris design, this sweep used a grid.")
     problem = meta["problem"]
@@ -71,7 +75,7 @@ def analyze(out_dir: str | Path) -> tuple[pd.DataFrame, list[str]]:
 
 def study_metadata(out_dir: str | Path) -> dict:
     """The sweep's ``study.json`` (model, solver, design, version)."""
-    return json.loads((Path(out_dir) / "study.json").read_text())
+    return read_json(Path(out_dir) / "study.json", "the sweep's study.json")
 
 
 def plot_indices(table: pd.DataFrame, path: str | Path) -> Path:

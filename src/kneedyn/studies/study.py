@@ -37,12 +37,13 @@ from __future__ import annotations
 import hashlib
 import itertools
 import json
+import math
 from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
 import pandas as pd
-from pydantic import BaseModel, ConfigDict, ValidationError, model_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from ..errors import InputError, input_error_from
 from ..tables import read_toml
@@ -71,8 +72,15 @@ class ModelRef(_Strict):
         return self
 
 
+#: the most runs a study's design may have (its table and the run list are held in memory)
+MAX_RUNS = 10_000_000
+
+#: a study's or calibration's name: it names the output folder, so no path separators
+STUDY_NAME = r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,99}$"
+
+
 class StudySection(_Strict):
-    name: str
+    name: str = Field(pattern=STUDY_NAME)
     model: ModelRef = ModelRef(preset="moeinzadeh1983")
     evaluator: Literal["knee", "ishigami"] = "knee"
     chunk_size: int = 25
@@ -209,6 +217,9 @@ class Study:
 
     def _check_outputs(self) -> None:
         if self.spec.study.evaluator == "ishigami":
+            if len(self.names) != 3:
+                raise InputError("parameters", f"the ishigami test function takes three parameters (x1, x2, x3), got "
+                                 f"{len(self.names)}.")
             return
         for p in self.names:
             self._base(p)
@@ -220,8 +231,20 @@ class Study:
             if out not in known:
                 raise InputError("outputs.summaries", f"unknown output {out!r}; choose from {', '.join(sorted(known))}.")
 
+    def expected_runs(self) -> int:
+        """The design's size, before it is drawn (a design too large for memory is refused)."""
+        d, k = self.spec.design, len(self.spec.parameters)
+        if d.method == "grid":
+            return math.prod(len(ps.values or ()) for ps in self.spec.parameters.values())
+        if d.method == "sobol":
+            return d.n * (2 * k + 2 if d.calc_second_order else k + 2)
+        return d.n * (k + 1)
+
     def _design(self) -> np.ndarray:
         d = self.spec.design
+        if self.expected_runs() > MAX_RUNS:
+            raise InputError("design", f"the design has {self.expected_runs():,} runs; at most {MAX_RUNS:,} fit in one study "
+                             "(fewer values per parameter, or a smaller n).")
         if d.method != "grid":
             from ..extras import require
 

@@ -34,6 +34,7 @@ import pandas as pd
 from .._version import __version__
 from ..simulate import SolverSettings, model_elements, prepare
 from ..errors import InputError, KneedynError
+from ..tables import read_json
 from ..model.knee import KneeModel
 from ..solve.result import write_parquet
 from ..solve.status import Status
@@ -206,7 +207,7 @@ def _prepare_dir(study: Study, out: Path, resume: bool) -> None:
     meta_path = out / "study.json"
     fp = study.fingerprint()
     if meta_path.exists():
-        old = json.loads(meta_path.read_text())
+        old = read_json(meta_path, "the sweep's study.json")
         if not resume:
             raise InputError("--out", f"{out} already holds a sweep; use --resume to continue it or choose another directory.")
         if old.get("fingerprint") != fp:
@@ -343,7 +344,7 @@ def run_sweep(
     interrupted = False
     try:
         shipped = [client.scatter(rs, broadcast=True, hash=False)]  # [0]: the RunSpec on the workers
-        part_meta = json.loads((out / "study.json").read_text())  # model, solver, version in every part
+        part_meta = read_json(out / "study.json", "the sweep's study.json")  # model, solver, version in every part
         fp = study.fingerprint()
         pending = iter(todo)
         keys: dict[str, int] = {}

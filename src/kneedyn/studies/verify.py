@@ -21,7 +21,7 @@ from ..model.loads import Load, pulse
 from ..paper_cases import EXPSINE, PAPER_SHAPES, RECT
 from ..simulate import simulate
 from ..solve.reference import simulate_reference
-from ..solve.result import ripple_mean
+from ..solve.result import energy_accounted, ripple_mean
 
 
 @dataclass(frozen=True)
@@ -48,16 +48,6 @@ class Tolerances:
     #: same sequence of them is required): impacts agree to 2e-6 s, lift-offs to 2e-5 s, where
     #: Newmark's N, a fixed-step value, crosses zero with the slope of N
     event_time_s: float = 5e-5
-
-
-def energy_accounted(t) -> np.ndarray:
-    """KE + U_lig (+ U_grav, E_damp, U_contact, E_contact where the model has them) [J], what
-    W_ext must equal."""
-    e = t["KE"] + t["U_lig"]
-    for col in ("U_grav", "E_damp", "U_contact", "E_contact"):
-        if col in t:
-            e = e + t[col]
-    return e.to_numpy()
 
 
 def verify_cases(quick: bool = False, model: KneeModel | None = None) -> list[tuple[str, Load, float]]:
