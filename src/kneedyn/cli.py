@@ -539,7 +539,7 @@ def _numbers(text: str, option: str, positive: bool = False) -> list[float]:
     try:
         if ":" in text:
             a, b, c = (float(v) for v in text.split(":"))
-            if not all(math.isfinite(v) for v in (a, b, c)) or c == 0.0 or (b - a) / c < 0:
+            if not all(math.isfinite(v) for v in (a, b, c, (b - a) / c if c else 0.0)) or c == 0.0 or (b - a) / c < 0:
                 raise ValueError
             if (b - a) / c + 1 > MAX_VALUES:
                 raise KneedynError(f"{option}: {text!r} expands to {int((b - a) / c) + 1:,} values; at most "

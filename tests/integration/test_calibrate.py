@@ -32,7 +32,9 @@ def test_recovers_a_known_tibial_mass():
 def test_bad_calibration_inputs():
     with pytest.raises(InputError, match="targets.0.output: unknown output 'peak_F_XX'"):
         calibrate(spec([{"output": "peak_F_XX", "value": 1.0}]))
-    with pytest.raises(InputError, match="lower < upper"):
+    from pydantic import ValidationError
+
+    with pytest.raises(ValidationError, match="lower < upper"):  # refused where the file is read (load_calibration: InputError)
         calibrate(spec([{"output": "end_flexion", "value": 1.0}], {"tibia.mass": {"bounds": [3.0, 2.0]}}))
 
 

@@ -133,7 +133,7 @@ def test_cli_runs_a_compliant_model_and_verify_says_what_it_covers(tmp_path):
     back = kneedyn.read_result(out)
     assert {"gap", "in_contact", "U_contact", "E_contact"} <= set(back.table.columns)
     assert back.metadata["units"]["gap"] == "m" and back.metadata["units"]["E_contact"] == "J"
-    assert "largest penetration [mm]" in r.output and "time apart" in r.output
+    assert "largest penetration [mm]" in r.output and "share of the run apart" in r.output
     r = CliRunner().invoke(app, ["verify", "--model", str(f), "--quick"])
     assert r.exit_code == 2 and "rigid contact" in r.output and "simulate_reference" in r.output and "Traceback" not in r.output
 

@@ -198,3 +198,36 @@ def test_two_writers_of_one_pair_always_leave_a_matching_pair(tmp_path):
             t.join()
         back = kneedyn.read_result(f)  # refuses a mismatched pair
         assert back.metadata["loads"]["force"]["amplitude"] in (40.0, 80.0)
+
+
+def test_sigterm_ends_a_command_like_ctrl_c_and_leaves_no_temporary_file(tmp_path, result):
+    """SIGTERM (a batch system's stop, a killed terminal) becomes SystemExit in the CLI, so a write
+    under way removes its temporary files (SIGKILL cannot be caught: the digest then refuses a
+    mismatched pair)."""
+    import signal
+
+    from kneedyn import cli
+
+    before = signal.getsignal(signal.SIGTERM)
+    try:
+        CliRunner().invoke(app, ["--help"])  # the root callback runs only with a command
+        CliRunner().invoke(app, ["run", "--pulse", "none", "--amplitude", "1"])
+        assert signal.getsignal(signal.SIGTERM) is cli._terminate
+    finally:
+        signal.signal(signal.SIGTERM, before)
+    f = tmp_path / "run.csv"
+
+    def killed_mid_write(*args, **kwargs):
+        cli._terminate(signal.SIGTERM, None)
+
+    import kneedyn.atomic as atomic
+
+    real = atomic._directory_lock
+    atomic._directory_lock = killed_mid_write  # the signal arrives between the temporary files and the renames
+    try:
+        with pytest.raises(SystemExit) as exc:
+            result.save(f)
+    finally:
+        atomic._directory_lock = real
+    assert exc.value.code == 143
+    assert not list(tmp_path.iterdir())

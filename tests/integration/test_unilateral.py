@@ -145,7 +145,7 @@ def test_unilateral_contact_parameters():
         TibiofemoralContact(ContactLaw.RIGID_UNILATERAL)
     with pytest.raises(InputError, match="restitution 0 <= e <= 1"):
         TibiofemoralContact(ContactLaw.RIGID_UNILATERAL, restitution=1.2)
-    with pytest.raises(InputError, match="give no stiffness"):
+    with pytest.raises(InputError, match="rigid-unilateral contact has no stiffness"):
         TibiofemoralContact(ContactLaw.RIGID_UNILATERAL, 1e9, restitution=0.5)
     c = TibiofemoralContact(ContactLaw.RIGID_UNILATERAL, restitution=0.3)
     assert c.describe() == {"law": "rigid-unilateral", "restitution": 0.3}

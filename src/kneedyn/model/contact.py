@@ -439,7 +439,7 @@ class TibiofemoralContact:
             if k not in takes:
                 raise InputError(f"contact.{k}", f"a {self.law.key} contact has no {k} (it would be ignored); its "
                                  f"parameters are {', '.join(takes) if takes else 'none'}.")
-        if self.exponent is None:
+        if self.exponent is None and "exponent" in takes:  # (None for the laws without one: replace() keeps it so)
             object.__setattr__(self, "exponent", 1.5)
         given = [k for k in self.FOUNDATION if getattr(self, k) is not None]
         if given and not self.foundation:
