@@ -34,8 +34,9 @@ from numba.extending import intrinsic
 
 from .._jit import jit, jit_inner, jit_inner_py, jit_ir
 from ..errors import InputError, check_name
-from .contact import (ContactLaw, add_compliant_contact, add_rigid_contact, contact_gap, contact_rate, elastic_energy,
-                      femoral_normal, hertz_force)
+from .contact import (N_CONTACT_PARAMS, PAR_CHI, PAR_DISSIPATION, PAR_EXPONENT, PAR_STIFFNESS, ContactLaw,
+                      add_compliant_contact, add_rigid_contact, contact_gap, contact_rate, elastic_energy, femoral_normal,
+                      hertz_force, is_damped)
 from .ligaments import N_LAW_PARAMS, LigamentLaw, add_two_point, law_energy, law_force, two_point_geometry
 from .loads import N_LOAD_GEOM, BodyLoad, LoadShape, add_body_load, load_limits, load_value, next_jump
 from .profiles import PolynomialProfile, poly_eval
@@ -273,7 +274,7 @@ def build_system(el: Elements) -> System:
         if c.law == ContactLaw.RIGID_UNILATERAL and sum(el.profiles[d.profiles[1]].body == body for d in el.contacts) > 1:
             raise InputError(f"contacts.{c.name}", "a rigid-unilateral pair's impacts act on its body alone: the body "
                              "carrying it may touch the femur through no other pair.")
-    ct_par = np.zeros((nc, 4))  # (stiffness, exponent, dissipation, chi)
+    ct_par = np.zeros((nc, N_CONTACT_PARAMS))  # slots: kneedyn.model.contact.PAR_*
     for k, c in enumerate(el.contacts):
         ct_par[k, : len(c.params)] = c.params
     nf = len(el.forces)
@@ -594,7 +595,8 @@ def add_pair(S, k, bj, iz, z, v, cs, Q, R, K, C, with_tangent):
         add_rigid_contact(c, pi, nc[pi], pj, nc[pj], bj, iz, z, cs, Q, R, K, with_tangent)
         return
     law = S.ct_law[k]
-    k_h, e_h, c_h, chi = S.ct_par[k, 0], S.ct_par[k, 1], S.ct_par[k, 2], S.ct_par[k, 3]
+    # (a foundation's row: c0, h, R in the same slots; the kernels pass them on by position)
+    k_h, e_h, c_h, chi = S.ct_par[k, PAR_STIFFNESS], S.ct_par[k, PAR_EXPONENT], S.ct_par[k, PAR_DISSIPATION], S.ct_par[k, PAR_CHI]
     if law == ContactLaw.RIGID_UNILATERAL:  # apart: Hertz with no stiffness (one inlined copy of the compliant law)
         law, k_h, e_h, c_h, chi = _HERTZ, 0.0, 1.5, 0.0, 0.0
     add_compliant_contact(c, pi, nc[pi], pj, nc[pj], bj, iz, z, v, cs, Q, R, K, C, law, k_h, e_h, c_h, chi, S.ct_mem[k],
@@ -638,7 +640,7 @@ def update_contact_memory(S, z, v):
     profiles are apart, and keeps the last one through the impact that follows (delta'-). A
     contact touching since the start has recorded none: it is elastic until its first impact."""
     for m in range(S.ct_law.shape[0]):
-        if S.ct_par[m, 3] == 0.0:
+        if S.ct_par[m, PAR_CHI] == 0.0:  # no restitution law (chi > 0 only for one)
             continue
         g, rate = pair_gap_rate(S, m, z, v)
         if g > 1e-12:  # apart (by more than round-off: the start touches, and is no impact)
@@ -810,11 +812,12 @@ def contact_histories(S, Z, V):
             gap[k, m] = g
             if S.ct_law[m] == ContactLaw.RIGID_UNILATERAL:  # no energy of its own: its impacts' losses are events
                 continue
-            elastic = elastic_energy(S.ct_law[m], S.ct_par[m, 0], S.ct_par[m, 1], S.ct_par[m, 2], -g)
+            k_h, e_h = S.ct_par[m, PAR_STIFFNESS], S.ct_par[m, PAR_EXPONENT]
+            elastic = elastic_energy(S.ct_law[m], k_h, e_h, S.ct_par[m, PAR_DISSIPATION], -g)
             energy[k] += elastic
-            if S.ct_law[m] != ContactLaw.HERTZ and S.ct_law[m] < ContactLaw.ELASTIC_FOUNDATION and g < 0.0:  # a damped law
+            if is_damped(S.ct_law[m]) and g < 0.0:
                 # the damping force N - K delta^e times the penetration rate
-                power[k] += (Z[k, S.ct_z[m]] - hertz_force(S.ct_par[m, 0], S.ct_par[m, 1], -g)[0]) * rate
+                power[k] += (Z[k, S.ct_z[m]] - hertz_force(k_h, e_h, -g)[0]) * rate
     return gap, energy, power
 
 

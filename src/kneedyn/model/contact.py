@@ -85,6 +85,36 @@ class ContactLaw(IntEnum):
             raise InputError("contact.law", f"unknown contact law {key!r}; known laws: {', '.join(m.key for m in cls)}.") from None
 
 
+#: the slots of a pair's parameter row (``System.ct_par``, :meth:`TibiofemoralContact.params`), by law:
+#: ``hertz`` and the damped laws (K [N/m^e], e, c [s/m], chi)
+PAR_STIFFNESS, PAR_EXPONENT, PAR_DISSIPATION, PAR_CHI = 0, 1, 2, 3
+#: ``rigid-unilateral`` (the restitution e)
+PAR_RESTITUTION = 0
+#: the elastic foundations (c0 = w M [N/m], the thickness h [m], the relative radius R [m])
+PAR_C0, PAR_THICKNESS, PAR_RADIUS = 0, 1, 2
+N_CONTACT_PARAMS = 4
+
+
+# The law families, by explicit membership (never by the order of the enum's values: a law added
+# as 8 must not fall into another law's branch).
+@jit_ir
+def is_foundation(law):
+    """An elastic-foundation layer (linear or log)."""
+    return law == ContactLaw.ELASTIC_FOUNDATION or law == ContactLaw.ELASTIC_FOUNDATION_LOG
+
+
+@jit_ir
+def is_elastic(law):
+    """A compliant law without damping: ``hertz`` or a foundation (:func:`elastic_force`)."""
+    return law == ContactLaw.HERTZ or is_foundation(law)
+
+
+@jit_ir
+def is_damped(law):
+    """A compliant law with damping: Hunt-Crossley and the restitution laws (:func:`damped_hertz_force`)."""
+    return law == ContactLaw.HUNT_CROSSLEY or law == ContactLaw.LANKARANI_NIKRAVESH or law == ContactLaw.FLORES
+
+
 @jit
 def contact_pose(c, pf, nf, pt, nt, xc, xpc):
     """Pose (x0, y0, alpha) of body j that puts abscissa xc of profile i (on the ground) on
@@ -230,7 +260,7 @@ def elastic_energy(law, p0, p1, p2, delta):
     u = sqrt(delta'/delta), where N(delta u^2) is smooth."""
     if delta <= 0.0:
         return 0.0
-    if law < ContactLaw.ELASTIC_FOUNDATION:
+    if not is_foundation(law):  # hertz, or a damped law's spring
         return hertz_energy(p0, p1, delta)
     if law == ContactLaw.ELASTIC_FOUNDATION:
         return hertz_energy(4.0 / 3.0 * p0 / p1 * math.sqrt(2.0 * p2), 1.5, delta)
@@ -318,7 +348,7 @@ def add_compliant_contact(c, pf, nf, pt, nt, bj, iz, z, v, cs, Q, R, K, C, law, 
     ax = xc - z[b]
     ay = f1 - z[b + 1]
     arm, rate = _arm_and_rate(nx, ny, ax, ay, v[b], v[b + 1], v[b + 2])
-    if law == ContactLaw.HERTZ or law >= ContactLaw.ELASTIC_FOUNDATION:  # undamped; c_h: a foundation's R
+    if is_elastic(law):  # undamped; c_h: a foundation's R
         f, df = elastic_force(law, k_h, e_h, c_h, delta)
         dfv = 0.0
     else:

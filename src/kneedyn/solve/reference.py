@@ -28,7 +28,8 @@ from .._jit import jit
 from ..errors import InputError, KneedynError
 from ..model.assembly import (applied_forces, element_state, load_forces, load_magnitudes, pose_in_frame,
                               vector_in_frame)
-from ..model.contact import (SETTLE_SPEED, ContactLaw, contact_pose, damped_hertz_force, elastic_force, femoral_normal,
+from ..model.contact import (PAR_CHI, PAR_DISSIPATION, PAR_EXPONENT, PAR_RESTITUTION, PAR_STIFFNESS, SETTLE_SPEED,
+                             ContactLaw, is_elastic, contact_pose, damped_hertz_force, elastic_force, femoral_normal,
                              impact_impulse, restitution_beta)
 from ..model.knee import KneeModel
 from ..model.loads import Load, ZeroLoad, paper_force, paper_moment
@@ -194,11 +195,12 @@ def reference_rhs(t, y, S, pair, minimal, off, guess, v_in, mags, Q, cs, force, 
             delta = -gap
             if S.ct_law[k] == ContactLaw.RIGID_UNILATERAL:  # apart
                 nforce = 0.0
-            elif S.ct_law[k] == ContactLaw.HERTZ or S.ct_law[k] >= ContactLaw.ELASTIC_FOUNDATION:  # undamped
-                nforce = elastic_force(S.ct_law[k], S.ct_par[k, 0], S.ct_par[k, 1], S.ct_par[k, 2], delta)[0]
+            elif is_elastic(S.ct_law[k]):  # undamped (a foundation's c0, h, R in the same slots)
+                nforce = elastic_force(S.ct_law[k], S.ct_par[k, PAR_STIFFNESS], S.ct_par[k, PAR_EXPONENT],
+                                       S.ct_par[k, PAR_DISSIPATION], delta)[0]
             else:
-                beta = restitution_beta(S.ct_par[k, 2], S.ct_par[k, 3], v_in[k])
-                nforce = damped_hertz_force(S.ct_par[k, 0], S.ct_par[k, 1], beta, delta, rate_n)[0]
+                beta = restitution_beta(S.ct_par[k, PAR_DISSIPATION], S.ct_par[k, PAR_CHI], v_in[k])
+                nforce = damped_hertz_force(S.ct_par[k, PAR_STIFFNESS], S.ct_par[k, PAR_EXPONENT], beta, delta, rate_n)[0]
             out[k, 0] = nforce
             out[k, 1] = xc
             out[k, 2] = xpc
@@ -283,7 +285,7 @@ def _unilateral_switch(S, b, k, t, y, state, rhs, layout, log):
     gx, gy = fr[pf, 3] * nx - fr[pf, 4] * ny, fr[pf, 4] * nx + fr[pf, 3] * ny  # the normal in the femur frame
     m, inertia = S.mass[3 * b], S.mass[3 * b + 2]
     approach = max(-(gx * vel[3 * b] + gy * vel[3 * b + 1] + arm * vel[3 * b + 2]), 0.0)
-    e = S.ct_par[k, 0]
+    e = S.ct_par[k, PAR_RESTITUTION]
     close = e * approach < SETTLE_SPEED
     p, loss = impact_impulse(0.0 if close else e, approach, 1.0 / m + arm * arm / inertia)
     vel[3 * b: 3 * b + 3] += p * np.array([gx / m, gy / m, arm / inertia])

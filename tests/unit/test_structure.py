@@ -1,0 +1,37 @@
+"""The code's structure keeps the traps of issue 30 out: laws are chosen by membership, never by
+the order of their enum values."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+SRC = Path(__file__).resolve().parents[2] / "src" / "kneedyn"
+
+#: a law code compared with < or >: ``law < ContactLaw.X``, ``S.ct_law[k] >= ...``, ``fe_law[m] > ...``
+ORDER = re.compile(r"\b(?:law|ct_law\[[^\]]+\]|fe_law\[[^\]]+\]|ld_kind\[[^\]]+\]|ld_shape\[[^\]]+\])\s*(?:<|>)")
+
+
+def test_no_law_is_chosen_by_the_order_of_the_enum_values():
+    hits = []
+    for f in SRC.rglob("*.py"):
+        for n, line in enumerate(f.read_text().splitlines(), 1):
+            if ORDER.search(line.split("#", 1)[0]):
+                hits.append(f"{f.relative_to(SRC)}:{n}: {line.strip()}")
+    assert not hits, "compare law codes by membership (is_elastic, is_damped, ==):\n" + "\n".join(hits)
+
+
+def test_the_order_scan_finds_an_order_comparison():
+    assert ORDER.search("    if law < ContactLaw.ELASTIC_FOUNDATION:")
+    assert ORDER.search("elif S.ct_law[k] >= ContactLaw.ELASTIC_FOUNDATION:")
+    assert not ORDER.search("if law == ContactLaw.HERTZ or is_foundation(law):")
+
+
+def test_a_law_added_after_the_others_falls_into_no_other_branch():
+    """Every contact law is in exactly one family of the dispatch (rigid, unilateral, elastic, damped)."""
+    from kneedyn.model.contact import ContactLaw, is_damped, is_elastic
+
+    for law in ContactLaw:
+        families = [law == ContactLaw.RIGID, law == ContactLaw.RIGID_UNILATERAL, is_elastic.py_func(int(law)),
+                    is_damped.py_func(int(law))]
+        assert sum(bool(f) for f in families) == 1, law
