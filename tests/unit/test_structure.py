@@ -35,3 +35,22 @@ def test_a_law_added_after_the_others_falls_into_no_other_branch():
         families = [law == ContactLaw.RIGID, law == ContactLaw.RIGID_UNILATERAL, is_elastic.py_func(int(law)),
                     is_damped.py_func(int(law))]
         assert sum(bool(f) for f in families) == 1, law
+
+
+def _fields_read(func, var: str) -> list[str]:
+    import inspect
+
+    src = inspect.getsource(func.py_func)
+    body = src[src.index("return "):]
+    return re.findall(rf"\b{var}\.(\w+)", body)
+
+
+def test_the_positional_field_lists_follow_the_named_tuples():
+    """``borrowed``, ``system_row`` and ``_borrowed_work`` rebuild System and Work by position:
+    two fields of one type swapped there would compile and run silently wrong."""
+    from kneedyn.model.assembly import System, borrowed, system_row
+    from kneedyn.solve.newmark import Work, _borrowed_work
+
+    assert _fields_read(borrowed, "S") == list(System._fields)
+    assert _fields_read(system_row, "B") == list(System._fields)
+    assert _fields_read(_borrowed_work, "W") == list(Work._fields)
