@@ -18,8 +18,8 @@ from .model.knee import KneeModel
 from .model.loads import BodyLoad, Load, ZeroLoad, paper_force, paper_moment
 from .solve.adaptive import CONTROL, DEFAULT_TOL, FULL, STAT_FIELDS, adaptive_stepper, resample
 from .solve.newmark import EVENT_FIELDS, NewtonSettings, fixed_stepper, new_work
-from .solve.result import (EVENT_KINDS, Result, SimulationFailed, build_table, check_columns, column_units, energy_audit, event_records,
-                           patella_summary, separation_summary, summarize)
+from .solve.result import (EVENT_KINDS, Result, SimulationFailed, build_table, check_columns, column_units, energy_audit,
+                           event_records, patella_summary, separation_summary, summarize, unilateral_contact)
 from .solve.status import DESCRIPTION, Status
 
 
@@ -329,6 +329,18 @@ class RawRun:
         return build_table(self.elements, self.system, self.time, self.Z, self.V, self.LF, self.LL, self.LR, self.IT, self.LD, work,
                            self.events)
 
+    def contact_modes(self) -> np.ndarray:
+        """(rows, pairs) 1 where a rigid-unilateral pair is apart at that row (from the run's
+        events: :func:`~kneedyn.solve.result.unilateral_contact`), else 0."""
+        nc = len(self.elements.contacts)
+        modes = np.zeros((self.rows, nc), dtype=np.int64)
+        if self.events is None or not self.system.has_unilateral:
+            return modes
+        for k, c in enumerate(self.elements.contacts):
+            if c.law == ContactLaw.RIGID_UNILATERAL:
+                modes[:, k] = 1 - unilateral_contact(self.events, k, self.time)
+        return modes
+
     def stiffness_check(self) -> dict[str, Any]:
         """The highest natural frequency met in the run against the step (:func:`highest_frequency`).
 
@@ -338,15 +350,23 @@ class RawRun:
         """
         dt = self.step
         rows = {0, *(int(np.argmax(self.LF[:, k])) for k in range(self.LF.shape[1]))}
+        modes = self.contact_modes()
+        apart = np.flatnonzero(modes.any(axis=1))
+        if apart.size:  # a row apart, where the open pairs' constraints are gone
+            rows.add(int(apart[apart.size // 2]))
         best, at = 0.0, 0
+        evaluated = []
         for r in sorted(rows):
-            w = highest_frequency(self.system, self.Z[r], self.V[r], self.LD[r])
+            # each row with the contact modes in force at it (not the run's last ones)
+            S = self.system._replace(ct_open=np.ascontiguousarray(modes[r], dtype=np.int64))
+            w = highest_frequency(S, self.Z[r], self.V[r], self.LD[r])
+            evaluated.append({"t_s": float(self.time[r]), "omega_rad_s": w, "open_pairs": int(modes[r].sum())})
             if w > best:  # a NaN (an unevaluable state) never wins
                 best, at = w, r
         wdt = best * dt
         t_at = float(self.time[at])
         out: dict[str, Any] = {"omega_max_rad_s": best, "at_s": t_at, "omega_max_dt": wdt, "limit_omega_dt": OMEGA_DT_LIMIT,
-                               "period_error_estimate": wdt * wdt / 12.0, "warning": ""}
+                               "period_error_estimate": wdt * wdt / 12.0, "warning": "", "rows": evaluated}
         if wdt > OMEGA_DT_LIMIT and "adaptive" in self.settings:
             # the local error estimate controls each step's accuracy; a long step taken where the
             # stiff mode is not excited is what error control is for, not a loss of accuracy

@@ -103,3 +103,22 @@ def test_the_cli_prints_the_warning(tmp_path, paper_model):
     res = CliRunner().invoke(app, ["run", "--model", str(f), "--t-end", "0.1"])
     assert res.exit_code == 0, res.output
     assert "warning:" in res.output and "omega dt" in res.output
+
+
+def test_each_row_is_checked_with_its_own_contact_mode():
+    """A rigid-unilateral run that ends apart: the rows in contact are evaluated with the pair
+    closed (its constraint in force), the rows apart with it open (issue 30)."""
+    from kneedyn.simulate import SolverSettings, highest_frequency, integrate
+
+    m = kneedyn.load_preset("moeinzadeh1983-unilateral")
+    raw = integrate(m, kneedyn.RectangularPulse(180.0, 0.05), settings=SolverSettings(t_end=0.04))
+    assert raw.contact_modes()[-1].tolist() == [1]  # apart at the end
+    st = raw.stiffness_check()
+    rows = {round(r["t_s"], 6): r for r in st["rows"]}
+    assert rows[0.0]["open_pairs"] == 0 and any(r["open_pairs"] == 1 for r in st["rows"])
+    k = int(np.argmax(raw.LF[:, 0]))
+    closed = highest_frequency(raw.system._replace(ct_open=np.zeros(1, dtype=np.int64)), raw.Z[k], raw.V[k], raw.LD[k])
+    # the run's last mode, which the check used to apply to every row
+    opened = highest_frequency(raw.system._replace(ct_open=np.ones(1, dtype=np.int64)), raw.Z[k], raw.V[k], raw.LD[k])
+    assert rows[round(float(raw.time[k]), 6)]["omega_rad_s"] == closed
+    assert abs(closed - opened) > 0.05 * closed  # measured 309.9 against 352.7 rad/s
