@@ -281,3 +281,20 @@ def test_restitution_is_a_sweep_parameter(paper_model):
         base_value(paper_model, {}, "contact.restitution")
     with pytest.raises(InputError, match="restitution 0 <= e <= 1"):
         with_values(uni, {}, ("contact.restitution",), (1.5,))
+
+
+def test_an_adaptive_run_books_an_impacts_loss_on_the_row_after_it():
+    """An error-controlled run writes an event's time twice (before, after): the impact's loss
+    and the pair's mode change belong to the second row, where the kinetic energy has dropped."""
+    m = kneedyn.load_preset("moeinzadeh1983-unilateral")
+    r = kneedyn.simulate(m, force=kneedyn.RectangularPulse(60.0, 0.05), t_end=0.1, adaptive=True)
+    t = r.table
+    impact = next(e for e in r.metadata["contact_events"] if e["dissipated_J"] > 0)
+    rows = np.flatnonzero(np.isclose(t["time"].to_numpy(), impact["time_s"], rtol=0, atol=1e-12))
+    assert rows.size == 2
+    before, after = rows
+    assert t["E_contact"].iloc[before] == t["E_contact"].iloc[before - 1]
+    assert t["E_contact"].iloc[after] - t["E_contact"].iloc[before] == pytest.approx(impact["dissipated_J"])
+    drop = t["KE"].iloc[before] - t["KE"].iloc[after]
+    assert drop == pytest.approx(impact["dissipated_J"], rel=0.05)
+    assert t["in_contact"].iloc[before] == 0 and t["in_contact"].iloc[after] == 1

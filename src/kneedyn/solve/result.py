@@ -153,7 +153,7 @@ def build_table(el: Elements, S: System, time: np.ndarray, Z, V, LF, LL, LR, IT,
             e[1:] = np.cumsum(0.5 * (p_contact[1:] + p_contact[:-1]) * np.diff(time))
         if events.shape[0]:  # each impact's loss from its time on
             loss = np.concatenate(([0.0], np.cumsum(events[:, 6])))
-            e = e + loss[np.searchsorted(events[:, 0], time, side="right")]
+            e = e + loss[events_before(events[:, 0], time)]
         cols["E_contact"] = e
     if S.has_gravity:
         cols["U_grav"] = gravity_potential(S, Z)
@@ -247,7 +247,19 @@ def unilateral_contact(events: np.ndarray, pair: int, time: np.ndarray) -> np.nd
     if not ev.shape[0]:
         return np.ones(time.shape[0], dtype=np.int8)
     state = np.concatenate(([1], ev[:, 1] == IMPACT_CONTACT)).astype(np.int8)
-    return state[np.searchsorted(ev[:, 0], time, side="right")]
+    return state[events_before(ev[:, 0], time)]
+
+
+def events_before(event_times: np.ndarray, time: np.ndarray) -> np.ndarray:
+    """For each row, how many events lie before it: those at earlier times, and those at its own
+    time unless the next row has the same time (an error-controlled run writes an event's time
+    twice, the state before the event and the state after it; a fixed-step row at an event's
+    time has the state after it)."""
+    n = np.searchsorted(event_times, time, side="right")
+    before = np.zeros(time.shape[0], dtype=bool)
+    before[:-1] = time[:-1] == time[1:]  # the first of two rows at one time: before the event
+    n[before] = np.searchsorted(event_times, time[before], side="left")
+    return n
 
 
 def event_records(el: Elements, events: np.ndarray | None) -> list[dict[str, Any]]:
