@@ -310,7 +310,7 @@ class RawRun:
 
     @property
     def flexion_deg(self) -> np.ndarray:
-        return np.degrees(self.Z[:, 2]) - 180.0
+        return np.degrees(self.Z[:, self.elements.flexion_index()]) - 180.0
 
     @property
     def nforce(self) -> np.ndarray:
@@ -461,14 +461,14 @@ def integrate_elements(el: Elements, *, settings: SolverSettings = SolverSetting
     kernel = fixed_stepper(S)
     with compile_notice(kernel, "fixed, with contact events" if S.has_unilateral else "fixed"):
         code, last, fail_step, info, turn_row, nev = kernel(
-            S, W, float(dt), nsteps, 2, alpha_stop(settings), bool(settings.stop_at_turning_point),
+            S, W, float(dt), nsteps, el.flexion_index(), alpha_stop(settings), bool(settings.stop_at_turning_point),
             math.radians(settings.turning_tolerance_deg), bool(settings.unilateral),
             float(newton.rtol), atol, int(newton.max_iter), Z, V, A, LF, LL, LR, IT, LD, WE, EV,
         )
     wall = time.perf_counter() - t_wall
     status = Status(code)
     rows = last + 1
-    message = run_message(el, settings, status, last, fail_step, info, math.degrees(Z[last, 2]) - 180.0)
+    message = run_message(el, settings, status, last, fail_step, info, math.degrees(Z[last, el.flexion_index()]) - 180.0)
     return RawRun(el, S, force, moment, settings.describe(), tuple(el.bodies[0].pose), status, rows, int(turn_row), message,
                   wall, Z[:rows], V[:rows], LF[:rows], LL[:rows], LR[:rows], IT[:rows], LD[:rows], WE[:rows],
                   EV[: min(nev, EV.shape[0])].copy())
@@ -513,9 +513,12 @@ def integrate_batch(runs: Sequence[tuple[System, np.ndarray, np.ndarray]], setti
     nsteps, dt, newton = settings.steps, settings.dt, settings.newton
     m = nsteps + 1
     OUT = np.zeros((len(runs), len(HEAD) + summary_width(nf)))
+    # the first rotation among the unknowns: body 0's, the flexing body of every model a batch runs
+    # (Elements.flexion_index, which the one-by-one runs use, says the same for them)
+    i_angle = int(np.flatnonzero(S0.kind[: S0.nq] == int(Unknown.ANGLE))[0])
     kernel = batch_stepper(B)
     with compile_notice(kernel, "batch, with contact events" if S0.has_unilateral else "batch"):
-        kernel(B, Z0, ATOL, float(dt), nsteps, 2, alpha_stop(settings), bool(settings.stop_at_turning_point),
+        kernel(B, Z0, ATOL, float(dt), nsteps, i_angle, alpha_stop(settings), bool(settings.stop_at_turning_point),
                math.radians(settings.turning_tolerance_deg), bool(settings.unilateral), float(newton.rtol),
                int(newton.max_iter), (np.arange(m) * dt).reshape(m, 1), np.zeros((m, 1)),
                *row_arrays(S0, m, nf, nl), OUT)
@@ -540,7 +543,7 @@ def _integrate_adaptive(el: Elements, S: System, z0: np.ndarray, atol: np.ndarra
         with compile_notice(kernel, "adaptive, with contact events" if S.has_unilateral else "adaptive"):
             code, last, info, turn_row, nev = kernel(
                 S, W, float(settings.t_end), float(h0), float(settings.min_step), float(h_max), float(settings.tol),
-                np.array(CONTROL, dtype=np.float64), np.ones(nq), 2,
+                np.array(CONTROL, dtype=np.float64), np.ones(nq), el.flexion_index(),
                 alpha_stop(settings), bool(settings.stop_at_turning_point), math.radians(settings.turning_tolerance_deg),
                 bool(settings.unilateral), float(newton.rtol), atol, int(newton.max_iter),
                 T, Z, V, A, LF, LL, LR, IT, LD, WE, EV, ST)
@@ -557,7 +560,7 @@ def _integrate_adaptive(el: Elements, S: System, z0: np.ndarray, atol: np.ndarra
         stats[key] = int(stats[key])
     k = last + 1
     T, Z, V, A, LF, LL, LR, IT, LD, WE = T[:k], Z[:k], V[:k], A[:k], LF[:k], LL[:k], LR[:k], IT[:k], LD[:k], WE[:k]
-    message = _message_adaptive(status, float(T[-1]), math.degrees(Z[-1, 2]) - 180.0, k, stats["time_s"], info,
+    message = _message_adaptive(status, float(T[-1]), math.degrees(Z[-1, el.flexion_index()]) - 180.0, k, stats["time_s"], info,
                                 stop_flexion_deg)
     described = settings.describe()
     described["adaptive"]["steps"] = stats

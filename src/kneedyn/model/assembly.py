@@ -146,6 +146,15 @@ class Elements:
             kinds += [Unknown.FORCE, Unknown.ABSCISSA, Unknown.ABSCISSA][: c.law.unknowns]
         return np.array([int(k) for k in kinds], dtype=np.int64)
 
+    def flexion_index(self) -> int:
+        """The unknown holding the rotation of the body whose theta - 180 deg is the flexion (the
+        first body marked ``flexion``), from the unknowns' kinds."""
+        kinds = self.unknown_kinds()
+        for b, body in enumerate(self.bodies):
+            if body.flexion:
+                return 3 * b + [int(k) for k in kinds[3 * b: 3 * b + 3]].index(int(Unknown.ANGLE))
+        raise InputError("bodies", "no body is marked as the one whose rotation is the flexion.")
+
     def start_vector(self) -> np.ndarray:
         """z at the start: the bodies' poses, zero multipliers, the starting contact abscissae."""
         z = [v for b in self.bodies for v in b.pose]
