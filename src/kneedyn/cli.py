@@ -699,6 +699,11 @@ def verify_table(report: dict) -> Table:
     return tab
 
 
+from .cli_import import register as _register_import  # noqa: E402 (section-mesh, import-opensim)
+
+_register_import(app)
+
+
 def main() -> None:
     try:
         app()

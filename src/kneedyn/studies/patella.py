@@ -139,7 +139,8 @@ def quasi_static(model: KneeModel, flexion_deg: Sequence[float], quadriceps_N: f
     LD = np.tile([0.0, 0.0, quadriceps_N], (m, 1))
     LD[:, 1] = [x[n] for x, _ in rows]
     table = build_table(el, S, np.zeros(m), Z, np.zeros((m, nq)), LF, LL, LR, np.zeros(m, dtype=np.int64), LD, np.zeros(m))
-    table = table.drop(columns=["time", "KE", "W_ext", "iterations", "E_contact"], errors="ignore")
+    # one block (copy) before the inserts: a knee of many ligaments has hundreds of columns
+    table = table.drop(columns=["time", "KE", "W_ext", "iterations", "E_contact"], errors="ignore").copy()
     table.insert(0, "flexion_target", flexion_deg)
     table["M_hold"] = LD[:, 1]
     table["residual"] = [r for _, r in rows]
