@@ -573,7 +573,8 @@ def import_opensim(osim: str | Path, *, plane: str = "sagittal", compartment_z: 
     pf_law = "elastic-foundation-log" if form == "nonlinear" else "elastic-foundation"
 
     report = {
-        "osim": str(osim), "n_bodies": knee.n_bodies, "n_bundles": len(knee.bundles),
+        "osim": str(osim), "n_bodies": knee.n_bodies, "tibia_com_m": [float(com_t[0]), float(com_t[1])],
+        "patella_com_m": [float(com_p[0]), float(com_p[1])], "n_bundles": len(knee.bundles),
         "n_bundles_carried": len(tf) + len(pt), "n_tibiofemoral": len(tf), "n_patellar_tendon": len(pt),
         "dropped": [p.name for p in dropped], "n_muscles": len(knee.muscles), "quadriceps": {m.name: m.max_isometric_force for m in quads},
         "quadriceps_max_isometric_force": f_tot,

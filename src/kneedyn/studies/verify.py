@@ -60,6 +60,13 @@ def energy_accounted(t) -> np.ndarray:
     return e.to_numpy()
 
 
+def _energy_change(t) -> np.ndarray:
+    """The accounted energy's change since the first row [J]: a knee whose ligaments start
+    strained (an imported one, lenhart2015-sagittal) stores energy at t = 0 that W_ext did not put in."""
+    e = energy_accounted(t)
+    return e - e[0]
+
+
 def verify_cases(quick: bool = False, model: KneeModel | None = None) -> list[tuple[str, Load, float]]:
     """The fixed case set, (name, load, t_end [s]): both shapes, 60 and 180 N, 0.05 and 0.15 s of
     the external force (quick: two cases). A model with a patella is driven by its quadriceps
@@ -148,7 +155,7 @@ def verify_case(model: KneeModel, name: str, load: Load, dt: float | None = None
         "d_Flig_rel": (max(dlig.values()) / peak_lig) if dlig else 0.0,
         "worst_ligament": max(dlig, key=dlig.get)[2:] if dlig else "",
         "order": observed_order(model, load, dt, t_end),
-        "energy_rel": float(np.abs(t["W_ext"] - energy_accounted(t)).max() / w_ext) if w_ext > 0 else 0.0,
+        "energy_rel": float(np.abs(t["W_ext"] - _energy_change(t)).max() / w_ext) if w_ext > 0 else 0.0,
         "wall_newmark_s": w1 - w0,
         "wall_reference_s": w2 - w1,
     }

@@ -1,0 +1,158 @@
+"""import-opensim on the shipped lenhart2015 knee (src/kneedyn/data/lenhart2015) and the preset it made."""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+import xml.etree.ElementTree as ET
+from importlib import resources
+
+import numpy as np
+import pytest
+
+from kneedyn.errors import InputError
+from kneedyn.osim_import import import_opensim, read_osim
+from kneedyn.presets import load_preset, preset_path
+
+DATA = resources.files("kneedyn") / "data" / "lenhart2015"
+OSIM = DATA / "lenhart2015.osim"
+#: the command the shipped preset was written by (src/kneedyn/data/lenhart2015/NOTICE.md)
+PRESET_ARGS = dict(tibiofemoral_contact="rigid", name="lenhart2015-sagittal")
+
+
+@pytest.fixture(scope="module")
+def imported():
+    return import_opensim(OSIM, **PRESET_ARGS)
+
+
+def test_the_files_and_their_licence_ship_with_the_package():
+    for name in ("LICENSE", "NOTICE.md", "lenhart2015.osim", "Geometry/lenhart2015-R-tibia-cartilage.stl",
+                 "Geometry/lenhart2015-R-patella-cartilage.stl", "Geometry/lenhart2015-R-femur-subchondral-bone.stl"):
+        assert (DATA / name).is_file(), name
+    assert "Apache License" in (DATA / "LICENSE").read_text()
+
+
+def test_counts_read_from_the_osim(imported):
+    r = imported.report
+    assert r["n_bodies"] == 25
+    assert r["n_bundles"] == 76
+    assert r["n_tibiofemoral"] == 56 and r["n_patellar_tendon"] == 6
+    assert sorted(r["dropped"]) == sorted([f"lPFL{k}" for k in range(1, 9)] + [f"mPFL{k}" for k in range(1, 7)])
+    assert {g: d["n"] for g, d in r["groups"].items()} == {"MCL": 16, "ACL": 12, "PCL": 10, "LCL": 4, "PT": 6,
+                                                            "other (not carried)": 14, "other": 14}
+    assert r["n_muscles"] == 44
+    assert set(r["quadriceps"]) == {"recfem_r", "vasint_r", "vaslat_r", "vasmed_r"}
+    assert r["quadriceps_max_isometric_force"] == pytest.approx(848.8 + 1024.2 + 2255.4 + 1443.7)
+
+
+def test_the_default_pose_places_the_patella_and_the_tibia():
+    knee = read_osim(OSIM)
+    np.testing.assert_allclose(knee.frames["patella_r"], [0.053, 0.005, 0.004])
+    np.testing.assert_allclose(knee.frames["tibia_proximal_r"], [0.0, 0.0, 0.0])
+    np.testing.assert_allclose(knee.frames["tibia_r"], [0.006, 0.0, 0.0])
+
+
+def test_one_bundle_by_hand_from_the_xml():
+    """PT1: its 3-D length straight from the XML's two locations and the patella's default translation."""
+    root = ET.parse(OSIM).getroot()
+    lig = next(e for e in root.iter("Blankevoort1991Ligament") if e.get("name") == "PT1")
+    locs = [np.array([float(v) for v in p.findtext("location").split()]) for p in lig.iter("PathPoint")]
+    p_pat = locs[0] + np.array([0.053, 0.005, 0.004])  # pf_tx, pf_ty, pf_tz defaults
+    length = float(np.linalg.norm(p_pat - locs[1]))
+    slack = float(lig.findtext("slack_length"))
+    knee = read_osim(OSIM)
+    from kneedyn.osim_import import project_bundle
+
+    com = {"tibia": np.array([0.006, -0.17313251949432718, 0.0]), "patella": np.array([0.053, 0.005, 0.004])}
+    p = project_bundle(knee, next(b for b in knee.bundles if b.name == "PT1"), com)
+    assert p.length_3d == pytest.approx(length, rel=1e-12)
+    assert p.length_2d == pytest.approx(math.hypot(*(p_pat - locs[1])[:2]), rel=1e-12)
+    assert p.strain_ref == pytest.approx(length / slack - 1.0, rel=1e-12)
+
+
+def test_the_projection_keeps_every_bundles_reference_strain(imported):
+    """In the written model, at full extension with the tibia at its default pose, each ligament's
+    strain is the file's: L_2D / slack_2D - 1 = L_3D / slack_3D - 1."""
+    model = load_preset("lenhart2015-sagittal")
+    by_name = {p.name: p for p in imported.projected}
+    knee = read_osim(OSIM)
+    slack3 = {b.name: b.slack_length for b in knee.bundles}
+    c_x, c_y = imported.report["tibia_com_m"]  # the tibia's mass centre in femur_distal_r [m]
+    checked = 0
+    for lig in model.ligaments:
+        p = by_name[lig.name]
+        tib = np.array([c_x - lig.tibia[0], -(c_y + lig.tibia[1])])  # the tibia at its default pose, alpha = 180 deg
+        length = float(np.hypot(*(np.asarray(lig.femur) - tib)))
+        strain_2d = length / lig.slack_length - 1.0
+        strain_3d = p.length_3d / slack3[lig.name] - 1.0
+        assert strain_2d == pytest.approx(strain_3d, abs=2e-5), lig.name
+        assert p.length_2d <= p.length_3d + 1e-12  # a projection never lengthens a straight path
+        checked += 1
+    assert checked == 56
+
+
+def test_the_shipped_preset_is_what_the_importer_writes(imported):
+    assert preset_path("lenhart2015-sagittal").read_text() == imported.toml
+
+
+def test_the_profiles_are_fitted_by_the_f_test(imported):
+    prof = imported.report["profiles"]
+    assert set(prof) == {"femur_profile", "tibia_profile", "patella.trochlea", "patella.profile"}
+    for name, d in prof.items():
+        assert 2 <= d["degree"] <= 8, name
+        assert d["residual_sd_mm"] < 0.15, name  # the sections are smooth: a fit within 0.15 mm
+    assert imported.report["femur_reconstructed"] is True  # the femoral cartilage mesh is missing
+
+
+def test_the_preset_holds_the_file_s_elastic_foundation():
+    model = load_preset("lenhart2015-sagittal")
+    c = model.patella.contact
+    assert c.law.key == "elastic-foundation-log"
+    assert c.modulus == 5e6 and c.poisson == 0.45 and c.thickness == pytest.approx(0.006)
+
+
+def test_the_importer_can_write_a_compliant_tibiofemoral_contact(tmp_path):
+    from kneedyn.presets import load_model
+
+    res = import_opensim(OSIM, name="lenhart2015-ef")
+    path = tmp_path / "ef.toml"
+    path.write_text(res.toml)
+    assert load_model(path).contact.law.key == "elastic-foundation-log"
+
+
+def test_quasi_static_from_extension_to_90_degrees():
+    from kneedyn.studies.patella import quasi_static
+
+    t = quasi_static(load_preset("lenhart2015-sagittal"), [0.0, 30.0, 60.0, 90.0], 500.0)
+    assert (t["residual"] < 1e-6).all()
+    np.testing.assert_allclose(t["flexion"], [0.0, 30.0, 60.0, 90.0], atol=1e-6)
+    assert (t["N"] > 0).all() and (t["N_pf"] > 0).all()
+    ratio = t["PT_quad_ratio"].to_numpy()
+    assert ratio[0] > ratio[-1]  # the tendon carries less of the quadriceps force in flexion
+    assert np.all(np.diff(t["PT_angle"].to_numpy()) < 0)  # the tendon turns posteriorly with flexion
+
+
+@pytest.mark.parametrize("case", ["missing", "not-xml", "no-ligaments"])
+def test_bad_osim_input(tmp_path, case):
+    if case == "missing":
+        path, field = tmp_path / "none.osim", "none.osim"
+    elif case == "not-xml":
+        path, field = tmp_path / "bad.osim", "bad.osim"
+        path.write_text("this is not XML")
+    else:
+        root = ET.parse(OSIM).getroot()
+        for parent in root.iter():
+            for child in list(parent):
+                if child.tag == "Blankevoort1991Ligament":
+                    parent.remove(child)
+        path, field = tmp_path / "noligs.osim", "ForceSet"
+        ET.ElementTree(root).write(path)
+    with pytest.raises(InputError) as exc:
+        import_opensim(path)
+    assert field in exc.value.field
+    r = subprocess.run([sys.executable, "-m", "kneedyn.cli", "import-opensim", str(path), "--out", str(tmp_path / "k.toml")],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 2
+    assert field in r.stderr
+    assert not (tmp_path / "k.toml").exists()
