@@ -477,6 +477,10 @@ def quasi_static_cmd(
         tab.add_row(f"{r['flexion']:.1f}", f"{r['PT_quad_ratio']:.3f}", f"{1e3 * r['PT_moment_arm']:.1f}",
                     f"{1e3 * r['quad_moment_arm']:.1f}", f"{r['PT_angle']:.1f}", f"{r['N_pf']:.0f}", f"{r['M_hold']:.2f}")
     out.print(tab)
+    outside = table.loc[table["in_domain"] == 0, "flexion"].tolist()
+    if outside:
+        out.print(f"extrapolated: at flexion {', '.join(f'{f:g}' for f in outside)} deg a contact point lies beyond its "
+                  "profile's domain (column in_domain = 0)")
 
     def figure():
         from .plots.patella import quasi_static_figure

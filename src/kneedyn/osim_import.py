@@ -46,6 +46,11 @@ DEFAULT_DAMPING = 0.003  #: N s per unit strain
 GROUPS = (("ACL", ("ACL",)), ("PCL", ("PCL",)), ("MCL", ("MCL",)), ("LCL", ("LCL",)), ("PT", ("PT",)))
 
 
+#: each section is cut where its slope passes this [deg]: the rim of a cartilage plate, or where a
+#: surface turns away from the profile's frame (y = f(x) cannot follow a vertical tangent)
+SLOPE_LIMIT_DEG = {"femur": 75.0, "tibia": 30.0, "trochlea": 60.0, "patella": 45.0}
+
+
 def group_of(name: str) -> str:
     stem = name.rstrip("0123456789")
     for group, prefixes in GROUPS:
@@ -509,11 +514,11 @@ def import_opensim(osim: str | Path, *, plane: str = "sagittal", compartment_z: 
     # femur (tibiofemoral): the inferior edge at the compartment's plane
     fs = articular_edge(fem_tri, Plane(2, compartment_z), "inferior", points=120, where=str(fem_file))
     fu, fv = _offset(fs.u, fs.v, h_lay, -1.0)  # cartilage laid below (distal of) the bone
-    keep = _trim_by_slope(fu, fv, 75.0, around=float(fu[np.argmin(fv)]))
+    keep = _trim_by_slope(fu, fv, SLOPE_LIMIT_DEG['femur'], around=float(fu[np.argmin(fv)]))
     # anterior of the tibial cartilage's rim (plus a margin) the condyle turns into the trochlea,
     # which the patella meets, not the tibia
     ts = articular_edge(tib_tri, Plane(2, compartment_z), "superior", points=80, where=str(tib_file))
-    keep_t = _trim_by_slope(ts.u, ts.v, 30.0, around=float(np.median(ts.u)))
+    keep_t = _trim_by_slope(ts.u, ts.v, SLOPE_LIMIT_DEG['tibia'], around=float(np.median(ts.u)))
     x_front = float(ts.u[keep_t].max()) + femur_margin
     keep = keep[fu[keep] <= x_front]
     fem_x, fem_y = fu[keep], -fv[keep]
@@ -521,28 +526,28 @@ def import_opensim(osim: str | Path, *, plane: str = "sagittal", compartment_z: 
                 f"{h_lay * 1e3:g} mm of cartilage laid along its normal (the femoral cartilage mesh is missing), ")
     if not femur_reconstructed:
         fem_note = f"femoral cartilage {rel(fem_file)} cut at z = {compartment_z:g} m (inferior edge), "
-    fem = _fit("femur_profile", fem_x, fem_y, fem_note + "kneedyn x = X, y = -Y; trimmed where the slope passes 75 deg and "
+    fem = _fit("femur_profile", fem_x, fem_y, fem_note + f"kneedyn x = X, y = -Y; trimmed where the slope passes {SLOPE_LIMIT_DEG['femur']:g} deg and "
                f"{femur_margin * 1e3:g} mm anterior of the tibial cartilage's anterior edge (X = {x_front:.4g} m), where the "
                "condyle turns into the trochlea")
     # tibia: the superior edge of its cartilage
     keep = keep_t
     tx, ty = -(ts.u[keep] - com_t[0]), ts.v[keep] - com_t[1]
     tib = _fit("tibia_profile", tx, ty, f"tibial cartilage {rel(tib_file)} cut at z = {compartment_z:g} m (superior edge), "
-               "x' = -(X - C_X), y' = Y - C_Y; trimmed at the rim where the slope passes 30 deg")
+               f"x' = -(X - C_X), y' = Y - C_Y; trimmed at the rim where the slope passes {SLOPE_LIMIT_DEG['tibia']:g} deg")
     # trochlea: the anterior edge of the femur at the patella's plane, u = Y, w = X (+ cartilage)
     z_tr = float(com_p[2] + patella_z) if trochlea_z is None else float(trochlea_z)
     trs = articular_edge(fem_tri, Plane(2, z_tr), "anterior", points=100, where=str(fem_file))
     tu, tw = _offset(trs.u, trs.v, h_lay, +1.0)
-    keep = _trim_by_slope(tu, tw, 60.0, around=float(tu[np.argmax(tw)]))
+    keep = _trim_by_slope(tu, tw, SLOPE_LIMIT_DEG['trochlea'], around=float(tu[np.argmax(tw)]))
     tro = _fit("patella.trochlea", tu[keep], tw[keep],
                f"femur {rel(fem_file)} cut at z = {z_tr:g} m (anterior edge) with {h_lay * 1e3:g} mm of cartilage laid on it; "
-               "u = Y, w = X in the trochlea frame; trimmed where the slope passes 60 deg")
+               f"u = Y, w = X in the trochlea frame; trimmed where the slope passes {SLOPE_LIMIT_DEG['trochlea']:g} deg")
     # patella: the posterior edge of its cartilage, x'' = -Y, y'' = -X
     ps = articular_edge(pat_tri, Plane(2, patella_z), "posterior", points=80, where=str(pat_file))
-    keep = _trim_by_slope(ps.u, ps.v, 45.0, around=float(ps.u[np.argmin(ps.v)]))
+    keep = _trim_by_slope(ps.u, ps.v, SLOPE_LIMIT_DEG['patella'], around=float(ps.u[np.argmin(ps.v)]))
     px, py = -(ps.u[keep]), -(ps.v[keep])  # the cartilage is in the patella frame: its origin is the mass centre
     pat = _fit("patella.profile", px, py, f"patellar cartilage {rel(pat_file)} cut at z = {patella_z:g} m of its frame "
-               "(posterior edge), x'' = -Y, y'' = -X; trimmed where the slope passes 45 deg")
+               f"(posterior edge), x'' = -Y, y'' = -X; trimmed where the slope passes {SLOPE_LIMIT_DEG['patella']:g} deg")
 
     # the starting contacts: where the profiles, at the default pose, come nearest (parallel tangents)
     P = np.polynomial.Polynomial

@@ -131,6 +131,9 @@ def test_quasi_static_from_extension_to_90_degrees():
     ratio = t["PT_quad_ratio"].to_numpy()
     assert ratio[0] > ratio[-1]  # the tendon carries less of the quadriceps force in flexion
     assert np.all(np.diff(t["PT_angle"].to_numpy()) < 0)  # the tendon turns posteriorly with flexion
+    # the sections hold the contacts to 70 deg; at 90 deg the femoral and trochlear contacts lie
+    # beyond the fitted points (docs/preset-lenhart2015.md)
+    assert t["in_domain"].tolist() == [1, 1, 1, 0]
 
 
 @pytest.mark.parametrize("case", ["missing", "not-xml", "no-ligaments"])

@@ -144,11 +144,26 @@ def quasi_static(model: KneeModel, flexion_deg: Sequence[float], quadriceps_N: f
     table.insert(0, "flexion_target", flexion_deg)
     table["M_hold"] = LD[:, 1]
     table["residual"] = [r for _, r in rows]
+    table["in_domain"] = contact_in_domain(model, table).astype(np.int64)
     return table
 
 
+def contact_in_domain(model: KneeModel, table: pd.DataFrame) -> np.ndarray:
+    """Per row: every contact abscissa lies on its profile's domain (the quasi-static solver does
+    not stop at a domain's end, as the stepper does: outside it the polynomials are extrapolated)."""
+    pairs = [("xc", model.femur_profile), ("xpc", model.tibia_profile)]
+    if model.patella is not None:
+        pairs += [("uc_pf", model.patella.trochlea), ("xpc_pf", model.patella.profile)]
+    ok = np.ones(len(table), dtype=bool)
+    for col, prof in pairs:
+        if col in table:
+            lo, hi = prof.domain
+            ok &= ((table[col] >= lo) & (table[col] <= hi)).to_numpy()
+    return ok
+
+
 #: units of the quasi-static table's own columns
-QUASI_STATIC_UNITS = {"flexion_target": "deg", "M_hold": "N m", "residual": "1"}
+QUASI_STATIC_UNITS = {"flexion_target": "deg", "M_hold": "N m", "residual": "1", "in_domain": "1"}
 
 
 def kick(model: KneeModel, amplitudes: Sequence[float], durations: Sequence[float], *, t_end: float | None = None,
