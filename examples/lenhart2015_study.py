@@ -24,7 +24,7 @@ from kneedyn.studies.patella import quasi_static
 FIG = Path(__file__).resolve().parents[1] / "docs" / "figures"
 OSIM = resources.files("kneedyn") / "data" / "lenhart2015" / "lenhart2015.osim"
 ANGLES = [float(a) for a in range(0, 100, 10)]
-GROUP_COLOURS = {"ACL": SERIES[1], "PCL": SERIES[2], "MCL": SERIES[3], "LCL": SERIES[4], "other": "0.6"}
+GROUP_COLOURS = {"ACL": "tab:red", "PCL": "tab:purple", "MCL": "tab:olive", "LCL": "tab:brown", "other": "0.6"}
 
 
 def sections_figure(res):
@@ -128,7 +128,11 @@ def comparison_figure(tables: dict[str, pd.DataFrame]):
         ax.axhline(1.0, color="0.5", lw=0.8)
         lim = IN_VIVO["ratio_above_one_max_flexion_deg"]
         ax.axvspan(0.0, lim, color=SERIES[5], alpha=0.12, label=f"in vivo (PMC4662057): > 1 at flexion <= {lim:g} deg")
-        for ax in axes.flat:
+        out = tables["lenhart2015-sagittal"].query("in_domain == 0")["flexion"]
+        for k, ax in enumerate(axes.flat):
+            if len(out):
+                ax.axvspan(out.min() - 5.0, out.max() + 2.0, color="0.85", alpha=0.5, zorder=0,
+                           label="lenhart2015: contacts beyond the sections (extrapolated)" if k == 0 else None)
             ax.legend(fontsize=7)
         for ax in axes[1]:
             ax.set_xlabel("flexion [deg]")
