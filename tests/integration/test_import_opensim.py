@@ -159,3 +159,11 @@ def test_bad_osim_input(tmp_path, case):
     assert r.returncode == 2
     assert field in r.stderr
     assert not (tmp_path / "k.toml").exists()
+
+
+def test_verify_passes_on_the_imported_knee():
+    from kneedyn.studies.verify import run_verify
+
+    report = run_verify(load_preset("lenhart2015-sagittal"), quick=True)
+    assert [r["passed"] for r in report["cases"]] == [True]
+    assert report["cases"][0]["energy_rel"] < 1e-4  # the stored energy at the start is not external work
