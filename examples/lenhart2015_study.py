@@ -16,7 +16,7 @@ from numpy.polynomial import Polynomial
 
 import kneedyn
 from kneedyn.errors import KneedynError
-from kneedyn.osim_import import import_opensim
+from kneedyn.osim_import import import_opensim, read_path_lengths
 from kneedyn.plots.patella import IN_VIVO
 from kneedyn.plots.style import SERIES, save, style
 from kneedyn.studies.patella import quasi_static
@@ -142,17 +142,19 @@ def comparison_figure(tables: dict[str, pd.DataFrame]):
 
 
 def main() -> None:
-    res = import_opensim(OSIM, tibiofemoral_contact="rigid", name="lenhart2015-sagittal")
+    res = import_opensim(OSIM, tibiofemoral_contact="rigid", name="lenhart2015-sagittal",
+                         path_lengths=read_path_lengths(OSIM.parent / "path-lengths.csv"))
     save(sections_figure(res), FIG / "lenhart2015-sections", formats=("png",))
     r = res.report
     print(f"{r['n_bodies']} bodies, {r['n_bundles']} bundles ({r['n_tibiofemoral']} femur-tibia, {r['n_patellar_tendon']} PT, "
           f"{len(r['dropped'])} not carried), {r['n_muscles']} muscles; quadriceps {r['quadriceps_max_isometric_force']:.1f} N")
-    print("\n| group | bundles | 3-D length [mm] (mean, range) | projected [mm] (mean, range) | reference strain (range) |")
-    print("|---|---|---|---|---|")
+    print("\n| group | bundles | 3-D, OpenSim [mm] mean (range) | 3-D, straight [mm] mean | projected [mm] mean (range) | "
+          "reference strain (range) |")
+    print("|---|---|---|---|---|---|")
     for g, d in r["groups"].items():
-        l3, l2 = np.array(d["length_3d_mm"]), np.array(d["length_2d_mm"])
-        print(f"| {g} | {d['n']} | {l3.mean():.1f} ({l3.min():.1f}-{l3.max():.1f}) | {l2.mean():.1f} ({l2.min():.1f}-{l2.max():.1f}) | "
-              f"{min(d['strain_ref']):+.3f} to {max(d['strain_ref']):+.3f} |")
+        l3, ls, l2 = (np.array(d[k]) for k in ("length_3d_mm", "length_straight_mm", "length_2d_mm"))
+        print(f"| {g} | {d['n']} | {l3.mean():.1f} ({l3.min():.1f}-{l3.max():.1f}) | {ls.mean():.1f} | "
+              f"{l2.mean():.1f} ({l2.min():.1f}-{l2.max():.1f}) | {min(d['strain_ref']):+.3f} to {max(d['strain_ref']):+.3f} |")
     print("\n| profile | points | degree | residual sd [mm] | domain [mm] |")
     print("|---|---|---|---|---|")
     for p, d in r["profiles"].items():

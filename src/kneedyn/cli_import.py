@@ -54,6 +54,11 @@ def register(app: typer.Typer) -> None:
                                                           "rigid (the paper's; kneedyn verify needs it).")] = "elastic-foundation-log",
         name: Annotated[Optional[str], typer.Option(help="The model's name (default: the file's stem + -sagittal).")] = None,
         points_dir: Annotated[Optional[Path], typer.Option(help="Also write the fitted section points here (one CSV per profile).")] = None,
+        path_lengths: Annotated[Optional[Path], typer.Option(help="CSV name,length_m: each bundle's 3-D length at the default pose "
+                                                            "(OpenSim's, with wrapping) for its reference strain; default: "
+                                                            "the straight path through its path points.")] = None,
+        opensim_paths: Annotated[bool, typer.Option(help="Compute those lengths with OpenSim (the opensim extra).")] = False,
+        save_path_lengths: Annotated[Optional[Path], typer.Option(help="Write the path lengths used to this CSV.")] = None,
         out_file: Annotated[Path, typer.Option("--out", help="The kneedyn model file (.toml).")] = Path("knee.toml"),
     ) -> None:
         """An OpenSim knee as a sagittal kneedyn model file: bodies, ligament bundles, quadriceps,
@@ -61,24 +66,31 @@ def register(app: typer.Typer) -> None:
         import numpy as np
 
         from .atomic import write_text
-        from .osim_import import import_opensim
+        from .errors import InputError
+        from .osim_import import import_opensim, opensim_path_lengths, read_path_lengths, write_path_lengths
         from .presets import load_model
 
+        if opensim_paths and path_lengths is not None:
+            raise InputError("--path-lengths", "give --path-lengths or --opensim-paths, not both.")
+        lengths = opensim_path_lengths(osim) if opensim_paths else (read_path_lengths(path_lengths) if path_lengths else None)
         res = import_opensim(osim, plane=plane, compartment_z=compartment_z, patella_z=patella_z, geometry=geometry,
                              femoral_cartilage=femoral_cartilage, tibiofemoral_contact=tibiofemoral_contact, name=name,
-                             points_dir=points_dir)
+                             points_dir=points_dir, path_lengths=lengths)
+        if save_path_lengths is not None:
+            write_path_lengths(save_path_lengths, lengths or {p.name: p.length_3d for p in res.projected})
         write_text(out_file, res.toml)
         load_model(out_file)  # the file it wrote must load
         r = res.report
         out.print(f"{escape(str(osim))}: {r['n_bodies']} bodies, {r['n_bundles']} Blankevoort1991Ligament bundles "
                   f"({r['n_tibiofemoral']} femur-tibia, {r['n_patellar_tendon']} patellar tendon, {len(r['dropped'])} not carried), "
                   f"{r['n_muscles']} muscles ({len(r['quadriceps'])} quadriceps, {r['quadriceps_max_isometric_force']:.0f} N)")
-        tab = Table(title="ligament groups at the reference pose (straight paths)")
-        for col in ("group", "bundles", "3-D length [mm]", "projected [mm]", "reference strain"):
+        how = "OpenSim's paths, wrapping included" if r["path_lengths"] == "opensim" else "straight paths"
+        tab = Table(title=f"ligament groups at the reference pose (3-D lengths: {how}; means)")
+        for col in ("group", "bundles", "3-D length [mm]", "straight [mm]", "projected [mm]", "reference strain"):
             tab.add_column(escape(col), justify="right")
         for g, d in r["groups"].items():
-            tab.add_row(g, str(d["n"]), f"{np.mean(d['length_3d_mm']):.1f}", f"{np.mean(d['length_2d_mm']):.1f}",
-                        f"{min(d['strain_ref']):+.3f} to {max(d['strain_ref']):+.3f}")
+            tab.add_row(g, str(d["n"]), f"{np.mean(d['length_3d_mm']):.1f}", f"{np.mean(d['length_straight_mm']):.1f}",
+                        f"{np.mean(d['length_2d_mm']):.1f}", f"{min(d['strain_ref']):+.3f} to {max(d['strain_ref']):+.3f}")
         out.print(tab)
         tab = Table(title="profiles fitted to the mesh sections (F test, 95 %)")
         for col in ("profile", "points", "degree", "residual sd [mm]", "domain [mm]"):

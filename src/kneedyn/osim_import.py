@@ -296,7 +296,8 @@ class Projected:
     ends: tuple[str, str]
     a: tuple[float, float]  #: the first end, in its body's kneedyn frame
     b: tuple[float, float]
-    length_3d: float  #: the straight path through every path point at the reference pose [m]
+    length_3d: float  #: the 3-D path length at the reference pose [m] (OpenSim's, wrapped, when given; else straight)
+    length_straight: float  #: the straight path through every path point at the reference pose [m]
     length_2d: float  #: the projected distance between the kneedyn ends at the reference pose [m]
     strain_ref: float  #: length_3d / slack_length - 1
     slack_2d: float  #: length_2d / (1 + strain_ref)
@@ -304,9 +305,13 @@ class Projected:
     note: str
 
 
-def project_bundle(knee: OsimKnee, bd: Bundle, coms: dict[str, np.ndarray]) -> Projected:
+def project_bundle(knee: OsimKnee, bd: Bundle, coms: dict[str, np.ndarray], path_length: float | None = None) -> Projected:
+    """One bundle in the plane. ``path_length`` [m]: its 3-D length at the reference pose as OpenSim
+    computes it (wrapping included, :func:`opensim_path_lengths`); without it the straight path
+    through its path points."""
     pts3 = [in_femur(knee, f, p) for f, p in bd.points]
-    length_3d = float(sum(np.linalg.norm(q - p) for p, q in zip(pts3, pts3[1:])))
+    straight = float(sum(np.linalg.norm(q - p) for p, q in zip(pts3, pts3[1:])))
+    length_3d = straight if path_length is None else float(path_length)
     parts = [_part_of_frame(knee, f) for f, _ in bd.points]
     # the kneedyn ends: the path's points on either side of the knee (the last femoral / first
     # other), so that a path crossing the hip (the ITB) keeps its knee segment
@@ -324,7 +329,8 @@ def project_bundle(knee: OsimKnee, bd: Bundle, coms: dict[str, np.ndarray]) -> P
         notes.append(f"{len(pts3)} path points: the segment across the knee carried ({fixed * 1e3:.1f} mm of path fixed to one body)")
         k = bd.stiffness * slack_2d / bd.slack_length  # the force per metre of lengthening kept
     if bd.wraps:
-        notes.append(f"wraps over {', '.join(bd.wraps)} in OpenSim: not carried, strain from the straight path")
+        notes.append(f"wraps over {', '.join(bd.wraps)} in OpenSim: not carried in 2-D, "
+                     + ("the strain from OpenSim's wrapped path" if path_length is not None else "the strain from the straight path"))
 
     def local(part, p):
         if part == "femur":
@@ -333,8 +339,68 @@ def project_bundle(knee: OsimKnee, bd: Bundle, coms: dict[str, np.ndarray]) -> P
             return to_tibia2d(p, coms["tibia"])
         return to_patella2d(p, coms["patella"])
 
-    return Projected(bd.name, bd.group, ends, local(ends[0], pa), local(ends[1], pb), length_3d, length_2d, strain,
+    return Projected(bd.name, bd.group, ends, local(ends[0], pa), local(ends[1], pb), length_3d, straight, length_2d, strain,
                      slack_2d, k, "; ".join(notes))
+
+
+def read_path_lengths(path: str | Path) -> dict[str, float]:
+    """``name,length_m`` rows (a header line allowed): each bundle's 3-D path length [m]."""
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(str(path), "the path-length file does not exist.")
+    out = {}
+    for lineno, line in enumerate(path.read_text().splitlines(), start=1):
+        text = line.strip()
+        if not text or text.startswith("#"):
+            continue
+        parts = [t.strip() for t in text.split(",")]
+        try:
+            value = float(parts[1]) if len(parts) == 2 else math.nan
+        except ValueError:
+            if not out:
+                continue  # the header
+            raise InputError(f"{path}:{lineno}", "every row after the header must be name,length_m.") from None
+        if not (math.isfinite(value) and value > 0.0):
+            raise InputError(f"{path}:{lineno}", "every row must be name,length_m with a positive length in metres.")
+        out[parts[0]] = value
+    if not out:
+        raise InputError(str(path), "the file holds no name,length_m rows.")
+    return out
+
+
+def write_path_lengths(path: str | Path, lengths: dict[str, float]) -> Path:
+    """``name,length_m`` rows, atomically (:func:`read_path_lengths` reads them)."""
+    from .atomic import write_text
+
+    return write_text(path, "name,length_m\n" + "".join(f"{k},{v:.12g}\n" for k, v in lengths.items()))
+
+
+def opensim_path_lengths(osim: str | Path) -> dict[str, float]:
+    """Every Blankevoort1991Ligament's length [m] at the default pose, computed by OpenSim (the
+    ``opensim`` extra) with its wrapping. The JAM plugin components (``Smith2018*``, the contact
+    mesh set) and the mesh geometry are removed first, so that a plain OpenSim loads the rest."""
+    import tempfile
+
+    from .extras import require
+
+    osim_mod = require("opensim")
+    root = ET.parse(osim).getroot()
+    for parent in root.iter():
+        for child in list(parent):
+            if child.tag.startswith("Smith2018") or child.tag in ("ContactGeometrySet", "Mesh"):
+                parent.remove(child)
+    with tempfile.TemporaryDirectory() as tmp:
+        stripped = Path(tmp) / "stripped.osim"
+        ET.ElementTree(root).write(stripped)
+        model = osim_mod.Model(str(stripped))
+        state = model.initSystem()
+        out = {}
+        forces = model.getForceSet()
+        for i in range(forces.getSize()):
+            f = forces.get(i)
+            if f.getConcreteClassName() == "Blankevoort1991Ligament":
+                out[f.getName()] = float(osim_mod.Blankevoort1991Ligament.safeDownCast(f).getLength(state))
+    return out
 
 
 def _part_of_frame(knee: OsimKnee, frame: str) -> str:
@@ -419,6 +485,7 @@ def import_opensim(osim: str | Path, *, plane: str = "sagittal", compartment_z: 
                    trochlea_z: float | None = None, geometry: str | Path | None = None, femoral_cartilage: float | None = None,
                    tibiofemoral_contact: str = "elastic-foundation-log", name: str | None = None,
                    points_dir: str | Path | None = None, femur_margin: float = 0.004,
+                   path_lengths: dict[str, float] | None = None,
                    bodies: Bodies = Bodies()) -> ImportResult:
     """The kneedyn model file (TOML text) of an OpenSim knee, and a report of what was carried.
 
@@ -430,6 +497,9 @@ def import_opensim(osim: str | Path, *, plane: str = "sagittal", compartment_z: 
     on the femoral subchondral bone where the femoral cartilage mesh is missing (default: the
     file's nominal cartilage thickness). ``tibiofemoral_contact``: ``elastic-foundation-log`` (the
     file's nonlinear elastic foundation), ``elastic-foundation`` (linear) or ``rigid``.
+    ``path_lengths``: each bundle's 3-D length [m] at the reference pose as OpenSim computes it
+    (wrapping included; :func:`opensim_path_lengths`, :func:`read_path_lengths`); without them the
+    reference strains come from the straight paths through the path points.
     ``femur_margin`` [m]: how far anterior of the tibial cartilage's anterior edge the femoral
     condylar profile reaches.
     """
@@ -458,7 +528,12 @@ def import_opensim(osim: str | Path, *, plane: str = "sagittal", compartment_z: 
     coms = {"tibia": com_t, "patella": com_p}
 
     # ligaments
-    proj = [project_bundle(knee, b, coms) for b in knee.bundles]
+    if path_lengths is not None:
+        missing = [b.name for b in knee.bundles if b.name not in path_lengths]
+        if missing:
+            raise InputError("--path-lengths", f"no path length for {', '.join(missing[:5])}"
+                             f"{' ...' if len(missing) > 5 else ''}; give one row per Blankevoort1991Ligament.")
+    proj = [project_bundle(knee, b, coms, None if path_lengths is None else path_lengths[b.name]) for b in knee.bundles]
     tf = [p for p in proj if set(p.ends) == {"femur", "tibia"}]
     pt = [p for p in proj if set(p.ends) == {"patella", "tibia"}]
     dropped = [p for p in proj if p not in tf and p not in pt]
@@ -578,7 +653,7 @@ def import_opensim(osim: str | Path, *, plane: str = "sagittal", compartment_z: 
     pf_law = "elastic-foundation-log" if form == "nonlinear" else "elastic-foundation"
 
     report = {
-        "osim": str(osim), "n_bodies": knee.n_bodies, "tibia_com_m": [float(com_t[0]), float(com_t[1])],
+        "osim": str(osim), "path_lengths": "opensim" if path_lengths is not None else "straight", "n_bodies": knee.n_bodies, "tibia_com_m": [float(com_t[0]), float(com_t[1])],
         "patella_com_m": [float(com_p[0]), float(com_p[1])], "n_bundles": len(knee.bundles),
         "n_bundles_carried": len(tf) + len(pt), "n_tibiofemoral": len(tf), "n_patellar_tendon": len(pt),
         "dropped": [p.name for p in dropped], "n_muscles": len(knee.muscles), "quadriceps": {m.name: m.max_isometric_force for m in quads},
@@ -592,9 +667,11 @@ def import_opensim(osim: str | Path, *, plane: str = "sagittal", compartment_z: 
     }
     for p in proj:
         g = report["groups"].setdefault(p.group if p in tf or p in pt else f"{p.group} (not carried)",
-                                        {"n": 0, "length_3d_mm": [], "length_2d_mm": [], "strain_ref": []})
+                                        {"n": 0, "length_3d_mm": [], "length_straight_mm": [], "length_2d_mm": [],
+                                         "strain_ref": []})
         g["n"] += 1
         g["length_3d_mm"].append(p.length_3d * 1e3)
+        g["length_straight_mm"].append(p.length_straight * 1e3)
         g["length_2d_mm"].append(p.length_2d * 1e3)
         g["strain_ref"].append(p.strain_ref)
     for pr in (fem, tib, tro, pat):
@@ -618,6 +695,8 @@ def _toml(name, src, knee, bodies, m_t, com_t, izz_t, m_p, com_p, izz_p, fem, ti
           q_femur3, report, tf_law, pf_law, E, nu, h_pair, h_nom, widths) -> str:
     T, R, A = "transcribed", "reconstructed", "assumed"
     st = report["start"]
+    plen_note = ", OpenSim's path length at the default pose, wrapping included" if report["path_lengths"] == "opensim" else \
+        ", straight through the path points"
     L = []
     L.append(f"# {name}: written by `kneedyn import-opensim {src} --plane sagittal` (kneedyn.osim_import).")
     L.append("# Frames: kneedyn femur (x, y) = (X, -Y) of femur_distal_r; tibia (x', y') = (-(X - C_X), Y - C_Y) about the")
@@ -666,7 +745,7 @@ def _toml(name, src, knee, bodies, m_t, com_t, izz_t, m_p, com_p, izz_p, fem, ti
         L.append("femur = " + _q(list(fem_end), "m", R, f"{src}: the path point on the femur, projected (z dropped)"))
         L.append("slack_length = " + _q(p.slack_2d, "m", R,
                                         f"keeps the reference strain {p.strain_ref:.4f} of {src} (slack {bd.slack_length:.6g} m, 3-D path "
-                                        f"{p.length_3d:.6g} m): projected length {p.length_2d:.6g} m / (1 + strain)"
+                                        f"{p.length_3d:.6g} m{plen_note}): projected length {p.length_2d:.6g} m / (1 + strain)"
                                         + (f"; {p.note}" if p.note and p.stiffness_2d == bd.stiffness else "")))
         L.append("transition_strain = " + _q(bd.transition_strain, "1", T if "transition_strain" not in bd.defaults else A,
                                              f"{src}" if "transition_strain" not in bd.defaults else

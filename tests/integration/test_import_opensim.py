@@ -12,13 +12,14 @@ import numpy as np
 import pytest
 
 from kneedyn.errors import InputError
-from kneedyn.osim_import import import_opensim, read_osim
+from kneedyn.osim_import import import_opensim, read_osim, read_path_lengths
 from kneedyn.presets import load_preset, preset_path
 
 DATA = resources.files("kneedyn") / "data" / "lenhart2015"
 OSIM = DATA / "lenhart2015.osim"
 #: the command the shipped preset was written by (src/kneedyn/data/lenhart2015/NOTICE.md)
-PRESET_ARGS = dict(tibiofemoral_contact="rigid", name="lenhart2015-sagittal")
+PRESET_ARGS = dict(tibiofemoral_contact="rigid", name="lenhart2015-sagittal",
+                   path_lengths=read_path_lengths(DATA / "path-lengths.csv"))
 
 
 @pytest.fixture(scope="module")
@@ -66,7 +67,7 @@ def test_one_bundle_by_hand_from_the_xml():
 
     com = {"tibia": np.array([0.006, -0.17313251949432718, 0.0]), "patella": np.array([0.053, 0.005, 0.004])}
     p = project_bundle(knee, next(b for b in knee.bundles if b.name == "PT1"), com)
-    assert p.length_3d == pytest.approx(length, rel=1e-12)
+    assert p.length_3d == p.length_straight == pytest.approx(length, rel=1e-12)
     assert p.length_2d == pytest.approx(math.hypot(*(p_pat - locs[1])[:2]), rel=1e-12)
     assert p.strain_ref == pytest.approx(length / slack - 1.0, rel=1e-12)
 
@@ -167,3 +168,21 @@ def test_verify_passes_on_the_imported_knee():
     report = run_verify(load_preset("lenhart2015-sagittal"), quick=True)
     assert [r["passed"] for r in report["cases"]] == [True]
     assert report["cases"][0]["energy_rel"] < 1e-4  # the stored energy at the start is not external work
+
+
+def test_opensim_computes_the_shipped_path_lengths_and_agrees_with_the_straight_ones_where_nothing_wraps():
+    """OpenSim 4.6 (the plugin components stripped) against the XML reading: the same frames."""
+    pytest.importorskip("opensim")
+    from kneedyn.osim_import import opensim_path_lengths, project_bundle
+
+    lengths = opensim_path_lengths(OSIM)
+    shipped = read_path_lengths(DATA / "path-lengths.csv")
+    assert set(lengths) == set(shipped)
+    for name, value in lengths.items():
+        assert value == pytest.approx(shipped[name], rel=1e-9), name
+    knee = read_osim(OSIM)
+    com = {"tibia": np.zeros(3), "patella": np.zeros(3)}
+    unwrapped = [b for b in knee.bundles if not b.wraps]
+    assert len(unwrapped) >= 26  # the cruciates and the LCL at least
+    for b in unwrapped:
+        assert project_bundle(knee, b, com).length_straight == pytest.approx(lengths[b.name], abs=1e-9), b.name
