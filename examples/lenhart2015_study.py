@@ -19,7 +19,7 @@ from kneedyn.errors import KneedynError
 from kneedyn.osim_import import import_opensim, read_path_lengths
 from kneedyn.plots.patella import IN_VIVO
 from kneedyn.plots.style import SERIES, save, style
-from kneedyn.studies.patella import quasi_static
+from kneedyn.studies.patella import drawer, quasi_static
 
 FIG = Path(__file__).resolve().parents[1] / "docs" / "figures"
 OSIM = resources.files("kneedyn") / "data" / "lenhart2015" / "lenhart2015.osim"
@@ -159,6 +159,15 @@ def main() -> None:
     print("|---|---|---|---|---|")
     for p, d in r["profiles"].items():
         print(f"| {p} | {d['n_points']} | {d['degree']} | {d['residual_sd_mm']:.3f} | {d['domain_mm'][0]:.1f} to {d['domain_mm'][1]:.1f} |")
+    print("\nanterior drawer, lenhart2015-sagittal, quadriceps tone 200 N")
+    print("| flexion [deg] | anterior force [N] | anterior translation [mm] | ACL before [N] | ACL with the push [N] | PCL with the push [N] |")
+    print("|---|---|---|---|---|---|")
+    knee = kneedyn.load_preset("lenhart2015-sagittal")
+    for force in (89.0, 134.0):
+        d = drawer(knee, [20.0, 30.0], force, quadriceps_N=200.0)
+        for _, row in d.iterrows():
+            print(f"| {row['flexion']:.0f} | {force:g} | {1e3 * row['anterior_translation']:.2f} | {row['F_ACL_base']:.0f} | "
+                  f"{row['F_ACL']:.0f} | {row['F_PCL']:.0f} |")
     tables = {name: quasi_static_table(name) for name in ("lenhart2015-sagittal", "knee-with-patella")}
     save(comparison_figure(tables), FIG / "lenhart2015-quasi-static", formats=("png",))
     for name, t in tables.items():

@@ -186,3 +186,13 @@ def test_opensim_computes_the_shipped_path_lengths_and_agrees_with_the_straight_
     assert len(unwrapped) >= 26  # the cruciates and the LCL at least
     for b in unwrapped:
         assert project_bundle(knee, b, com).length_straight == pytest.approx(lengths[b.name], abs=1e-9), b.name
+
+
+def test_an_anterior_drawer_translates_the_tibia_forward_and_loads_the_acl():
+    from kneedyn.studies.patella import drawer
+
+    d = drawer(load_preset("lenhart2015-sagittal"), [20.0, 30.0], 134.0, quadriceps_N=200.0)
+    assert (d["in_domain"] == 1).all()
+    assert ((d["anterior_translation"] > 0.5e-3) & (d["anterior_translation"] < 10e-3)).all()
+    assert ((d["F_ACL"] - d["F_ACL_base"]) > 0.5 * 134.0).all()  # the ACL takes the push
+    assert (d["F_PCL"] <= d["F_PCL_base"] + 1e-9).all()  # and the PCL does not

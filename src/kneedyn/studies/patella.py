@@ -35,7 +35,7 @@ def _held(value: float) -> TabulatedLoad:
 
 
 def quasi_static(model: KneeModel, flexion_deg: Sequence[float], quadriceps_N: float = 500.0, *,
-                 tol: float = 1e-9) -> pd.DataFrame:
+                 tol: float = 1e-9, tibial_force_N: float = 0.0) -> pd.DataFrame:
     """Equilibria of ``model`` at each flexion [deg] under a quadriceps force [N].
 
     Unknowns: every coordinate and contact unknown of the assembly and the moment M_hold [N m]
@@ -44,7 +44,9 @@ def quasi_static(model: KneeModel, flexion_deg: Sequence[float], quadriceps_N: f
     the order given, each from the previous solution (the first from the starting pose, the
     quadriceps force raised in ten steps). Returns one row per angle: the result columns of a run
     (``PT_angle``, ``PT_moment_arm``, ``PT_quad_ratio``, ``quad_moment_arm``, forces, poses) plus
-    ``M_hold`` [N m] and ``residual`` (the largest equation residual).
+    ``M_hold`` [N m] and ``residual`` (the largest equation residual). ``tibial_force_N`` [N]: a
+    steady force on the tibia perpendicular to its axis through its centre of mass, positive
+    anterior (the paper's F_e), as in a drawer test (:func:`drawer`).
     """
     _require_patella(model)
     if not (math.isfinite(quadriceps_N) and quadriceps_N > 0.0):
@@ -62,6 +64,7 @@ def quasi_static(model: KneeModel, flexion_deg: Sequence[float], quadriceps_N: f
 
     def residual(z: np.ndarray, moment: float, quad: float, target: float):
         mags[:] = 0.0
+        mags[0] = tibial_force_N
         mags[1] = moment
         mags[2] = quad
         assemble(S, z, zero, zero, mags, R, K, C, Q, cs, f, L, Ld)
@@ -136,7 +139,7 @@ def quasi_static(model: KneeModel, flexion_deg: Sequence[float], quadriceps_N: f
     for k in range(m):
         element_state(S, Z[k, :nq].copy(), np.zeros(nq), cs, f, L, Ld)
         LF[k], LL[k] = f, L
-    LD = np.tile([0.0, 0.0, quadriceps_N], (m, 1))
+    LD = np.tile([tibial_force_N, 0.0, quadriceps_N], (m, 1))
     LD[:, 1] = [x[n] for x, _ in rows]
     table = build_table(el, S, np.zeros(m), Z, np.zeros((m, nq)), LF, LL, LR, np.zeros(m, dtype=np.int64), LD, np.zeros(m))
     # one block (copy) before the inserts: a knee of many ligaments has hundreds of columns
@@ -160,6 +163,34 @@ def contact_in_domain(model: KneeModel, table: pd.DataFrame) -> np.ndarray:
             lo, hi = prof.domain
             ok &= ((table[col] >= lo) & (table[col] <= hi)).to_numpy()
     return ok
+
+
+def drawer(model: KneeModel, flexion_deg: Sequence[float], force_N: float = 134.0, quadriceps_N: float = 10.0) -> pd.DataFrame:
+    """An anterior drawer at each flexion [deg]: the equilibria without and with an anterior force
+    ``force_N`` [N] on the tibia (perpendicular to its axis), a small quadriceps tone
+    ``quadriceps_N`` [N] keeping the patella seated, the flexion held by M_hold. With the flexion
+    held, the two-profile knee keeps one degree of freedom, the sliding of the tibia along the
+    femur, which the ligaments resist. Returns per flexion the tibia's anterior translation [m]
+    (its centre of mass, along -x') and, per ligament group (a ligament's ``bundle``, else its
+    name), the force before and with the push [N]."""
+    base = quasi_static(model, flexion_deg, quadriceps_N)
+    push = quasi_static(model, flexion_deg, quadriceps_N, tibial_force_N=force_N)
+    a = np.radians(base["alpha"].to_numpy())
+    d = push[["x0", "y0"]].to_numpy() - base[["x0", "y0"]].to_numpy()
+    out = {"flexion": base["flexion"].to_numpy(), "force": np.full(len(base), float(force_N)),
+           "anterior_translation": -(d[:, 0] * np.cos(a) + d[:, 1] * np.sin(a)),
+           "in_domain": (base["in_domain"].to_numpy() & push["in_domain"].to_numpy())}
+    groups: dict[str, list[str]] = {}
+    for lig in model.ligaments:
+        groups.setdefault(lig.bundle or lig.name, []).append(f"F_{lig.name}")
+    for g, cols in groups.items():
+        out[f"F_{g}_base"] = base[cols].sum(axis=1).to_numpy()
+        out[f"F_{g}"] = push[cols].sum(axis=1).to_numpy()
+    return pd.DataFrame(out)
+
+
+#: units of the drawer table's fixed columns (the group forces are in N)
+DRAWER_UNITS = {"flexion": "deg", "force": "N", "anterior_translation": "m", "in_domain": "1"}
 
 
 #: units of the quasi-static table's own columns
