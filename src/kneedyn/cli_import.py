@@ -26,13 +26,15 @@ def register(app: typer.Typer) -> None:
         side: Annotated[str, typer.Option(help="The articular edge: superior, inferior, anterior or posterior.")] = "superior",
         points: Annotated[int, typer.Option(help="Number of evenly spaced points along the edge.")] = 60,
         trim: Annotated[float, typer.Option(help="Leave this much [m] off each end of the section.")] = 0.0,
+        max_slope: Annotated[Optional[float], typer.Option(help="Keep the run of the edge around its extreme whose slope stays "
+                                                          "within this [deg] (drops a cartilage plate's rim).")] = None,
         unit: Annotated[str, typer.Option(help="The mesh's length unit: m, cm or mm (the points are written in m).")] = "m",
         out_file: Annotated[Path, typer.Option("--out", help="CSV of the edge's points (x_m, y_m), for kneedyn fit-profile.")] = Path("points.csv"),
     ) -> None:
         """The articular edge of a mesh's plane section, as points for kneedyn fit-profile."""
         from .mesh import section_mesh
 
-        sec = section_mesh(mesh, plane, side, points=points, trim=trim, unit=unit)
+        sec = section_mesh(mesh, plane, side, points=points, trim=trim, unit=unit, max_slope_deg=max_slope)
         sec.write_csv(out_file)
         out.print(f"{sec.u.size} points of the {sec.side} edge of {escape(str(mesh))} cut by {sec.plane} "
                   f"({sec.n_segments} segments): {sec.columns[0]} {sec.u.min() * 1e3:.2f} to {sec.u.max() * 1e3:.2f} mm, "

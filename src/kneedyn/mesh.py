@@ -155,12 +155,14 @@ class Section:
 
 
 def articular_edge(tri: np.ndarray, plane: Plane, side: str = "superior", points: int = 60,
-                   trim: float = 0.0, where: str = "mesh") -> Section:
+                   trim: float = 0.0, where: str = "mesh", max_slope_deg: float | None = None) -> Section:
     """The ``side`` envelope of the mesh's section by ``plane``, sampled at ``points`` even
     abscissae strictly inside the section's extent (``trim`` [m] further in at each end).
 
     For ``superior`` the abscissa is the plane's x (or the first in-plane axis) and the edge the
-    largest y at each abscissa; ``anterior`` takes the largest x at each y."""
+    largest y at each abscissa; ``anterior`` takes the largest x at each y. ``max_slope_deg``: keep
+    only the contiguous run of points around the edge's flattest point where its slope stays within it
+    (a cartilage plate's rim, where the surface turns away, is dropped)."""
     if side not in SIDES:
         raise InputError("side", f"the side must be one of {', '.join(SIDES)}, got {side!r}.")
     if points < 4:
@@ -199,11 +201,34 @@ def articular_edge(tri: np.ndarray, plane: Plane, side: str = "superior", points
         raise InputError("plane", f"the plane {plane} cuts the {where} in too small a section for a profile "
                          f"({int(keep.sum())} points).")
     cols = ("xyz"[(a, b)[iu]], "xyz"[(a, b)[iv]])
-    return Section(grid[keep], edge[keep], plane, side, cols, int(segs.shape[0]))
+    u, v = grid[keep], edge[keep]
+    if max_slope_deg is not None:
+        if not (0.0 < max_slope_deg < 90.0):
+            raise InputError("max_slope", f"the largest slope must lie between 0 and 90 deg, got {max_slope_deg}.")
+        flattest = float(u[np.argmin(np.abs(np.gradient(v, u)))])
+        run = trim_by_slope(u, v, max_slope_deg, around=flattest)
+        if run.size < 4:
+            raise InputError("max_slope", f"fewer than 4 points of the edge stay within {max_slope_deg:g} deg of slope.")
+        u, v = u[run], v[run]
+    return Section(u, v, plane, side, cols, int(segs.shape[0]))
+
+
+def trim_by_slope(u: np.ndarray, v: np.ndarray, max_deg: float, around: float) -> np.ndarray:
+    """The indices of the contiguous run of samples around the abscissa ``around`` whose slope
+    |dv/du| stays within ``max_deg`` [deg]."""
+    slope = np.degrees(np.arctan(np.abs(np.gradient(v, u))))
+    k0 = int(np.argmin(np.abs(u - around)))
+    lo = k0
+    while lo > 0 and slope[lo - 1] <= max_deg:
+        lo -= 1
+    hi = k0
+    while hi < u.size - 1 and slope[hi + 1] <= max_deg:
+        hi += 1
+    return np.arange(lo, hi + 1)
 
 
 def section_mesh(path: str | Path, plane: str | Plane, side: str = "superior", points: int = 60, trim: float = 0.0,
-                 unit: str = "m") -> Section:
+                 unit: str = "m", max_slope_deg: float | None = None) -> Section:
     """Read an STL and return the articular edge of its section (see :func:`articular_edge`)."""
     pl = plane if isinstance(plane, Plane) else Plane.parse(plane)
-    return articular_edge(read_stl(path, unit), pl, side, points=points, trim=trim, where=str(path))
+    return articular_edge(read_stl(path, unit), pl, side, points=points, trim=trim, where=str(path), max_slope_deg=max_slope_deg)

@@ -453,19 +453,6 @@ def _fit(name: str, x: np.ndarray, y: np.ndarray, source: str, max_degree: int =
                       source)
 
 
-def _trim_by_slope(u: np.ndarray, v: np.ndarray, max_deg: float, around: float) -> np.ndarray:
-    """The contiguous run of samples around the abscissa ``around`` whose slope stays within max_deg."""
-    slope = np.degrees(np.arctan(np.abs(np.gradient(v, u))))
-    k0 = int(np.argmin(np.abs(u - around)))
-    lo = k0
-    while lo > 0 and slope[lo - 1] <= max_deg:
-        lo -= 1
-    hi = k0
-    while hi < u.size - 1 and slope[hi + 1] <= max_deg:
-        hi += 1
-    return np.arange(lo, hi + 1)
-
-
 def _offset(u: np.ndarray, v: np.ndarray, h: float, sign: float) -> tuple[np.ndarray, np.ndarray]:
     """The curve v(u) moved by h along its normal, toward +v (sign +1) or -v (sign -1)."""
     d = np.gradient(v, u)
@@ -503,7 +490,7 @@ def import_opensim(osim: str | Path, *, plane: str = "sagittal", compartment_z: 
     ``femur_margin`` [m]: how far anterior of the tibial cartilage's anterior edge the femoral
     condylar profile reaches.
     """
-    from .mesh import Plane, articular_edge, read_stl
+    from .mesh import Plane, articular_edge, read_stl, trim_by_slope
 
     if plane != "sagittal":
         raise InputError("--plane", f"only the sagittal plane is supported, got {plane!r}.")
@@ -589,11 +576,11 @@ def import_opensim(osim: str | Path, *, plane: str = "sagittal", compartment_z: 
     # femur (tibiofemoral): the inferior edge at the compartment's plane
     fs = articular_edge(fem_tri, Plane(2, compartment_z), "inferior", points=120, where=str(fem_file))
     fu, fv = _offset(fs.u, fs.v, h_lay, -1.0)  # cartilage laid below (distal of) the bone
-    keep = _trim_by_slope(fu, fv, SLOPE_LIMIT_DEG['femur'], around=float(fu[np.argmin(fv)]))
+    keep = trim_by_slope(fu, fv, SLOPE_LIMIT_DEG['femur'], around=float(fu[np.argmin(fv)]))
     # anterior of the tibial cartilage's rim (plus a margin) the condyle turns into the trochlea,
     # which the patella meets, not the tibia
     ts = articular_edge(tib_tri, Plane(2, compartment_z), "superior", points=80, where=str(tib_file))
-    keep_t = _trim_by_slope(ts.u, ts.v, SLOPE_LIMIT_DEG['tibia'], around=float(np.median(ts.u)))
+    keep_t = trim_by_slope(ts.u, ts.v, SLOPE_LIMIT_DEG['tibia'], around=float(np.median(ts.u)))
     x_front = float(ts.u[keep_t].max()) + femur_margin
     keep = keep[fu[keep] <= x_front]
     fem_x, fem_y = fu[keep], -fv[keep]
@@ -613,13 +600,13 @@ def import_opensim(osim: str | Path, *, plane: str = "sagittal", compartment_z: 
     z_tr = float(com_p[2] + patella_z) if trochlea_z is None else float(trochlea_z)
     trs = articular_edge(fem_tri, Plane(2, z_tr), "anterior", points=100, where=str(fem_file))
     tu, tw = _offset(trs.u, trs.v, h_lay, +1.0)
-    keep = _trim_by_slope(tu, tw, SLOPE_LIMIT_DEG['trochlea'], around=float(tu[np.argmax(tw)]))
+    keep = trim_by_slope(tu, tw, SLOPE_LIMIT_DEG['trochlea'], around=float(tu[np.argmax(tw)]))
     tro = _fit("patella.trochlea", tu[keep], tw[keep],
                f"femur {rel(fem_file)} cut at z = {z_tr:g} m (anterior edge) with {h_lay * 1e3:g} mm of cartilage laid on it; "
                f"u = Y, w = X in the trochlea frame; trimmed where the slope passes {SLOPE_LIMIT_DEG['trochlea']:g} deg")
     # patella: the posterior edge of its cartilage, x'' = -Y, y'' = -X
     ps = articular_edge(pat_tri, Plane(2, patella_z), "posterior", points=80, where=str(pat_file))
-    keep = _trim_by_slope(ps.u, ps.v, SLOPE_LIMIT_DEG['patella'], around=float(ps.u[np.argmin(ps.v)]))
+    keep = trim_by_slope(ps.u, ps.v, SLOPE_LIMIT_DEG['patella'], around=float(ps.u[np.argmin(ps.v)]))
     px, py = -(ps.u[keep]), -(ps.v[keep])  # the cartilage is in the patella frame: its origin is the mass centre
     pat = _fit("patella.profile", px, py, f"patellar cartilage {rel(pat_file)} cut at z = {patella_z:g} m of its frame "
                f"(posterior edge), x'' = -Y, y'' = -X; trimmed where the slope passes {SLOPE_LIMIT_DEG['patella']:g} deg")

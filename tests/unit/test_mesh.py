@@ -103,6 +103,14 @@ def test_units_and_other_axis_planes(tmp_path, sphere):
     assert abs(sec.v.max() - R) < 1e-4
 
 
+def test_max_slope_keeps_the_cap_of_the_circle(sphere):
+    sec = articular_edge(sphere, Plane(2, 0.0), "superior", points=200, max_slope_deg=45.0)
+    half = R * math.sin(math.radians(45.0))  # the circle's slope reaches 45 deg at |x| = R sin 45
+    assert abs(sec.u.max() - half) < 0.01 * R and abs(sec.u.min() + half) < 0.01 * R
+    with pytest.raises(InputError, match="max_slope"):
+        articular_edge(sphere, Plane(2, 0.0), "superior", max_slope_deg=95.0)
+
+
 def test_the_csv_reads_back_for_fit_profile(tmp_path, sphere):
     from kneedyn.fit import fit_profile, fit_profile_csv
 
