@@ -196,3 +196,23 @@ def test_an_anterior_drawer_translates_the_tibia_forward_and_loads_the_acl():
     assert ((d["anterior_translation"] > 0.5e-3) & (d["anterior_translation"] < 10e-3)).all()
     assert ((d["F_ACL"] - d["F_ACL_base"]) > 0.5 * 134.0).all()  # the ACL takes the push
     assert (d["F_PCL"] <= d["F_PCL_base"] + 1e-9).all()  # and the PCL does not
+
+
+def test_the_reduced_femur_mesh_cuts_like_the_published_one():
+    """The shipped femoral subchondral bone keeps only the facets near the two planes the importer
+    cuts; its sections there are those of the full mesh (when the published copy is at hand)."""
+    from pathlib import Path
+
+    from kneedyn.mesh import Plane, articular_edge, read_stl
+
+    full = Path(__file__).resolve().parents[3] / "shared" / "opensim-jam" / "lenhart2015" / "Geometry" / \
+        "lenhart2015-R-femur-subchondral-bone.stl"
+    if not full.is_file():
+        pytest.skip("the published mesh is not beside the project")
+    small, big = read_stl(DATA / "Geometry" / full.name), read_stl(full)
+    assert small.shape[0] < 0.25 * big.shape[0]
+    for z, side in ((-0.020, "inferior"), (0.004, "anterior")):
+        a = articular_edge(small, Plane(2, z), side, points=80)
+        b = articular_edge(big, Plane(2, z), side, points=80)
+        np.testing.assert_allclose(a.u, b.u, atol=1e-12)
+        np.testing.assert_allclose(a.v, b.v, atol=1e-12)
