@@ -19,7 +19,7 @@ import numpy as np
 import pandas as pd
 
 from ..errors import InputError, KneedynError
-from ..model.assembly import assemble, build_system, element_state
+from ..model.assembly import Unknown, assemble, build_system, element_state
 from ..model.knee import KneeModel
 from ..model.loads import RectangularPulse, TabulatedLoad, ZeroLoad, paper_force, paper_moment
 from ..solve.result import build_table
@@ -54,19 +54,23 @@ def quasi_static(model: KneeModel, flexion_deg: Sequence[float], quadriceps_N: f
     flexion_deg = [float(f) for f in flexion_deg]
     if not flexion_deg or not all(math.isfinite(f) for f in flexion_deg):
         raise InputError("flexion", "give at least one finite flexion angle in degrees.")
-    el = model.elements((paper_force(ZeroLoad()), paper_moment(_held(0.0)), model.quadriceps(_held(quadriceps_N))))
+    drive = (paper_force(ZeroLoad()), paper_moment(_held(0.0)), model.quadriceps(_held(quadriceps_N)))
+    el = model.elements(drive)
     S = build_system(el)
     n, nq, nf = S.kind.shape[0], S.nq, len(el.forces)
     R, K, C, Q = np.zeros(n), np.zeros((n, n)), np.zeros((n, nq)), np.zeros(nq)
     cs, f, L, Ld = np.zeros((nq // 3, 2)), np.zeros(nf), np.zeros(nf), np.zeros(nf)
     zero = np.zeros(nq)
     mags = np.zeros(len(el.loads))
+    # each driving load's place in the tables, looked up by the load (not a literal position)
+    i_force, i_moment, i_quad = (el.loads.index(ld) for ld in drive)
+    i_angle = el.flexion_index()
 
     def residual(z: np.ndarray, moment: float, quad: float, target: float):
         mags[:] = 0.0
-        mags[0] = tibial_force_N
-        mags[1] = moment
-        mags[2] = quad
+        mags[i_force] = tibial_force_N
+        mags[i_moment] = moment
+        mags[i_quad] = quad
         assemble(S, z, zero, zero, mags, R, K, C, Q, cs, f, L, Ld)
         return R.copy(), K.copy()
 
@@ -82,18 +86,19 @@ def quasi_static(model: KneeModel, flexion_deg: Sequence[float], quadriceps_N: f
         def fun(x):
             z, m = x[:n], x[n]
             r, k = residual(z, m, quad, target)
-            F = np.append(r, z[2] - target)
+            F = np.append(r, z[i_angle] - target)
             J = np.zeros((n + 1, n + 1))
             J[:n, :n] = k
             J[:n, n] = moment_column
-            J[n, 2] = 1.0
+            J[n, i_angle] = 1.0
             return F, J
 
         # Levenberg-Marquardt on scaled rows and unknowns (the rows mix newtons, newton-metres and
         # metres; the unknowns metres, radians and newtons): at the start every ligament is slack
         # and the compliant contact just touches, so the tangent is singular there and a plain
         # Newton step is not defined
-        xs = np.append(np.where(S.kind == 2, max(quad, 1.0), np.where(S.kind == 1, 1.0, 0.01)), 0.05 * max(quad, 1.0))
+        scale = {int(Unknown.FORCE): max(quad, 1.0), int(Unknown.ANGLE): 1.0}
+        xs = np.append([scale.get(int(k), 0.01) for k in S.kind], 0.05 * max(quad, 1.0))
         x = x0.copy()
         F, J = fun(x)
         w = 1.0 / np.maximum(np.abs(J * xs).max(axis=1), 1e-300)
