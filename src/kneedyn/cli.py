@@ -181,6 +181,11 @@ def run(
     output_dt: Annotated[Optional[float], typer.Option(help="With --adaptive: rows on this uniform grid [s] instead of at "
                                                        "the accepted steps.")] = None,
     max_step: Annotated[Optional[float], typer.Option(help="With --adaptive: the longest step [s].")] = None,
+    integrator: Annotated[Optional[str], typer.Option(help="The time integrator: newmark (the paper's rule) or "
+                                                      "generalized-alpha (numerically damped contact forces); default: "
+                                                      "the model's, else newmark.")] = None,
+    rho_inf: Annotated[Optional[float], typer.Option(help="With --integrator generalized-alpha: the spectral radius at "
+                                                     "infinite frequency, 0 to 1 (default 0.9; 1: no damping).")] = None,
 ) -> None:
     """Simulate one load case and print a summary."""
     from .model.loads import LoadShape
@@ -226,7 +231,8 @@ def run(
                 **({"tol": tol} if tol is not None else {})} if adaptive else {}
     try:
         result = simulate(knee, force=force, moment=moment, loads=extra, t_end=t_end, dt=dt, stop_flexion_deg=stop_flexion,
-                          stop_at_turning_point=stop_at_turning, unilateral=unilateral, **stepping)
+                          stop_at_turning_point=stop_at_turning, unilateral=unilateral, integrator=integrator,
+                          rho_inf=rho_inf, **stepping)
         failed = None
     except SimulationFailed as exc:
         result, failed = exc.result, exc
@@ -238,7 +244,7 @@ def run(
         from .plots.run import run_figure
 
         save_figure(run_figure(result), plot)
-    if result.metadata["contact_tension"]["occurred"]:
+    if result.metadata["contact_tension"]["occurred"] and result.metadata["contact_tension"].get("bilateral", True):
         ct = result.metadata["contact_tension"]
         out.print(f"[yellow]note:[/] the bilateral contact carried tension (N < 0) for {ct['steps']} steps "
                   f"between t = {ct['first_time_s']:.4f} and {ct['last_time_s']:.4f} s, most negative N = {ct['min_N']:.3g} N; "

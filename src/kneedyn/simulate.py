@@ -17,7 +17,7 @@ from .model.contact import ContactLaw
 from .model.knee import KneeModel
 from .model.loads import BodyLoad, Load, ZeroLoad, paper_force, paper_moment
 from .solve.adaptive import CONTROL, DEFAULT_TOL, FULL, STAT_FIELDS, adaptive_stepper, resample
-from .solve.newmark import EVENT_FIELDS, NewtonSettings, fixed_stepper, new_work
+from .solve.newmark import EVENT_FIELDS, NewtonSettings, fixed_stepper, generalized_alpha, new_work
 from .solve.result import (EVENT_KINDS, Result, SimulationFailed, build_table, column_units, event_records,
                            patella_summary, separation_summary, summarize)
 from .solve.status import DESCRIPTION, Status
@@ -26,6 +26,10 @@ from .solve.status import DESCRIPTION, Status
 DEFAULT_DT = 1e-4  #: the paper's time step [s]
 MAX_STEPS = 10_000_000  #: about 2 GB of result arrays with four ligaments
 EVENT_CAPACITY = 100_000  #: the contact events a run can list (more: the run stops as chatter, its rows kept)
+NEWMARK = "newmark"  #: the paper's integrator (average acceleration, beta = 1/4, gamma = 1/2)
+GENERALIZED_ALPHA = "generalized-alpha"  #: the numerically damped one (Arnold & Bruls 2007)
+INTEGRATORS = (NEWMARK, GENERALIZED_ALPHA)
+DEFAULT_RHO_INF = 0.9  #: generalized-alpha's spectral radius at infinite frequency when none is given (Exudyn's default)
 
 
 @dataclass(frozen=True)
@@ -45,8 +49,16 @@ class SolverSettings:
     output_dt: float | None = None  #: adaptive output on this uniform grid [s]; None: at the accepted steps
     max_step: float | None = None  #: the longest adaptive step [s]; None: no limit but t_end
     min_step: float = 1e-9  #: the shortest adaptive step [s]: a step that fails there stops the run
+    #: the time integrator: "newmark" (the paper's average acceleration, no numerical damping) or
+    #: "generalized-alpha" (Arnold & Bruls 2007 for index-3 constrained systems, damping the
+    #: multipliers' period-2 ripple; :func:`kneedyn.solve.newmark.generalized_alpha`)
+    integrator: str = NEWMARK
+    #: generalized-alpha: the spectral radius at infinite frequency, 0 <= rho_inf <= 1 (1: no
+    #: damping, the trapezoidal rule); None: :data:`DEFAULT_RHO_INF`
+    rho_inf: float | None = None
 
     def __post_init__(self) -> None:
+        self._check_integrator()
         if not (math.isfinite(self.dt) and self.dt > 0.0):
             raise InputError("dt", f"the time step must be a finite number > 0 s, got {self.dt}.")
         if not (math.isfinite(self.t_end) and self.t_end > 0.0):
@@ -73,6 +85,30 @@ class SolverSettings:
         if self.steps > MAX_STEPS:
             raise InputError("dt", f"t_end / dt = {self.steps:,} steps is more than {MAX_STEPS:,} (the result arrays alone "
                              f"would need about {self.steps * 200 / 2**30:.0f} GB); use a larger dt or a shorter t_end.")
+
+    def _check_integrator(self) -> None:
+        if self.integrator not in INTEGRATORS:
+            raise InputError("integrator", f"the integrator must be one of {', '.join(map(repr, INTEGRATORS))}, "
+                             f"got {self.integrator!r}.")
+        if self.integrator == NEWMARK:
+            if self.rho_inf is not None:
+                raise InputError("rho_inf", f"rho_inf applies to the generalized-alpha integrator only: give "
+                                 f"integrator = \"{GENERALIZED_ALPHA}\", or leave rho_inf out.")
+            return
+        if self.rho_inf is None:
+            object.__setattr__(self, "rho_inf", DEFAULT_RHO_INF)
+        if not (isinstance(self.rho_inf, (int, float)) and math.isfinite(self.rho_inf) and 0.0 <= self.rho_inf <= 1.0):
+            raise InputError("rho_inf", f"the spectral radius at infinite frequency must be a number with "
+                             f"0 <= rho_inf <= 1 (1: no damping), got {self.rho_inf!r}.")
+        object.__setattr__(self, "rho_inf", float(self.rho_inf))
+        if self.adaptive:
+            raise InputError("integrator", "the error-controlled steps (adaptive) use the paper's rule, whose error "
+                             "estimate and consistent restarts are the trapezoidal rule's: give integrator = "
+                             "\"newmark\" with adaptive, or fixed steps with generalized-alpha.")
+
+    @property
+    def genalpha(self) -> bool:
+        return self.integrator == GENERALIZED_ALPHA
 
     def _check_adaptive(self) -> None:
         if not (math.isfinite(self.tol) and self.tol > 0.0):
@@ -102,7 +138,13 @@ class SolverSettings:
             "stop_flexion_deg": self.stop_flexion_deg, "stop_at_turning_point": bool(self.stop_at_turning_point),
             "turning_tolerance_deg": float(self.turning_tolerance_deg),
             "unilateral": bool(self.unilateral), "newton": asdict(self.newton),
+            "integrator": self.integrator,
         }
+        if self.genalpha:
+            am, af, beta, gamma = (float(x) for x in generalized_alpha(self.rho_inf))
+            out["method"] = "generalized-alpha (arnold-bruls 2007, index-3)+newton-raphson"
+            out["rho_inf"] = float(self.rho_inf)
+            out["generalized_alpha"] = {"alpha_m": am, "alpha_f": af, "beta": beta, "gamma": gamma}
         if self.adaptive:
             out["method"] += "+error-controlled-steps (zienkiewicz-xie)"
             del out["dt_s"], out["steps_requested"]
@@ -150,6 +192,8 @@ def simulate(
     output_dt: float | None = None,
     max_step: float | None = None,
     min_step: float = 1e-9,
+    integrator: str | None = None,
+    rho_inf: float | None = None,
     throw: bool = True,
 ) -> Result:
     """Simulate the knee from its starting configuration at rest.
@@ -182,6 +226,10 @@ def simulate(
     output_dt : with ``adaptive``, rows on this uniform grid [s] (the steps' cubic Hermite
         interpolant) instead of at the accepted steps. max_step, min_step : the longest adaptive
         step [s], and the shortest (a step that fails there stops the run).
+    integrator : "newmark" (the paper's rule) or "generalized-alpha" (numerically damped: the
+        contact forces carry no period-2 ripple); ``None``: the model's own (a preset's
+        ``[solver] integrator``), else "newmark". rho_inf : generalized-alpha's spectral radius at
+        infinite frequency, 0 <= rho_inf <= 1 (default 0.9; 1: no damping).
     throw : raise :class:`SimulationFailed` (with ``.result`` holding the rows computed) when the
         run stops for a failure (Newton, non-finite values, contact tension with
         ``unilateral``); with ``False`` the status is only recorded. A contact point leaving its
@@ -197,10 +245,14 @@ def simulate(
     """
     if dt is None:
         dt = getattr(model, "recommended_dt", None) or DEFAULT_DT
+    if integrator is None:
+        integrator = getattr(model, "recommended_integrator", None) or NEWMARK
+        if rho_inf is None and integrator == GENERALIZED_ALPHA:
+            rho_inf = getattr(model, "recommended_rho_inf", None)
     settings = SolverSettings(t_end=t_end, dt=dt, stop_flexion_deg=stop_flexion_deg,
                               stop_at_turning_point=stop_at_turning_point, turning_tolerance_deg=turning_tolerance_deg,
                               unilateral=unilateral, newton=newton, adaptive=adaptive, tol=tol, output_dt=output_dt,
-                              max_step=max_step, min_step=min_step)
+                              max_step=max_step, min_step=min_step, integrator=integrator, rho_inf=rho_inf)
     raw = integrate(model, force, moment, loads=loads, settings=settings)
     table = raw.table()
     meta: dict[str, Any] = {
@@ -405,8 +457,11 @@ def integrate_elements(el: Elements, *, settings: SolverSettings = SolverSetting
     Z, V, A, LF, LL, LR, IT, LD, WE, EV = row_arrays(S, nsteps + 1, len(el.forces), len(el.loads))
     t_wall = time.perf_counter()
     W = new_work(S, z0, len(el.forces), len(el.loads))  # the run's work space, held here while the stepper borrows it
-    kernel = fixed_stepper(S)
-    with compile_notice(kernel, "fixed, with contact events" if S.has_unilateral else "fixed"):
+    kernel = fixed_stepper(S, settings.genalpha)
+    if settings.genalpha:
+        W.ga[:] = generalized_alpha(settings.rho_inf)
+    kind = ("fixed, with contact events" if S.has_unilateral else "fixed") + (", generalized-alpha" if settings.genalpha else "")
+    with compile_notice(kernel, kind):
         code, last, fail_step, info, turn_row, nev = kernel(
             S, W, float(dt), nsteps, 2, alpha_stop(settings), bool(settings.stop_at_turning_point),
             math.radians(settings.turning_tolerance_deg), bool(settings.unilateral),
@@ -448,8 +503,9 @@ def integrate_batch(runs: Sequence[tuple[System, np.ndarray, np.ndarray]], setti
     from .solve.batch import HEAD, batch_stepper
     from .solve.summary import summary_width
 
-    if settings.adaptive:
-        raise ValueError("integrate_batch runs the fixed-step stepper; adaptive runs go through integrate_elements")
+    if settings.adaptive or settings.genalpha:
+        raise ValueError("integrate_batch runs the fixed-step paper's rule; adaptive and generalized-alpha runs go "
+                         "through integrate_elements")
     S0 = runs[0][0]
     B = stack_systems([S for S, _, _ in runs])
     if B is None:

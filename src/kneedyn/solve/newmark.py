@@ -269,6 +269,29 @@ def consistent_state(S, z, vel, mags, acc, zdd, v, a0, Q, C, cs, force, length, 
     return ok
 
 
+_GO_ON = -1  #: :func:`_newton_increment`: not converged yet
+
+
+@jit_ir
+def _newton_increment(z, res, jac, dz, rtol, atol):
+    """One Newton update z <- z + dz, jac dz = -res (``res`` and ``jac`` overwritten). Returns
+    (code, info): 0 when every |dz_i| <= rtol |z_i| + atol_i (converged), :data:`_GO_ON` when
+    not yet, else a failure status (info: inf for non-finite values)."""
+    n = z.shape[0]
+    for i in range(n):
+        res[i] = -res[i]
+    if not solve_dense(jac, res, dz):
+        return _SINGULAR, 0.0
+    done = True
+    for i in range(n):
+        if not np.isfinite(dz[i]):
+            return _NONFINITE, np.inf
+        if abs(dz[i]) > rtol * abs(z[i]) + atol[i]:
+            done = False
+        z[i] += dz[i]
+    return (0 if done else _GO_ON), 0.0
+
+
 @jit_inner
 def newton_solve(S, z, xn, vn, an, h, mags, rtol, atol, max_iter, res, jac, dz, v, acc, Q, C, cs, force, length, rate):
     """Newton-Raphson on the step of length ``h`` [s] from (xn, vn, an); z holds the predictor
@@ -291,19 +314,91 @@ def newton_solve(S, z, xn, vn, an, h, mags, rtol, atol, max_iter, res, jac, dz, 
             return _NEWTON, it, rnorm
         it += 1
         _newton_matrix(S, jac, c0, c1, C)
-        for i in range(n):
-            res[i] = -res[i]
-        if not solve_dense(jac, res, dz):
-            return _SINGULAR, it, 0.0
-        done = True
-        for i in range(n):
-            if not np.isfinite(dz[i]):
-                return _NONFINITE, it, np.inf
-            if abs(dz[i]) > rtol * abs(z[i]) + atol[i]:
-                done = False
-            z[i] += dz[i]
-        if done:
-            return 0, it, 0.0
+        code, info = _newton_increment(z, res, jac, dz, rtol, atol)
+        if code != _GO_ON:
+            return code, it, info
+
+
+def generalized_alpha(rho_inf: float) -> np.ndarray:
+    """(alpha_m, alpha_f, beta, gamma) of the generalized-alpha method with spectral radius
+    ``rho_inf`` at infinite frequency (Chung & Hulbert 1993, J. Appl. Mech. 60:371, eq. 25;
+    Arnold & Bruls 2007, Multibody Syst. Dyn. 18:185, eq. 37): alpha_m = (2 rho - 1)/(rho + 1),
+    alpha_f = rho/(rho + 1), gamma = 1/2 + alpha_f - alpha_m, beta = (gamma + 1/2)^2/4. At
+    rho_inf = 1: (1/2, 1/2, 1/4, 1/2), the trapezoidal rule."""
+    am = (2.0 * rho_inf - 1.0) / (rho_inf + 1.0)
+    af = rho_inf / (rho_inf + 1.0)
+    gamma = 0.5 + af - am
+    return np.array([am, af, 0.25 * (gamma + 0.5) ** 2, gamma])
+
+
+@jit_ir
+def _ga_kinematics(S, W, h):
+    """The generalized-alpha step of ``h`` from (W.xn, W.vn, W.an = q''_n, W.pa = a_n) as affine
+    maps of the positions q at its end: v = W.bv + cv (q - q_n), q'' = W.bq + cq (q - q_n), from
+    q = q_n + h v_n + h^2 ((1/2 - beta) a_n + beta a), v = v_n + h ((1 - gamma) a_n + gamma a)
+    and (1 - alpha_m) a + alpha_m a_n = (1 - alpha_f) q'' + alpha_f q''_n (Arnold & Bruls 2007,
+    eq. 23-25, with q'' the true acceleration at t_n+1). Returns (cv, cq): dv/dq = gamma' and
+    dq''/dq = beta' = (1 - alpha_m)/(beta h^2 (1 - alpha_f)), the scalar factors of the Newton
+    matrix K + gamma' C + beta' M."""
+    am = W.ga[0]
+    af = W.ga[1]
+    beta = W.ga[2]
+    gamma = W.ga[3]
+    ca = 1.0 / (beta * h * h)  # da/dq
+    for i in range(S.nq):
+        a0 = -W.vn[i] / (beta * h) - (0.5 - beta) / beta * W.pa[i]  # a at q = q_n
+        W.bv[i] = W.vn[i] + h * ((1.0 - gamma) * W.pa[i] + gamma * a0)
+        W.bq[i] = ((1.0 - am) * a0 + am * W.pa[i] - af * W.an[i]) / (1.0 - af)
+    return gamma * h * ca, (1.0 - am) / (1.0 - af) * ca
+
+
+@jit_ir
+def _ga_advance(S, W, h):
+    """After a converged generalized-alpha step of ``h`` to W.z: W.vn, W.an <- v, q'' at its end,
+    W.pa <- its a, W.xn <- its positions."""
+    cv, cq = _ga_kinematics(S, W, h)
+    beta = W.ga[2]
+    for i in range(S.nq):
+        d = W.z[i] - W.xn[i]
+        W.pa[i] = (d - h * W.vn[i]) / (beta * h * h) - (0.5 - beta) / beta * W.pa[i]
+        W.vn[i] = W.bv[i] + cv * d
+        W.an[i] = W.bq[i] + cq * d
+        W.xn[i] = W.z[i]
+
+
+@jit_inner
+def newton_solve_ga(S, W, h, mags, rtol, atol, max_iter):
+    """:func:`newton_solve` for the generalized-alpha step of ``h`` [s] from (W.xn, W.vn, W.an,
+    W.pa): the same residual (the model's assembly: the equations of motion at t_n+1 and the
+    constraints), the velocities and accelerations by :func:`_ga_kinematics`, the Newton matrix
+    K + gamma' C + beta' M. W.z holds the predictor and receives the solution. Returns (code,
+    iterations, info) as :func:`newton_solve`."""
+    cv, cq = _ga_kinematics(S, W, h)
+    z, xn, res, jac, dz, v, acc, C = W.z, W.xn, W.res, W.jac, W.dz, W.v, W.acc, W.C
+    n = z.shape[0]
+    nq = S.nq
+    it = 0
+    while True:
+        for i in range(nq):
+            d = z[i] - xn[i]
+            v[i] = W.bv[i] + cv * d
+            acc[i] = W.bq[i] + cq * d
+        assemble(S, z, v, acc, mags, res, jac, C, W.Q, W.cs, W.force, W.length, W.rate)
+        if it >= max_iter:
+            rnorm = 0.0
+            for i in range(n):
+                rnorm = max(rnorm, abs(res[i]))
+            return _NEWTON, it, rnorm
+        it += 1
+        for i in range(nq):
+            jac[i, i] += S.mass[i] * cq
+        if S.has_rate:
+            for i in range(C.shape[0]):
+                for j in range(nq):
+                    jac[i, j] += cv * C[i, j]
+        code, info = _newton_increment(z, res, jac, dz, rtol, atol)
+        if code != _GO_ON:
+            return code, it, info
 
 
 @jit_ir
@@ -731,6 +826,10 @@ class Work(NamedTuple):
     qe: np.ndarray
     qj: np.ndarray
     zs: np.ndarray  #: the unknowns at the start of a step's last piece (contact events) (n)
+    pa: np.ndarray  #: generalized-alpha: the acceleration-like variable a of the step's start (nq)
+    bv: np.ndarray  #: generalized-alpha: the step's affine kinematics, v = bv + cv (q - q_n) (nq)
+    bq: np.ndarray  #: generalized-alpha: q'' = bq + cq (q - q_n) (nq)
+    ga: np.ndarray  #: generalized-alpha: (alpha_m, alpha_f, beta, gamma) (:func:`generalized_alpha`) (4)
 
 
 @jit_ir
@@ -738,7 +837,7 @@ def _borrowed_work(W):
     b = borrowed_array
     return Work(b(W.z), b(W.res), b(W.jac), b(W.dz), b(W.v), b(W.acc), b(W.Q), b(W.C), b(W.cs), b(W.force), b(W.length),
                 b(W.rate), b(W.vel), b(W.a0), b(W.xn), b(W.vn), b(W.an), b(W.mags), b(W.left), b(W.right), b(W.qs),
-                b(W.qe), b(W.qj), b(W.zs))
+                b(W.qe), b(W.qj), b(W.zs), b(W.pa), b(W.bv), b(W.bq), b(W.ga))
 
 
 @jit
@@ -751,21 +850,36 @@ def new_work(S, z0, nf, nl):
     return Work(z0.copy(), np.zeros(n), np.zeros((n, n)), np.zeros(n), np.zeros(nq), np.zeros(nq), np.zeros(nq),
                 np.zeros((n, nq)), np.zeros((nq // 3, 2)), np.zeros(nf), np.zeros(nf), np.zeros(nf), np.zeros(nq),
                 np.zeros(nq), np.zeros(nq), np.zeros(nq), np.zeros(nq), np.zeros(nl), np.zeros(nl), np.zeros(nl),
-                np.zeros(nq), np.zeros(nq), np.zeros(nq), np.zeros(n))
+                np.zeros(nq), np.zeros(nq), np.zeros(nq), np.zeros(n), np.zeros(nq), np.zeros(nq), np.zeros(nq),
+                np.zeros(4))
 
 
-def fixed_stepper(S):
+def fixed_stepper(S, genalpha: bool = False):
     """The fixed-step kernel a system needs: :func:`newmark_run_events` if some pair is
-    rigid-unilateral, else :func:`newmark_run`."""
+    rigid-unilateral, else :func:`newmark_run`; with ``genalpha`` their generalized-alpha
+    variants (:func:`genalpha_run_events`, :func:`genalpha_run`)."""
+    if genalpha:
+        return genalpha_run_events if S.has_unilateral else genalpha_run
     return newmark_run_events if S.has_unilateral else newmark_run
 
 
-def _make_run(events: bool):
+def _make_run(events: bool, genalpha: bool = False):
     """:func:`newmark_run` compiled with the rigid-unilateral pairs' contact events (``events``) or
-    without them. Numba compiles every function a kernel may call, whether or not a run takes that
-    branch; ``EVENTS`` is a closure constant, so Numba prunes the branch before typing and a model
-    without such a pair never compiles :func:`_contact_events` and all it calls."""
+    without them, with the paper's rule or the generalized-alpha method (``genalpha``). Numba
+    compiles every function a kernel may call, whether or not a run takes that branch; ``EVENTS``
+    and ``GENALPHA`` are closure constants, so Numba prunes the branches before typing: a model
+    without such a pair never compiles :func:`_contact_events` and all it calls, and the paper's
+    rule never compiles :func:`newton_solve_ga`.
+
+    Generalized-alpha (``genalpha``; its parameters in W.ga, :func:`generalized_alpha`): every
+    step of the grid is the generalized-alpha step (:func:`newton_solve_ga`), its variable a
+    carried in W.pa and started at the consistent acceleration. The pieces of a step split by a
+    load jump inside it (:func:`_substeps`) or by contact events (:func:`_contact_events`) up to
+    the jump or the last event are the trapezoidal rule's; after a jump a restarts at the
+    acceleration after it, after an event at the acceleration consistent with the equations of
+    motion at the step's end (docs/model.md, "Generalized-alpha")."""
     EVENTS = events
+    GENALPHA = genalpha
 
     @jit
     def newmark_run(S, W, dt, nsteps, i_angle, alpha_stop, stop_turning, turn_tol, unilateral, rtol, atol, max_iter,
@@ -800,6 +914,21 @@ def _make_run(events: bool):
         nl = LD.shape[1]
         load_magnitudes(S, 0.0, mags)
         initial_state(S, z, mags, acc, dz, wv, wacc, wQ, wC, cs, force, length, rate)
+        if EVENTS and S.has_unilateral:  # a rigid-unilateral pair that would pull at the start parts at once
+            pulls = False
+            for k in range(S.ct_law.shape[0]):
+                if S.ct_law[k] == ContactLaw.RIGID_UNILATERAL and z[S.ct_z[k]] < 0.0:
+                    pulls = True
+            if pulls:
+                for i in range(nq):
+                    xn[i] = z[i]
+                    vn[i] = 0.0
+                nev = _restart(S, W, 0.0, EV, nev)
+                for i in range(nq):
+                    acc[i] = an[i]
+        if GENALPHA:
+            for i in range(nq):
+                W.pa[i] = acc[i]
         for i in range(nq):
             vel[i] = 0.0
         element_state(S, z, vel, cs, force, length, rate)
@@ -846,6 +975,9 @@ def _make_run(events: bool):
                 if code != 0:
                     return code, step, step + 1, info, turn_row, nev
                 substep = True
+                if GENALPHA:  # a restarts at the acceleration after the jump
+                    for i in range(nq):
+                        W.pa[i] = an[i]
                 for i in range(n):
                     W.zs[i] = z[i]
                 h = t - t_cur
@@ -873,10 +1005,14 @@ def _make_run(events: bool):
                         z[i] = Z[step, i]
             # the Newton iteration with the assembly inlined: the hot loop (same speed as the iteration
             # written out here before, measured: docs/performance.md)
-            code, it, info = newton_solve(S, z, xn, vn, an, h, mags, rtol, atol, max_iter, res, jac, dz, wv, wacc, wQ,
-                                                  wC, cs, force, length, rate)
+            if GENALPHA:  # a closure constant: the paper's rule never compiles the generalized-alpha step
+                code, it, info = newton_solve_ga(S, W, h, mags, rtol, atol, max_iter)
+            else:
+                code, it, info = newton_solve(S, z, xn, vn, an, h, mags, rtol, atol, max_iter, res, jac, dz, wv, wacc, wQ,
+                                              wC, cs, force, length, rate)
             if code != 0:
                 return code, step, step + 1, info, turn_row, nev
+            split = False  # the step was split at contact events
             side = check_contacts(S, z)
             if side == 1:
                 return _FDOM, step, step + 1, 0.0, turn_row, nev
@@ -898,6 +1034,7 @@ def _make_run(events: bool):
                     return code, step, step + 1, info, turn_row, nev
                 if nev > nev0:  # the step was split at its events: its last piece is h_last long
                     substep = True
+                    split = True
                     work += work2
                     h = h_last
                     if h > 0.0:
@@ -916,7 +1053,13 @@ def _make_run(events: bool):
                 WE[step + 1] = work
             else:
                 WE[step + 1] = np.nan
-            if h > 0.0:
+            if GENALPHA and not split:
+                _ga_advance(S, W, h)
+                for i in range(nq):
+                    A[step + 1, i] = an[i]
+                    V[step + 1, i] = vn[i]
+                    vel[i] = vn[i]
+            elif h > 0.0:
                 for i in range(nq):
                     a_new = c0 * (z[i] - xn[i]) - c1 * vn[i] - an[i]
                     A[step + 1, i] = a_new
@@ -927,6 +1070,11 @@ def _make_run(events: bool):
                     A[step + 1, i] = an[i]
                     V[step + 1, i] = vn[i]
                     vel[i] = vn[i]
+            if GENALPHA and split:  # a and q'' restart at the acceleration consistent with the step's end
+                zc = z.copy()
+                consistent_state(S, zc, vel, mags, W.pa, dz, wv, wacc, wQ, wC, cs, force, length, rate)
+                for i in range(nq):
+                    A[step + 1, i] = W.pa[i]
             # element outputs at the converged state, and the contacts' memory of impacts
             element_state(S, z, vel, cs, force, length, rate)
             update_contact_memory(S, z, vel)
@@ -957,3 +1105,6 @@ def _make_run(events: bool):
 newmark_run = _make_run(False)
 #: the same with the contact events (a model with a rigid-unilateral pair)
 newmark_run_events = _make_run(True)
+#: the generalized-alpha steppers (the same kernels' signature; W.ga holds the method's parameters)
+genalpha_run = _make_run(False, True)
+genalpha_run_events = _make_run(True, True)

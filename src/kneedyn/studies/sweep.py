@@ -95,7 +95,7 @@ def evaluate_run(rs: RunSpec, run_id: int, values: np.ndarray) -> dict[str, Any]
 def batched(rs: RunSpec) -> bool:
     """Whether a chunk's runs go through one compiled call (:func:`batch_rows`): the model's
     fixed-step runs, summaries kept, no series written, no patella (whose outputs a raw run adds)."""
-    return (rs.evaluator == "knee" and rs.series_dir is None and not rs.solver.adaptive and rs.model is not None
+    return (rs.evaluator == "knee" and rs.series_dir is None and not rs.solver.adaptive and not rs.solver.genalpha and rs.model is not None
             and rs.model.patella is None)
 
 
