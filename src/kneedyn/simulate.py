@@ -156,10 +156,24 @@ class SolverSettings:
         return out
 
 
-def _tension_record(time_s: np.ndarray, nforce: np.ndarray) -> dict[str, Any]:
+#: the energy columns of a result table: stored (potential and kinetic) and dissipated [J]
+STORED_ENERGY = ("KE", "U_lig", "U_grav", "U_contact")
+DISSIPATED_ENERGY = ("E_damp", "E_contact")
+
+
+def numerical_dissipation(table) -> np.ndarray:
+    """E_num [J]: the energy the integrator's numerical damping took out since the start, what
+    closes the balance W_ext = Delta(KE + U_lig + U_grav + U_contact) + E_damp + E_contact + E_num
+    (about 0 for the paper's rule, which conserves the discrete energy of a conservative system)."""
+    stored = sum(table[c].to_numpy() for c in STORED_ENERGY if c in table)
+    lost = sum((table[c].to_numpy() for c in DISSIPATED_ENERGY if c in table), np.zeros(len(table)))
+    return table["W_ext"].to_numpy() - (stored - stored[0]) - lost
+
+
+def _tension_record(time_s: np.ndarray, nforce: np.ndarray, bilateral: bool = True) -> dict[str, Any]:
     neg = nforce < 0.0
     if not neg.any():
-        return {"occurred": False}
+        return {"occurred": False, "bilateral": bilateral}
     idx = np.flatnonzero(neg)
     k = int(idx[np.argmin(nforce[idx])])
     peak = float(nforce.max())
@@ -171,6 +185,7 @@ def _tension_record(time_s: np.ndarray, nforce: np.ndarray) -> dict[str, Any]:
         "min_N": float(nforce[k]),
         "time_of_min_N_s": float(time_s[k]),
         "relative_to_peak_N": float(-nforce[k] / peak) if peak > 0 else None,
+        "bilateral": bilateral,
     }
 
 
@@ -264,11 +279,12 @@ def simulate(
         "solver": raw.settings,
         "start": {"x0_m": raw.start[0], "y0_m": raw.start[1], "alpha_deg": math.degrees(raw.start[2]),
                   "flexion_deg": math.degrees(raw.start[2]) - 180.0, "N_N": float(raw.nforce[0])},
-        "units": column_units(raw.elements),
+        "units": {**column_units(raw.elements), **({"E_num": "J"} if "E_num" in table else {})},
         "status": raw.status.name,
         "steps": raw.settings["adaptive"]["steps"]["accepted"] if adaptive else raw.rows - 1,
         "stopped_at_s": float(table["time"].iloc[-1]),
-        "contact_tension": _tension_record(table["time"].to_numpy(), raw.nforce),
+        "contact_tension": _tension_record(table["time"].to_numpy(), raw.nforce,
+                                           raw.elements.contacts[0].law == ContactLaw.RIGID if raw.elements.contacts else True),
         "newton_iterations": {"total": int(raw.IT.sum()), "max": int(raw.IT.max())},
     }
     if raw.system.has_unilateral:
@@ -351,8 +367,11 @@ class RawRun:
         """The result table (:func:`kneedyn.solve.result.build_table`), with the external work."""
         nq = self.system.nq
         work = external_work(self.system, np.ascontiguousarray(self.Z[:, :nq]), np.ascontiguousarray(self.LD), self.WE)
-        return build_table(self.elements, self.system, self.time, self.Z, self.V, self.LF, self.LL, self.LR, self.IT, self.LD, work,
-                           self.events)
+        table = build_table(self.elements, self.system, self.time, self.Z, self.V, self.LF, self.LL, self.LR, self.IT, self.LD,
+                            work, self.events)
+        if self.settings.get("integrator") == GENERALIZED_ALPHA:
+            table.insert(table.columns.get_loc("W_ext"), "E_num", numerical_dissipation(table))
+        return table
 
     def stiffness_check(self) -> dict[str, Any]:
         """The highest natural frequency met in the run against the step (:func:`highest_frequency`).
@@ -470,10 +489,22 @@ def integrate_elements(el: Elements, *, settings: SolverSettings = SolverSetting
     wall = time.perf_counter() - t_wall
     status = Status(code)
     rows = last + 1
+    _zero_within_floor(S, Z[:rows], atol)
     message = run_message(el, settings, status, last, fail_step, info, math.degrees(Z[last, 2]) - 180.0)
     return RawRun(el, S, force, moment, settings.describe(), tuple(el.bodies[0].pose), status, rows, int(turn_row), message,
                   wall, Z[:rows], V[:rows], LF[:rows], LL[:rows], LR[:rows], IT[:rows], LD[:rows], WE[:rows],
                   EV[: min(nev, EV.shape[0])].copy())
+
+
+def _zero_within_floor(S: System, Z: np.ndarray, atol: np.ndarray) -> None:
+    """A rigid-unilateral pair's N in [-floor, 0) -> 0 (in place): Newton leaves N within its
+    floor (``atol``) of 0 on an open pair and at a located lift-off; a unilateral contact never
+    reports tension. A larger pull stays as it is (an event the stepper missed)."""
+    for k in range(S.ct_law.shape[0]):
+        if S.ct_law[k] == ContactLaw.RIGID_UNILATERAL and S.ct_z[k] >= 0:
+            iz = int(S.ct_z[k])
+            col = Z[:, iz]
+            col[(col < 0.0) & (col >= -atol[iz])] = 0.0
 
 
 def run_message(el: Elements, settings: SolverSettings, status: Status, last: int, fail_step: int, info: float,
@@ -557,6 +588,7 @@ def _integrate_adaptive(el: Elements, S: System, z0: np.ndarray, atol: np.ndarra
         stats[key] = int(stats[key])
     k = last + 1
     T, Z, V, A, LF, LL, LR, IT, LD, WE = T[:k], Z[:k], V[:k], A[:k], LF[:k], LL[:k], LR[:k], IT[:k], LD[:k], WE[:k]
+    _zero_within_floor(S, Z, atol)
     message = _message_adaptive(status, float(T[-1]), math.degrees(Z[-1, 2]) - 180.0, k, stats["time_s"], info,
                                 stop_flexion_deg)
     described = settings.describe()

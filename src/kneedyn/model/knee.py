@@ -89,6 +89,9 @@ class KneeModel:
     contact: TibiofemoralContact = TibiofemoralContact()
     patella: Patella | None = None
     recommended_dt: float | None = None  #: a preset's time step [s] (``[solver] dt``): simulate's default for this model
+    #: a preset's integrator (``[solver] integrator``: "newmark" or "generalized-alpha"): simulate's default for this model
+    recommended_integrator: str | None = None
+    recommended_rho_inf: float | None = None  #: with generalized-alpha: the preset's ``[solver] rho_inf`` (0 to 1)
     provenance: dict[str, Any] = field(default_factory=dict, compare=False, repr=False)
     citation: str = field(default="", compare=False, repr=False)
 
@@ -113,6 +116,7 @@ class KneeModel:
             object.__setattr__(self, "recommended_dt", float(self.recommended_dt))
             if not (math.isfinite(self.recommended_dt) and self.recommended_dt > 0.0):
                 raise InputError("solver.dt", f"the time step must be a finite number > 0 s, got {self.recommended_dt}.")
+        self._check_integrator()
         for k, ld in enumerate(self.loads):
             if ld.body == PATELLA and self.patella is None:
                 raise InputError(f"loads.{k}.body", f"load {ld.name!r} acts on the patella, and the model has none.")
@@ -247,10 +251,27 @@ class KneeModel:
                 contact=_contact_from(d.get("contact", {"law": "rigid"})),
                 patella=Patella.from_dict(d["patella"]) if "patella" in d else None,
                 recommended_dt=d.get("recommended_dt_s"),
+                recommended_integrator=d.get("recommended_integrator"),
+                recommended_rho_inf=d.get("recommended_rho_inf"),
                 provenance=d.get("provenance", {}),
             )
         except (KeyError, TypeError) as exc:
             raise InputError("model", f"the recorded model is incomplete (missing {exc}).") from None
+
+    def _check_integrator(self) -> None:
+        if self.recommended_integrator not in (None, "newmark", "generalized-alpha"):
+            raise InputError("solver.integrator", f"the integrator must be \"newmark\" or \"generalized-alpha\", got "
+                             f"{self.recommended_integrator!r}.")
+        rho = self.recommended_rho_inf
+        if rho is None:
+            return
+        if self.recommended_integrator != "generalized-alpha":
+            raise InputError("solver.rho_inf", "rho_inf applies to the generalized-alpha integrator only: give "
+                             "integrator = \"generalized-alpha\", or leave rho_inf out.")
+        if not (isinstance(rho, (int, float)) and math.isfinite(rho) and 0.0 <= rho <= 1.0):
+            raise InputError("solver.rho_inf", f"the spectral radius at infinite frequency must be a number with "
+                             f"0 <= rho_inf <= 1 (1: no damping), got {rho!r}.")
+        object.__setattr__(self, "recommended_rho_inf", float(rho))
 
     def to_dict(self) -> dict[str, Any]:
         """Every model parameter in SI units (what result files record)."""
@@ -275,6 +296,8 @@ class KneeModel:
             **({"contact": self.contact.describe()} if self.contact.law != ContactLaw.RIGID else {}),
             **({"patella": self.patella.describe()} if self.patella is not None else {}),
             **({"recommended_dt_s": self.recommended_dt} if self.recommended_dt is not None else {}),
+            **({"recommended_integrator": self.recommended_integrator} if self.recommended_integrator else {}),
+            **({"recommended_rho_inf": self.recommended_rho_inf} if self.recommended_rho_inf is not None else {}),
             "provenance": self.provenance,
         }
 

@@ -196,9 +196,11 @@ class PatellaSpec(_Section):
 
 
 class SolverSpec(_Section):
-    """``[solver]``: the time step the model needs (simulate's default for it)."""
+    """``[solver]``: the time step and the integrator the model needs (simulate's defaults for it)."""
 
-    dt: QFloat
+    dt: QFloat | None = None
+    integrator: Literal["newmark", "generalized-alpha"] | None = None
+    rho_inf: QFloat | None = None
 
 
 class LoadSpec(_Section):
@@ -272,7 +274,7 @@ UNITS: dict[str, str | None] = {
     "patella.trochlea.coefficients": "m^(1-k)", "patella.trochlea.domain": "m", "patella.trochlea.points": None,
     "patella.trochlea.frame_origin": "m", "patella.trochlea.frame_angle": "deg",
     "patella.start.trochlea_u": "m", "patella.start.patella_x": "m", "quadriceps.patella": "m", "quadriceps.femur": "m",
-    "solver.dt": "s", "load.start": "s", "load.direction": "1", "load.point": "m", "load.tibia": "m", "load.femur": "m", "load.file": None,
+    "solver.dt": "s", "solver.rho_inf": "1", "load.start": "s", "load.direction": "1", "load.point": "m", "load.tibia": "m", "load.femur": "m", "load.file": None,
 }
 
 
@@ -383,8 +385,20 @@ def model_from_dict(data: dict[str, Any], source: str = "") -> KneeModel:
     patella = None if spec.patella is None else _patella(spec.patella, take, profile, contact_law)
     return KneeModel(name=spec.meta.name, tibia=tibia, femur_profile=fem, tibia_profile=tib,
                      ligaments=tuple(ligs), start=start, gravity=gravity, loads=loads, contact=contact, patella=patella,
-                     recommended_dt=None if spec.solver is None else take("solver.dt", "solver.dt", spec.solver.dt),
+                     **_solver_defaults(spec.solver, take),
                      provenance=prov, citation=spec.meta.citation)
+
+
+def _solver_defaults(sv: SolverSpec | None, take) -> dict[str, Any]:
+    """The KneeModel keywords of a ``[solver]`` section: the model's own dt, integrator, rho_inf."""
+    if sv is None:
+        return {}
+    out: dict[str, Any] = {"recommended_integrator": sv.integrator}
+    if sv.dt is not None:
+        out["recommended_dt"] = take("solver.dt", "solver.dt", sv.dt)
+    if sv.rho_inf is not None:
+        out["recommended_rho_inf"] = take("solver.rho_inf", "solver.rho_inf", sv.rho_inf)
+    return out
 
 
 def _patella(ps: PatellaSpec, take, profile, contact_law) -> Patella:

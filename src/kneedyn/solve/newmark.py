@@ -744,7 +744,7 @@ def apply_event(S, W, k, t, EV, nev):
 
 
 @jit
-def _contact_events(S, W, zs, t0, t1, fresh, rtol, atol, max_iter, dt, EV, nev):
+def _contact_events(S, W, zs, t0, t1, fresh, rtol, atol, max_iter, dt, EV, nev, consistent):
     """The lift-offs and impacts of the rigid-unilateral pairs within the step (t0, t1), whose
     solution W.z has just converged from the start (W.xn, W.vn, W.an; algebraic unknowns ``zs``).
 
@@ -754,6 +754,8 @@ def _contact_events(S, W, zs, t0, t1, fresh, rtol, atol, max_iter, dt, EV, nev):
     the loads' generalized force at the start (the external work of the pieces), unless
     ``fresh`` (a step not split by load jumps: it is computed here, at the first event). Returns (code, info, nev, h of the
     last piece (0: the step ended on an event), iterations, external work of the earlier pieces).
+    ``consistent``: N by the multiplier consistent with each trial state (:func:`first_event`),
+    for a step W.z of another rule than the trapezoidal trials' (generalized-alpha).
     """
     S = borrowed(S)  # the caller holds S and W: reads without reference counts
     W = _borrowed_work(W)
@@ -763,7 +765,7 @@ def _contact_events(S, W, zs, t0, t1, fresh, rtol, atol, max_iter, dt, EV, nev):
     for _ in range(EVENTS_PER_STEP):
         if h <= 0.0:
             return 0, 0.0, nev, 0.0, its, work
-        code, s_first, first = first_event(S, W, zs, t0, h, rtol, atol, max_iter, dt, False)
+        code, s_first, first = first_event(S, W, zs, t0, h, rtol, atol, max_iter, dt, consistent)
         if code != 0:
             return code, s_first, nev, h, its, work
         if first < 0:
@@ -874,10 +876,12 @@ def _make_run(events: bool, genalpha: bool = False):
     Generalized-alpha (``genalpha``; its parameters in W.ga, :func:`generalized_alpha`): every
     step of the grid is the generalized-alpha step (:func:`newton_solve_ga`), its variable a
     carried in W.pa and started at the consistent acceleration. The pieces of a step split by a
-    load jump inside it (:func:`_substeps`) or by contact events (:func:`_contact_events`) up to
-    the jump or the last event are the trapezoidal rule's; after a jump a restarts at the
-    acceleration after it, after an event at the acceleration consistent with the equations of
-    motion at the step's end (docs/model.md, "Generalized-alpha")."""
+    load jump inside it (:func:`_substeps`) up to the jump, and every piece of a step split by
+    contact events (:func:`_contact_events`), are the trapezoidal rule's; after a jump a restarts
+    at the acceleration after it, after an event at the acceleration consistent with the
+    equations of motion at the step's end. The events are found and located on the multiplier
+    consistent with each state (as the adaptive stepper's), which the two rules share to their
+    truncation error (docs/model.md, "Generalized-alpha")."""
     EVENTS = events
     GENALPHA = genalpha
 
@@ -905,6 +909,7 @@ def _make_run(events: bool, genalpha: bool = False):
         atol = b(atol)
         Z, V, A, LF, LL, LR, IT, LD, WE, EV = b(Z), b(V), b(A), b(LF), b(LL), b(LR), b(IT), b(LD), b(WE), b(EV)
         nev = np.int64(0)  # not the literal 0: a literal's first typing would compile every callee taking nev twice
+        consistent_events = np.bool_(GENALPHA)  # not a literal: one compile of the events' code for both rules
         z, res, jac, dz, wv, wacc, wQ, wC, cs = W.z, W.res, W.jac, W.dz, W.v, W.acc, W.Q, W.C, W.cs
         force, length, rate, vel, acc, xn, vn, an = W.force, W.length, W.rate, W.vel, W.a0, W.xn, W.vn, W.an
         mags, left, right, qs, qe, qj = W.mags, W.left, W.right, W.qs, W.qe, W.qj
@@ -1028,7 +1033,7 @@ def _make_run(events: bool, genalpha: bool = False):
                         W.zs[i] = Z[step, i]
                 nev0 = nev
                 code, info, nev, h_last, its2, work2 = _contact_events(S, W, W.zs, t - h, t, not substep, rtol, atol, max_iter,
-                                                                       dt, EV, nev)
+                                                                       dt, EV, nev, consistent_events)
                 its += its2
                 if code != 0:
                     return code, step, step + 1, info, turn_row, nev

@@ -159,6 +159,25 @@ def ripple_mean(x: np.ndarray) -> np.ndarray:
     return np.concatenate((x[:1], (x[:-2] + 2.0 * x[1:-1] + x[2:]) / 4.0, x[-1:]))
 
 
+def two_step_alternation(x: np.ndarray, sustained: bool = False) -> float:
+    """max_i |x_i - (x_i-1 + x_i+1)/2| of a history (a multiplier's): the amplitude of its
+    period-2-step alternation, in x's unit (0 for fewer than 3 rows). It also sees a kink of the
+    history (a ligament going taut); with ``sustained`` only alternation that lasts, the largest
+    value whose three consecutive second differences alternate in sign, each at least that
+    large (an isolated kink is left out)."""
+    x = np.asarray(x, dtype=np.float64)
+    if x.size < 3:
+        return 0.0
+    d = x[1:-1] - 0.5 * (x[:-2] + x[2:])
+    if not sustained:
+        return float(np.abs(d).max())
+    if d.size < 3:
+        return 0.0
+    flips = (np.sign(d[:-2]) * np.sign(d[1:-1]) < 0) & (np.sign(d[1:-1]) * np.sign(d[2:]) < 0)
+    least = np.minimum(np.minimum(np.abs(d[:-2]), np.abs(d[1:-1])), np.abs(d[2:]))
+    return float(least[flips].max()) if flips.any() else 0.0
+
+
 #: the event kinds' names, by code (:data:`kneedyn.solve.newmark.LIFT_OFF`, ``IMPACT_REBOUND``, ``IMPACT_CONTACT``)
 EVENT_KINDS = ("lift-off", "impact-rebound", "impact-contact")
 
