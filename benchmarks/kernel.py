@@ -46,7 +46,27 @@ def main() -> None:
         "kernel_ms": statistics.median(kernel) * 1e3, "kernel_ms_min": min(kernel) * 1e3,
         "integrate_ms": statistics.median(total) * 1e3, "simulate_ms": statistics.median(full) * 1e3,
         "adaptive": adaptive_kernels(args.repeat),
+        "generalized_alpha": generalized_alpha_kernel(args.repeat),
     }))
+
+
+def generalized_alpha_kernel(repeat: int) -> dict:
+    """The same case under the generalized-alpha integrator (rho_inf = 0.9), interleaved with the
+    paper's rule so that both see the same machine: the median kernel times [ms] and the Newton
+    iterations; {} when this installation has no such integrator."""
+    model, pulse = kneedyn.load_preset("moeinzadeh1983"), kneedyn.RectangularPulse(60.0, 0.05)
+    try:
+        ga = SolverSettings(t_end=0.5, integrator="generalized-alpha", rho_inf=0.9)
+    except TypeError:  # an older baseline
+        return {}
+    nm = SolverSettings(t_end=0.5)
+    raw = integrate(model, pulse, settings=ga)  # warm-up
+    walls: dict = {"newmark": [], "generalized-alpha": []}
+    for _ in range(repeat):
+        for name, settings in (("newmark", nm), ("generalized-alpha", ga)):
+            walls[name].append(integrate(model, pulse, settings=settings).wall)
+    return {"kernel_ms": {k: statistics.median(v) * 1e3 for k, v in walls.items()},
+            "newton_iterations": int(raw.IT.sum())}
 
 
 #: the adaptive cases: (preset, pulse amplitude [N]); a 0.05 s rectangular pulse, to the turning point

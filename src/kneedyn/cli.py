@@ -276,20 +276,28 @@ def verify(
     model: Annotated[Optional[Path], typer.Option("--model", help="A model TOML file in the preset format.")] = None,
     quick: Annotated[bool, typer.Option(help="Two cases instead of eight.")] = False,
     as_json: Annotated[bool, typer.Option("--json", help="Print the report as JSON.")] = False,
+    integrator: Annotated[Optional[str], typer.Option(help="newmark or generalized-alpha (its contact forces are then "
+                                                      "compared raw); default: the model's, else newmark.")] = None,
+    rho_inf: Annotated[Optional[float], typer.Option(help="With --integrator generalized-alpha: the spectral radius at "
+                                                     "infinite frequency, 0 to 1 (default 0.9).")] = None,
 ) -> None:
     """Check Newmark against the independent reference: agreement, order 2, energy balance."""
     import json
 
+    from .simulate import SolverSettings
     from .studies.verify import Tolerances, run_verify
 
     knee = resolve_model(preset, model)
     tol = Tolerances()
+    solver = {k: v for k, v in (("integrator", integrator), ("rho_inf", rho_inf)) if v is not None}
+    if solver:
+        SolverSettings(**solver)  # bad settings: one sentence before any case runs
     if as_json:
-        report = run_verify(knee, quick=quick, tol=tol)
+        report = run_verify(knee, quick=quick, tol=tol, solver=solver)
         print(json.dumps(report, indent=2))
     else:
         with out.status("verifying ..."):
-            report = run_verify(knee, quick=quick, tol=tol)
+            report = run_verify(knee, quick=quick, tol=tol, solver=solver)
         out.print(verify_table(report))
         out.print(escape(
             f"tolerances: |d flexion| <= {tol.flexion_deg} deg; |dN|, |dF_lig| <= {report['force_rel_used']:.1%} of the peak; "

@@ -131,7 +131,7 @@ def _rigid_patella():
 def test_rigid_patellofemoral_contact_does_not_ring():
     """Quadriceps exp-sine 400 N 0.1 s to 0.1 s: the paper's rule alternates N_pf by 7.9 % of its
     peak; generalized-alpha (rho_inf = 0.8) by 0.3 %, and that is the history's kinks (ligaments
-    going taut), no lasting alternation (measured 0.01 %)."""
+    going taut): the lasting alternation is 0.07 %."""
     knee = _rigid_patella()
     loads = (knee.quadriceps(kneedyn.ExpSinePulse(400.0, 0.1)),)
     out = {}
@@ -221,3 +221,27 @@ def test_preset_solver_section_sets_the_integrator():
     with pytest.raises(InputError) as exc:
         model_from_dict(d, "test")
     assert exc.value.field == "solver.rho_inf"
+
+
+def test_verify_compares_raw_multipliers_under_generalized_alpha(unilateral_model):
+    """``kneedyn verify`` under generalized-alpha: the unilateral knee's N against the reference
+    without the three-point mean, within the same limits (measured 3.5e-5 of the peak)."""
+    from kneedyn.studies.verify import run_verify
+
+    report = run_verify(unilateral_model, quick=True, solver={"integrator": GA, "rho_inf": 0.8})
+    assert report["passed"], report
+    assert all(c["multipliers"] == "raw" and c["integrator"] == GA for c in report["cases"])
+    assert max(c["d_N_rel"] for c in report["cases"]) <= 2e-4
+    r = CliRunner().invoke(app, ["verify", "--quick", "--rho-inf", "0.5"])
+    assert r.exit_code == 2 and "rho_inf" in r.output
+
+
+def test_study_solver_takes_the_integrator(tmp_path):
+    from kneedyn.studies.study import Study
+
+    base = {"study": {"name": "ga"}, "parameters": {"load.amplitude": {"values": [20.0, 60.0]}}, "design": {"method": "grid"}}
+    s = Study.from_dict({**base, "solver": {"integrator": GA, "rho_inf": 0.6, "t_end": 0.01}}, tmp_path)
+    assert s.spec.solver.integrator == GA and s.spec.solver.rho_inf == 0.6
+    with pytest.raises(InputError) as exc:
+        Study.from_dict({**base, "solver": {"rho_inf": 0.6}}, tmp_path)
+    assert "rho_inf" in str(exc.value)

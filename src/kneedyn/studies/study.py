@@ -139,7 +139,7 @@ class StudySpec(_Strict):
 class Study:
     """A validated study: spec, base model, parameter bounds and the design matrix."""
 
-    def __init__(self, spec: StudySpec, base_dir: Path, dt_given: bool = True):
+    def __init__(self, spec: StudySpec, base_dir: Path, dt_given: bool = True, integrator_given: bool = True):
         self.spec = spec
         self.base_dir = base_dir
         if spec.study.chunk_size < 1:
@@ -152,6 +152,13 @@ class Study:
             import dataclasses
 
             self.spec = spec = spec.model_copy(update={"solver": dataclasses.replace(spec.solver, dt=self.model.recommended_dt)})
+        if self.model is not None and self.model.recommended_integrator and not integrator_given:
+            # the model's own integrator (a preset's [solver] integrator, rho_inf) unless the study sets one
+            import dataclasses
+
+            rho = self.model.recommended_rho_inf if self.model.recommended_integrator == "generalized-alpha" else None
+            self.spec = spec = spec.model_copy(update={"solver": dataclasses.replace(
+                spec.solver, integrator=self.model.recommended_integrator, rho_inf=rho)})
         self.load = spec.load.model_dump()
         self.names = list(spec.parameters)
         self.bounds = {p: self._bounds(p, ps) for p, ps in spec.parameters.items()} if spec.design.method != "grid" else {}
@@ -170,7 +177,8 @@ class Study:
         except ValidationError as exc:
             raise input_error_from(exc, "study") from None
         solver = data.get("solver")
-        return cls(spec, base_dir, dt_given=isinstance(solver, dict) and "dt" in solver)
+        given = set(solver) if isinstance(solver, dict) else set()
+        return cls(spec, base_dir, dt_given="dt" in given, integrator_given="integrator" in given)
 
     def _base_model(self) -> KneeModel:
         return self._base_model_from(self.spec.study.model, self.base_dir)

@@ -52,7 +52,8 @@ class Tolerances:
 
 def energy_accounted(t) -> np.ndarray:
     """KE + U_lig (+ U_grav, E_damp, U_contact, E_contact where the model has them) [J], what
-    W_ext must equal."""
+    W_ext must equal. A damped integrator's E_num is left out: ``kneedyn verify`` holds its
+    numerical dissipation to the same limit as the paper's rule's energy error."""
     e = t["KE"] + t["U_lig"]
     for col in ("U_grav", "E_damp", "U_contact", "E_contact"):
         if col in t:
@@ -79,13 +80,14 @@ def _drive(model: KneeModel, load: Load) -> dict:
     return {"force": load}
 
 
-def _run(model: KneeModel, load: Load, dt: float, t_end: float):
-    return simulate(model, **_drive(model, load), t_end=t_end, dt=dt, stop_at_turning_point=True, throw=False)
+def _run(model: KneeModel, load: Load, dt: float, t_end: float, solver: dict | None = None):
+    return simulate(model, **_drive(model, load), t_end=t_end, dt=dt, stop_at_turning_point=True, throw=False,
+                    **(solver or {}))
 
 
-def observed_order(model: KneeModel, load: Load, dt: float, t_end: float) -> float:
+def observed_order(model: KneeModel, load: Load, dt: float, t_end: float, solver: dict | None = None) -> float:
     """log2 of the ratio of successive flexion differences from dt, dt/2, dt/4."""
-    tabs = [_run(model, load, dt / 2**k, t_end).table for k in range(3)]
+    tabs = [_run(model, load, dt / 2**k, t_end, solver).table for k in range(3)]
     span = min(t["time"].iloc[-1] for t in tabs)
     grid = np.arange(int(math.floor(span / dt + 1e-9)) + 1)
     flex = [t["flexion"].to_numpy()[grid * 2**k] for k, t in enumerate(tabs)]
@@ -94,10 +96,13 @@ def observed_order(model: KneeModel, load: Load, dt: float, t_end: float) -> flo
     return math.log2(e1 / e2) if e2 > 0 else float("nan")
 
 
-def verify_case(model: KneeModel, name: str, load: Load, dt: float | None = None, t_end: float = 0.6) -> dict:
+def verify_case(model: KneeModel, name: str, load: Load, dt: float | None = None, t_end: float = 0.6,
+                solver: dict | None = None) -> dict:
+    """One case against the reference; ``solver``: simulate's integrator and rho_inf (default: the
+    model's). Under a damped integrator (generalized-alpha) the multipliers are compared raw."""
     dt = dt or model.recommended_dt or 1e-4
     w0 = time.perf_counter()
-    nm = _run(model, load, dt, t_end)
+    nm = _run(model, load, dt, t_end, solver)
     w1 = time.perf_counter()
     t = nm.table
     ref_result = simulate_reference(model, **_drive(model, load), t_eval=t["time"].to_numpy())
@@ -115,11 +120,13 @@ def verify_case(model: KneeModel, name: str, load: Load, dt: float | None = None
             keep &= np.abs(time_s - b) > 0.5 * dt
     contacts = ["N"] + (["N_pf"] if "N_pf" in t else [])  # the patellofemoral contact too
     events = nm.metadata.get("contact_events", [])
+    raw = nm.metadata["solver"].get("integrator") == "generalized-alpha"  # no ripple to average out
     if events:
-        # a rigid-unilateral knee: N is compared after the trapezoidal rule's period-2 ripple, which
-        # each impact that ends in contact excites, is averaged out, (N_k-1 + 2 N_k + N_k+1)/4,
-        # away from the rows next to an event, where N jumps (docs/model.md)
-        t = t.assign(N=ripple_mean(t["N"].to_numpy()))
+        # a rigid-unilateral knee: under the paper's rule N is compared after the trapezoidal rule's
+        # period-2 ripple, which each impact that ends in contact excites, is averaged out,
+        # (N_k-1 + 2 N_k + N_k+1)/4, away from the rows next to an event, where N jumps (docs/model.md)
+        if not raw:
+            t = t.assign(N=ripple_mean(t["N"].to_numpy()))
         for x in events:
             keep &= np.abs(time_s - x["time_s"]) > 2.5 * dt
         keep[[0, -1]] = False
@@ -147,7 +154,9 @@ def verify_case(model: KneeModel, name: str, load: Load, dt: float | None = None
         "d_Flig_N": max(dlig.values()) if dlig else 0.0,
         "d_Flig_rel": (max(dlig.values()) / peak_lig) if dlig else 0.0,
         "worst_ligament": max(dlig, key=dlig.get)[2:] if dlig else "",
-        "order": observed_order(model, load, dt, t_end),
+        "order": observed_order(model, load, dt, t_end, solver),
+        "integrator": nm.metadata["solver"].get("integrator", "newmark"),
+        "multipliers": "raw" if raw else ("3-point mean after events" if events else "raw"),
         "energy_rel": float(np.abs(t["W_ext"] - energy_accounted(t)).max() / w_ext) if w_ext > 0 else 0.0,
         "wall_newmark_s": w1 - w0,
         "wall_reference_s": w2 - w1,
@@ -174,8 +183,10 @@ def check(row: dict, tol: Tolerances, patella: bool = False) -> dict[str, bool]:
     }
 
 
-def run_verify(model: KneeModel, quick: bool = False, tol: Tolerances = Tolerances(), progress=None) -> dict:
-    """Every case, its figures and its pass/fail checks."""
+def run_verify(model: KneeModel, quick: bool = False, tol: Tolerances = Tolerances(), progress=None,
+               solver: dict | None = None) -> dict:
+    """Every case, its figures and its pass/fail checks; ``solver``: simulate's integrator and
+    rho_inf for every run (default: the model's)."""
     from ..model.contact import ContactLaw
 
     if model.contact.law not in (ContactLaw.RIGID, ContactLaw.RIGID_UNILATERAL):  # the tibiofemoral contact
@@ -186,7 +197,7 @@ def run_verify(model: KneeModel, quick: bool = False, tol: Tolerances = Toleranc
     rows = []
     for name, load, t_end in verify_cases(quick, model):
         try:
-            row = verify_case(model, name, load, t_end=t_end)
+            row = verify_case(model, name, load, t_end=t_end, solver=solver)
         except KneedynError as exc:  # a case that cannot be compared fails, the others still run
             row = {"case": name, "status": "ERROR", "error": str(exc), "t_end_s": 0.0, "d_flexion_deg": math.inf,
                    "events": 0, "d_event_time_s": math.inf,
