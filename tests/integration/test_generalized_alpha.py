@@ -245,3 +245,19 @@ def test_study_solver_takes_the_integrator(tmp_path):
     with pytest.raises(InputError) as exc:
         Study.from_dict({**base, "solver": {"rho_inf": 0.6}}, tmp_path)
     assert "rho_inf" in str(exc.value)
+
+
+def test_load_jump_inside_a_step(paper_model):
+    """A pulse whose end is off the time grid (0.04995 s at dt = 1e-4 s): the step is split at
+    the jump (trapezoidal up to it, a restarting at the acceleration after it). Against the
+    reference: flexion within 1e-4 deg (measured 8.5e-5); N within 0.3 % of its peak on the rows
+    just after the jump, where the restart's transient decays by rho_inf per step (measured 0.25 %,
+    0.21 %, 0.16 %, 0.11 %), and 0.1 % elsewhere; the paper's rule's ripple grows to 3.3 % there."""
+    load = kneedyn.RectangularPulse(60.0, 0.04995)
+    t = _run(paper_model, rho=0.8, force=load, t_end=0.1).table
+    ref = simulate_reference(paper_model, load, t_end=0.1, t_eval=t["time"].to_numpy()).table
+    assert np.abs(t["flexion"] - ref["flexion"]).max() <= 1e-4
+    err = np.abs(t["N"] - ref["N"]).to_numpy() / ref["N"].abs().max()
+    near = np.abs(t["time"].to_numpy() - 0.05) <= 4.5e-4
+    assert err[near].max() <= 3e-3 and err[~near].max() <= 1e-3
+    assert np.isfinite(t["W_ext"]).all() and abs(t["E_num"].iloc[-1]) <= 1e-4 * t["W_ext"].abs().max()
