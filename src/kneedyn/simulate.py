@@ -17,7 +17,7 @@ from .model.contact import ContactLaw
 from .model.knee import KneeModel
 from .model.loads import BodyLoad, Load, ZeroLoad, paper_force, paper_moment
 from .solve.adaptive import CONTROL, DEFAULT_TOL, FULL, STAT_FIELDS, adaptive_stepper, resample
-from .solve.newmark import EVENT_FIELDS, NewtonSettings, fixed_stepper, new_work
+from .solve.newmark import EVENT_FIELDS, NewtonSettings, fixed_stepper, generalized_alpha, new_work
 from .solve.result import (EVENT_KINDS, Result, SimulationFailed, build_table, check_columns, column_units, energy_audit,
                            event_records, patella_summary, separation_summary, summarize, unilateral_contact)
 from .solve.status import DESCRIPTION, Status
@@ -26,6 +26,10 @@ from .solve.status import DESCRIPTION, Status
 DEFAULT_DT = 1e-4  #: the paper's time step [s]
 MAX_STEPS = 10_000_000  #: about 2 GB of result arrays with four ligaments
 EVENT_CAPACITY = 100_000  #: the contact events a run can list (more: the run stops as chatter, its rows kept)
+NEWMARK = "newmark"  #: the paper's integrator (average acceleration, beta = 1/4, gamma = 1/2)
+GENERALIZED_ALPHA = "generalized-alpha"  #: the numerically damped one (Arnold & Bruls 2007)
+INTEGRATORS = (NEWMARK, GENERALIZED_ALPHA)
+DEFAULT_RHO_INF = 0.9  #: generalized-alpha's spectral radius at infinite frequency when none is given (Exudyn's default)
 
 
 @dataclass(frozen=True)
@@ -45,6 +49,13 @@ class SolverSettings:
     output_dt: float | None = None  #: adaptive output on this uniform grid [s]; None: at the accepted steps
     max_step: float | None = None  #: the longest adaptive step [s]; None: no limit but t_end
     min_step: float = 1e-9  #: the shortest adaptive step [s]: a step that fails there stops the run
+    #: the time integrator: "newmark" (the paper's average acceleration, no numerical damping) or
+    #: "generalized-alpha" (Arnold & Bruls 2007 for index-3 constrained systems, damping the
+    #: multipliers' period-2 ripple; :func:`kneedyn.solve.newmark.generalized_alpha`)
+    integrator: str = NEWMARK
+    #: generalized-alpha: the spectral radius at infinite frequency, 0 <= rho_inf <= 1 (1: no
+    #: damping, the trapezoidal rule); None: :data:`DEFAULT_RHO_INF`
+    rho_inf: float | None = None
 
     def __post_init__(self) -> None:
         for name in ("t_end", "dt", "turning_tolerance_deg", "tol", "min_step"):
@@ -55,6 +66,7 @@ class SolverSettings:
             check_flag(getattr(self, name), name)
         if not isinstance(self.newton, NewtonSettings):
             raise InputError("newton", f"expected a kneedyn NewtonSettings, got {type(self.newton).__name__}.")
+        self._check_integrator()
         if not (math.isfinite(self.dt) and self.dt > 0.0):
             raise InputError("dt", f"the time step must be a finite number > 0 s, got {self.dt}.")
         if not (math.isfinite(self.t_end) and self.t_end > 0.0):
@@ -81,6 +93,30 @@ class SolverSettings:
         if self.steps > MAX_STEPS:
             raise InputError("dt", f"t_end / dt = {self.steps:,} steps is more than {MAX_STEPS:,} (the result arrays alone "
                              f"would need about {self.steps * 200 / 2**30:.0f} GB); use a larger dt or a shorter t_end.")
+
+    def _check_integrator(self) -> None:
+        if self.integrator not in INTEGRATORS:
+            raise InputError("integrator", f"the integrator must be one of {', '.join(map(repr, INTEGRATORS))}, "
+                             f"got {self.integrator!r}.")
+        if self.integrator == NEWMARK:
+            if self.rho_inf is not None:
+                raise InputError("rho_inf", f"rho_inf applies to the generalized-alpha integrator only: give "
+                                 f"integrator = \"{GENERALIZED_ALPHA}\", or leave rho_inf out.")
+            return
+        if self.rho_inf is None:
+            object.__setattr__(self, "rho_inf", DEFAULT_RHO_INF)
+        if not (isinstance(self.rho_inf, (int, float)) and math.isfinite(self.rho_inf) and 0.0 <= self.rho_inf <= 1.0):
+            raise InputError("rho_inf", f"the spectral radius at infinite frequency must be a number with "
+                             f"0 <= rho_inf <= 1 (1: no damping), got {self.rho_inf!r}.")
+        object.__setattr__(self, "rho_inf", float(self.rho_inf))
+        if self.adaptive:
+            raise InputError("integrator", "the error-controlled steps (adaptive) use the paper's rule, whose error "
+                             "estimate and consistent restarts are the trapezoidal rule's: give integrator = "
+                             "\"newmark\" with adaptive, or fixed steps with generalized-alpha.")
+
+    @property
+    def genalpha(self) -> bool:
+        return self.integrator == GENERALIZED_ALPHA
 
     def _check_adaptive(self) -> None:
         if not (math.isfinite(self.tol) and self.tol > 0.0):
@@ -115,7 +151,13 @@ class SolverSettings:
             "stop_flexion_deg": self.stop_flexion_deg, "stop_at_turning_point": bool(self.stop_at_turning_point),
             "turning_tolerance_deg": float(self.turning_tolerance_deg),
             "unilateral": bool(self.unilateral), "newton": asdict(self.newton),
+            "integrator": self.integrator,
         }
+        if self.genalpha:
+            am, af, beta, gamma = (float(x) for x in generalized_alpha(self.rho_inf))
+            out["method"] = "generalized-alpha (arnold-bruls 2007, index-3)+newton-raphson"
+            out["rho_inf"] = float(self.rho_inf)
+            out["generalized_alpha"] = {"alpha_m": am, "alpha_f": af, "beta": beta, "gamma": gamma}
         if self.adaptive:
             out["method"] += "+error-controlled-steps (zienkiewicz-xie)"
             del out["dt_s"], out["steps_requested"]
@@ -130,12 +172,24 @@ class SolverSettings:
 #: a contact force counts as tension below -TENSION_FLOOR x its largest magnitude (a converged
 #: Newton iterate of a force that touches zero carries round-off of that order, not a pull)
 TENSION_FLOOR = 1e-6
+#: the energy columns of a result table: stored (potential and kinetic) and dissipated [J]
+STORED_ENERGY = ("KE", "U_lig", "U_grav", "U_contact")
+DISSIPATED_ENERGY = ("E_damp", "E_contact")
 
 
-def _tension_record(time_s: np.ndarray, nforce: np.ndarray) -> dict[str, Any]:
+def numerical_dissipation(table) -> np.ndarray:
+    """E_num [J]: the energy the integrator's numerical damping took out since the start, what
+    closes the balance W_ext = Delta(KE + U_lig + U_grav + U_contact) + E_damp + E_contact + E_num
+    (about 0 for the paper's rule, which conserves the discrete energy of a conservative system)."""
+    stored = sum(table[c].to_numpy() for c in STORED_ENERGY if c in table)
+    lost = sum((table[c].to_numpy() for c in DISSIPATED_ENERGY if c in table), np.zeros(len(table)))
+    return table["W_ext"].to_numpy() - (stored - stored[0]) - lost
+
+
+def _tension_record(time_s: np.ndarray, nforce: np.ndarray, bilateral: bool = True) -> dict[str, Any]:
     neg = nforce < -TENSION_FLOOR * max(float(np.abs(nforce).max()) if nforce.size else 0.0, 1.0)
     if not neg.any():
-        return {"occurred": False}
+        return {"occurred": False, "bilateral": bilateral}
     idx = np.flatnonzero(neg)
     k = int(idx[np.argmin(nforce[idx])])
     peak = float(nforce.max())
@@ -147,6 +201,7 @@ def _tension_record(time_s: np.ndarray, nforce: np.ndarray) -> dict[str, Any]:
         "min_N": float(nforce[k]),
         "time_of_min_N_s": float(time_s[k]),
         "relative_to_peak_N": float(-nforce[k] / peak) if peak > 0 else None,
+        "bilateral": bilateral,
     }
 
 
@@ -168,6 +223,8 @@ def simulate(
     output_dt: float | None = None,
     max_step: float | None = None,
     min_step: float = 1e-9,
+    integrator: str | None = None,
+    rho_inf: float | None = None,
     throw: bool = True,
 ) -> Result:
     """Simulate the knee from its starting configuration at rest.
@@ -200,6 +257,10 @@ def simulate(
     output_dt : with ``adaptive``, rows on this uniform grid [s] (the steps' cubic Hermite
         interpolant) instead of at the accepted steps. max_step, min_step : the longest adaptive
         step [s], and the shortest (a step that fails there stops the run).
+    integrator : "newmark" (the paper's rule) or "generalized-alpha" (numerically damped: the
+        contact forces carry no period-2 ripple); ``None``: the model's own (a preset's
+        ``[solver] integrator``), else "newmark". rho_inf : generalized-alpha's spectral radius at
+        infinite frequency, 0 <= rho_inf <= 1 (default 0.9; 1: no damping).
     throw : raise :class:`SimulationFailed` (with ``.result`` holding the rows computed) when the
         run stops for a failure (Newton, non-finite values, contact tension with
         ``unilateral``); with ``False`` the status is only recorded. A contact point leaving its
@@ -216,11 +277,15 @@ def simulate(
     model_dt = dt is None and getattr(model, "recommended_dt", None) is not None
     if dt is None:
         dt = getattr(model, "recommended_dt", None) or DEFAULT_DT
+    if integrator is None:
+        integrator = getattr(model, "recommended_integrator", None) or NEWMARK
+        if rho_inf is None and integrator == GENERALIZED_ALPHA:
+            rho_inf = getattr(model, "recommended_rho_inf", None)
     try:
         settings = SolverSettings(t_end=t_end, dt=dt, stop_flexion_deg=stop_flexion_deg,
                                   stop_at_turning_point=stop_at_turning_point, turning_tolerance_deg=turning_tolerance_deg,
                                   unilateral=unilateral, newton=newton, adaptive=adaptive, tol=tol, output_dt=output_dt,
-                                  max_step=max_step, min_step=min_step)
+                                  max_step=max_step, min_step=min_step, integrator=integrator, rho_inf=rho_inf)
     except InputError as exc:
         if model_dt and exc.field in ("dt", "t_end", "min_step", "max_step"):
             raise InputError(exc.field, f"{str(exc).split(': ', 1)[1]} (dt = {dt:g} s is the model file's [solver] dt; "
@@ -237,11 +302,12 @@ def simulate(
         "solver": raw.settings,
         "start": {"x0_m": raw.start[0], "y0_m": raw.start[1], "alpha_deg": math.degrees(raw.start[2]),
                   "flexion_deg": math.degrees(raw.start[2]) - 180.0, "N_N": float(raw.nforce[0])},
-        "units": column_units(raw.elements),
+        "units": {**column_units(raw.elements), **({"E_num": "J"} if "E_num" in table else {})},
         "status": raw.status.name,
         "steps": raw.settings["adaptive"]["steps"]["accepted"] if adaptive else raw.rows - 1,
         "stopped_at_s": float(table["time"].iloc[-1]),
-        "contact_tension": _tension_record(table["time"].to_numpy(), raw.nforce),
+        "contact_tension": _tension_record(table["time"].to_numpy(), raw.nforce,
+                                           raw.elements.contacts[0].law == ContactLaw.RIGID if raw.elements.contacts else True),
         "newton_iterations": {"total": int(raw.IT.sum()), "max": int(raw.IT.max())},
     }
     if raw.system.has_unilateral:
@@ -326,8 +392,11 @@ class RawRun:
         """The result table (:func:`kneedyn.solve.result.build_table`), with the external work."""
         nq = self.system.nq
         work = external_work(self.system, np.ascontiguousarray(self.Z[:, :nq]), np.ascontiguousarray(self.LD), self.WE)
-        return build_table(self.elements, self.system, self.time, self.Z, self.V, self.LF, self.LL, self.LR, self.IT, self.LD, work,
-                           self.events)
+        table = build_table(self.elements, self.system, self.time, self.Z, self.V, self.LF, self.LL, self.LR, self.IT, self.LD,
+                            work, self.events)
+        if self.settings.get("integrator") == GENERALIZED_ALPHA:
+            table.insert(table.columns.get_loc("W_ext"), "E_num", numerical_dissipation(table))
+        return table
 
     def contact_modes(self) -> np.ndarray:
         """(rows, pairs) 1 where a rigid-unilateral pair is apart at that row (from the run's
@@ -458,8 +527,11 @@ def integrate_elements(el: Elements, *, settings: SolverSettings = SolverSetting
     Z, V, A, LF, LL, LR, IT, LD, WE, EV = row_arrays(S, nsteps + 1, len(el.forces), len(el.loads))
     t_wall = time.perf_counter()
     W = new_work(S, z0, len(el.forces), len(el.loads))  # the run's work space, held here while the stepper borrows it
-    kernel = fixed_stepper(S)
-    with compile_notice(kernel, "fixed, with contact events" if S.has_unilateral else "fixed"):
+    kernel = fixed_stepper(S, settings.genalpha)
+    if settings.genalpha:
+        W.ga[:] = generalized_alpha(settings.rho_inf)
+    kind = ("fixed, with contact events" if S.has_unilateral else "fixed") + (", generalized-alpha" if settings.genalpha else "")
+    with compile_notice(kernel, kind):
         code, last, fail_step, info, turn_row, nev = kernel(
             S, W, float(dt), nsteps, el.flexion_index(), alpha_stop(settings), bool(settings.stop_at_turning_point),
             math.radians(settings.turning_tolerance_deg), bool(settings.unilateral),
@@ -468,10 +540,22 @@ def integrate_elements(el: Elements, *, settings: SolverSettings = SolverSetting
     wall = time.perf_counter() - t_wall
     status = Status(code)
     rows = last + 1
+    _zero_within_floor(S, Z[:rows], atol)
     message = run_message(el, settings, status, last, fail_step, info, math.degrees(Z[last, el.flexion_index()]) - 180.0)
     return RawRun(el, S, force, moment, settings.describe(), tuple(el.bodies[0].pose), status, rows, int(turn_row), message,
                   wall, Z[:rows], V[:rows], LF[:rows], LL[:rows], LR[:rows], IT[:rows], LD[:rows], WE[:rows],
                   EV[: min(nev, EV.shape[0])].copy())
+
+
+def _zero_within_floor(S: System, Z: np.ndarray, atol: np.ndarray) -> None:
+    """A rigid-unilateral pair's N in [-floor, 0) -> 0 (in place): Newton leaves N within its
+    floor (``atol``) of 0 on an open pair and at a located lift-off; a unilateral contact never
+    reports tension. A larger pull stays as it is (an event the stepper missed)."""
+    for k in range(S.ct_law.shape[0]):
+        if S.ct_law[k] == ContactLaw.RIGID_UNILATERAL and S.ct_z[k] >= 0:
+            iz = int(S.ct_z[k])
+            col = Z[:, iz]
+            col[(col < 0.0) & (col >= -atol[iz])] = 0.0
 
 
 def run_message(el: Elements, settings: SolverSettings, status: Status, last: int, fail_step: int, info: float,
@@ -501,8 +585,9 @@ def integrate_batch(runs: Sequence[tuple[System, np.ndarray, np.ndarray]], setti
     from .solve.batch import HEAD, batch_stepper
     from .solve.summary import summary_width
 
-    if settings.adaptive:
-        raise ValueError("integrate_batch runs the fixed-step stepper; adaptive runs go through integrate_elements")
+    if settings.adaptive or settings.genalpha:
+        raise ValueError("integrate_batch runs the fixed-step paper's rule; adaptive and generalized-alpha runs go "
+                         "through integrate_elements")
     S0 = runs[0][0]
     B = stack_systems([S for S, _, _ in runs])
     if B is None:
@@ -560,6 +645,7 @@ def _integrate_adaptive(el: Elements, S: System, z0: np.ndarray, atol: np.ndarra
         stats[key] = int(stats[key])
     k = last + 1
     T, Z, V, A, LF, LL, LR, IT, LD, WE = T[:k], Z[:k], V[:k], A[:k], LF[:k], LL[:k], LR[:k], IT[:k], LD[:k], WE[:k]
+    _zero_within_floor(S, Z, atol)
     message = _message_adaptive(status, float(T[-1]), math.degrees(Z[-1, el.flexion_index()]) - 180.0, k, stats["time_s"], info,
                                 stop_flexion_deg)
     described = settings.describe()

@@ -198,10 +198,14 @@ def energy_audit(t: pd.DataFrame, multipliers: dict[str, np.ndarray]) -> dict[st
     if ok.sum() >= 2:
         de = e[ok] - e[ok][0]
         scale = max(float(np.abs(w[ok]).max()), float(np.abs(de).max()))
-        err = float(np.abs(w[ok] - de).max() / scale) if scale > 1e-12 else 0.0
+        gap = w[ok] - de
+        if "E_num" in t:  # a damped integrator: the balance closes by E_num >= 0; energy made shows as E_num < 0
+            out["numerical_dissipation_J"] = float(t["E_num"].to_numpy()[ok][-1])
+            gap = np.minimum(gap, 0.0)
+        err = float(np.abs(gap).max() / scale) if scale > 1e-12 else 0.0
         out.update(balance_error=err, energy_scale_J=scale)
         if err > ENERGY_TOLERANCE:
-            k = int(np.argmax(np.abs(w[ok] - de)))
+            k = int(np.argmax(np.abs(gap)))
             out["warnings"].append(
                 f"the energy balance does not close: at t = {t['time'].to_numpy()[ok][k]:.4g} s the work of the loads "
                 f"({w[ok][k]:.4g} J) and the change of stored and dissipated energy ({de[k]:.4g} J) differ by "
@@ -233,6 +237,25 @@ def ripple_mean(x: np.ndarray) -> np.ndarray:
     if x.size < 3:
         return x.copy()
     return np.concatenate((x[:1], (x[:-2] + 2.0 * x[1:-1] + x[2:]) / 4.0, x[-1:]))
+
+
+def two_step_alternation(x: np.ndarray, sustained: bool = False) -> float:
+    """max_i |x_i - (x_i-1 + x_i+1)/2| of a history (a multiplier's): the amplitude of its
+    period-2-step alternation, in x's unit (0 for fewer than 3 rows). It also sees a kink of the
+    history (a ligament going taut); with ``sustained`` only alternation that lasts, the largest
+    value whose three consecutive second differences alternate in sign, each at least that
+    large (an isolated kink is left out)."""
+    x = np.asarray(x, dtype=np.float64)
+    if x.size < 3:
+        return 0.0
+    d = x[1:-1] - 0.5 * (x[:-2] + x[2:])
+    if not sustained:
+        return float(np.abs(d).max())
+    if d.size < 3:
+        return 0.0
+    flips = (np.sign(d[:-2]) * np.sign(d[1:-1]) < 0) & (np.sign(d[1:-1]) * np.sign(d[2:]) < 0)
+    least = np.minimum(np.minimum(np.abs(d[:-2]), np.abs(d[1:-1])), np.abs(d[2:]))
+    return float(least[flips].max()) if flips.any() else 0.0
 
 
 #: the event kinds' names, by code (:data:`kneedyn.solve.newmark.LIFT_OFF`, ``IMPACT_REBOUND``, ``IMPACT_CONTACT``)
