@@ -54,3 +54,38 @@ def test_the_positional_field_lists_follow_the_named_tuples():
     assert _fields_read(borrowed, "S") == list(System._fields)
     assert _fields_read(system_row, "B") == list(System._fields)
     assert _fields_read(_borrowed_work, "W") == list(Work._fields)
+
+
+def _defined_names() -> set[str]:
+    """Every name the package defines (functions, classes, assignments, fields, tuple
+    assignments) and every string literal it holds (column names, keys)."""
+    names: set[str] = set()
+    for f in [*SRC.rglob("*.py"), *(SRC.parents[1] / "tests").rglob("*.py")]:
+        text = f.read_text()
+        names.update(re.findall(r"\bdef (\w+)", text))
+        names.update(re.findall(r"\bclass (\w+)", text))
+        names.update(re.findall(r"^\s*(\w+)\s*[:=]", text, flags=re.M))
+        for group in re.findall(r"^\s*(\w+(?:\s*,\s*\w+)+)\s*=", text, flags=re.M):
+            names.update(p.strip() for p in group.split(","))
+        names.update(re.findall(r"[\"'](\w+)[\"']", text))
+    return names
+
+
+def test_every_function_docs_extending_names_exists():
+    """docs/extending.md names functions, classes, fields and constants in backticks: each one
+    must exist in the package (the page once named five functions that had been renamed)."""
+    doc = (SRC.parents[1] / "docs" / "extending.md").read_text()
+    known = _defined_names()
+    missing = []
+    for token in re.findall(r"`([^`\n]+)`", doc):
+        token = re.sub(r"\(.*\)$", "", token.strip())
+        if "/" in token or " " in token or token.endswith(".py") or not re.fullmatch(r"[A-Za-z_][\w.]*", token):
+            continue  # a path, a file, a formula or an expression
+        parts = token.split(".")
+        if len(parts) == 1 and "_" not in token and token[:1].islower():
+            continue  # a plain word (key, kind): not a name to check
+        missing += [p for p in parts if p not in known]
+    for block in re.findall(r"```\n(.*?)```", doc, flags=re.S):  # the pipeline sketch: its snake_case names
+        block = re.sub(r"\S*/\S*|\S+\.py", " ", block)
+        missing += [w for w in re.findall(r"\b[a-z]\w*_\w+\b", block) if w not in known]
+    assert not missing, f"docs/extending.md names what does not exist: {sorted(set(missing))}"
