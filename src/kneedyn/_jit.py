@@ -186,9 +186,11 @@ ANNOUNCE_ENV = "KNEEDYN_COMPILE_NOTICE"
 
 #: the first compile of each kernel from an empty cache on a 2-core machine like the project's
 #: (`make bench`, docs/performance.md "The first compile, recomposed": the fixed stepper 55-73 s,
-#: the adaptive one about 40 s more, the events' steppers about 130 s more), for the announcement [s]
+#: the adaptive one about 40 s more, the events' steppers about 130 s more; the generalized-alpha kernels as
+#: their paper's-rule twins from an empty cache, 16-25 s when those are cached), for the announcement [s]
 COMPILE_ESTIMATE_S = {"fixed": 65, "fixed, with contact events": 135, "adaptive": 100,
-                      "adaptive, with contact events": 190, "batch": 75, "batch, with contact events": 145}
+                      "adaptive, with contact events": 190, "batch": 75, "batch, with contact events": 145,
+                      "fixed, generalized-alpha": 65, "fixed, with contact events, generalized-alpha": 135}
 
 
 _announced: set[str] = set()

@@ -274,9 +274,11 @@ _GO_ON = -1  #: :func:`_newton_increment`: not converged yet
 
 @jit_ir
 def _newton_increment(z, res, jac, dz, rtol, atol):
-    """One Newton update z <- z + dz, jac dz = -res (``res`` and ``jac`` overwritten). Returns
-    (code, info): 0 when every |dz_i| <= rtol |z_i| + atol_i (converged), :data:`_GO_ON` when
-    not yet, else a failure status (info: inf for non-finite values)."""
+    """One Newton update z <- z + dz, jac dz = -res (``res`` and ``jac`` overwritten) of
+    :func:`newton_solve_ga`. Returns (code, info): 0 when every |dz_i| <= rtol |z_i| + atol_i
+    (converged), :data:`_GO_ON` when not yet, else a failure status (info: inf for non-finite
+    values). :func:`newton_solve` writes the same lines out: the paper's kernel compiles as before
+    issue 27 (an IR-inlined helper there measured about 1 s more first compile, within noise)."""
     n = z.shape[0]
     for i in range(n):
         res[i] = -res[i]
@@ -314,9 +316,19 @@ def newton_solve(S, z, xn, vn, an, h, mags, rtol, atol, max_iter, res, jac, dz, 
             return _NEWTON, it, rnorm
         it += 1
         _newton_matrix(S, jac, c0, c1, C)
-        code, info = _newton_increment(z, res, jac, dz, rtol, atol)
-        if code != _GO_ON:
-            return code, it, info
+        for i in range(n):
+            res[i] = -res[i]
+        if not solve_dense(jac, res, dz):
+            return _SINGULAR, it, 0.0
+        done = True
+        for i in range(n):
+            if not np.isfinite(dz[i]):
+                return _NONFINITE, it, np.inf
+            if abs(dz[i]) > rtol * abs(z[i]) + atol[i]:
+                done = False
+            z[i] += dz[i]
+        if done:
+            return 0, it, 0.0
 
 
 def generalized_alpha(rho_inf: float) -> np.ndarray:
