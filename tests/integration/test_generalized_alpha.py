@@ -261,3 +261,22 @@ def test_load_jump_inside_a_step(paper_model):
     near = np.abs(t["time"].to_numpy() - 0.05) <= 4.5e-4
     assert err[near].max() <= 3e-3 and err[~near].max() <= 1e-3
     assert np.isfinite(t["W_ext"]).all() and abs(t["E_num"].iloc[-1]) <= 1e-4 * t["W_ext"].abs().max()
+
+
+def test_sweep_runs_generalized_alpha_one_by_one(tmp_path):
+    """A study's [solver] integrator reaches every run: the chunk is not batched (the batch kernel
+    is the paper's rule) and each run's summary is that of simulate under generalized-alpha."""
+    from kneedyn.studies.study import Study
+    from kneedyn.studies.sweep import read_runs, run_sweep
+
+    study = Study.from_dict({
+        "study": {"name": "ga", "chunk_size": 2}, "load": {"shape": "rect", "amplitude": 60.0, "duration": 0.05},
+        "solver": {"t_end": 0.1, "integrator": GA, "rho_inf": 0.5}, "design": {"method": "grid"},
+        "parameters": {"load.amplitude": {"values": [60.0, 100.0]}}, "outputs": {"summaries": ["peak_N", "end_flexion"]}})
+    run_sweep(study, tmp_path, workers=1)
+    runs = read_runs(tmp_path)
+    assert runs["ok"].all() and len(runs) == 2
+    direct = _run(kneedyn.load_preset("moeinzadeh1983"), rho=0.5, t_end=0.1).summary()
+    newmark = kneedyn.simulate(kneedyn.load_preset("moeinzadeh1983"), force=RECT60, t_end=0.1).summary()
+    row = runs[runs["load.amplitude"] == 60.0].iloc[0]
+    assert row["peak_N"] == pytest.approx(direct["peak_N"], rel=1e-12) and row["peak_N"] != newmark["peak_N"]
