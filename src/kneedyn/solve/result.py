@@ -218,7 +218,7 @@ def energy_audit(t: pd.DataFrame, multipliers: dict[str, np.ndarray]) -> dict[st
         peak = float(np.abs(n).max()) if n.size else 0.0
         if n.size < 3 or peak <= 0.0:
             continue
-        r = float(np.abs(n[1:-1] - 0.5 * (n[:-2] + n[2:])).max() / peak)
+        r = two_step_alternation(n) / peak
         ripple[name] = r
         if r > RIPPLE_TOLERANCE:
             out["warnings"].append(
