@@ -110,6 +110,10 @@ def measure(python: str, sites: bool = False, repeat: int = 5) -> dict:
     python = str(Path(python).absolute())  # the children start in the cache directory
     with tempfile.TemporaryDirectory(prefix="kneedyn-numba-") as cache:
         env = dict(os.environ, NUMBA_CACHE_DIR=cache)
+        # Python's own bytecode cache as a user has it: an editable checkout under
+        # PYTHONDONTWRITEBYTECODE would recompile its sources on every command (about 0.2 s of a
+        # warm run), while an installed baseline has its .pyc files from pip
+        env.pop("PYTHONDONTWRITEBYTECODE", None)
         cmd = [python, __file__, "--child"] + (["--sites"] if sites else [])
         t = time.perf_counter()
         done = subprocess.run(cmd, env=env, check=True, capture_output=True, text=True, cwd=cache)

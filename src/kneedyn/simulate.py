@@ -8,6 +8,7 @@ from dataclasses import asdict, dataclass
 from typing import Any, Sequence
 
 import numpy as np
+import pandas as pd
 
 from ._jit import compile_notice
 from ._version import __version__
@@ -18,7 +19,7 @@ from .model.knee import KneeModel
 from .model.loads import BodyLoad, Load, ZeroLoad, paper_force, paper_moment
 from .solve.adaptive import CONTROL, DEFAULT_TOL, FULL, STAT_FIELDS, adaptive_stepper, resample
 from .solve.newmark import EVENT_FIELDS, NewtonSettings, fixed_stepper, generalized_alpha, new_work
-from .solve.result import (EVENT_KINDS, Result, SimulationFailed, build_table, check_columns, column_units, energy_audit,
+from .solve.result import (EVENT_KINDS, Result, SimulationFailed, check_columns, table_columns, column_units, energy_audit,
                            event_records, patella_summary, separation_summary, summarize, unilateral_contact)
 from .solve.status import DESCRIPTION, Status
 
@@ -181,9 +182,10 @@ def numerical_dissipation(table) -> np.ndarray:
     """E_num [J]: the energy the integrator's numerical damping took out since the start, what
     closes the balance W_ext = Delta(KE + U_lig + U_grav + U_contact) + E_damp + E_contact + E_num
     (about 0 for the paper's rule, which conserves the discrete energy of a conservative system)."""
-    stored = sum(table[c].to_numpy() for c in STORED_ENERGY if c in table)
-    lost = sum((table[c].to_numpy() for c in DISSIPATED_ENERGY if c in table), np.zeros(len(table)))
-    return table["W_ext"].to_numpy() - (stored - stored[0]) - lost
+    stored = sum(np.asarray(table[c]) for c in STORED_ENERGY if c in table)
+    w = np.asarray(table["W_ext"])
+    lost = sum((np.asarray(table[c]) for c in DISSIPATED_ENERGY if c in table), np.zeros(w.shape[0]))
+    return w - (stored - stored[0]) - lost
 
 
 def _tension_record(time_s: np.ndarray, nforce: np.ndarray, bilateral: bool = True) -> dict[str, Any]:
@@ -292,7 +294,8 @@ def simulate(
                              "give dt (kneedyn run --dt) to override it).") from None
         raise
     raw = integrate(model, force, moment, loads=loads, settings=settings)
-    table = raw.table()
+    cols = raw.columns()  # the audit reads these arrays (a DataFrame's column costs ~0.2 ms each)
+    table = pd.DataFrame(cols)
     meta: dict[str, Any] = {
         "package": "kneedyn", "version": __version__,
         "model": model.to_dict(),
@@ -302,11 +305,11 @@ def simulate(
         "solver": raw.settings,
         "start": {"x0_m": raw.start[0], "y0_m": raw.start[1], "alpha_deg": math.degrees(raw.start[2]),
                   "flexion_deg": math.degrees(raw.start[2]) - 180.0, "N_N": float(raw.nforce[0])},
-        "units": {**column_units(raw.elements), **({"E_num": "J"} if "E_num" in table else {})},
+        "units": {**column_units(raw.elements), **({"E_num": "J"} if "E_num" in cols else {})},
         "status": raw.status.name,
         "steps": raw.settings["adaptive"]["steps"]["accepted"] if adaptive else raw.rows - 1,
-        "stopped_at_s": float(table["time"].iloc[-1]),
-        "contact_tension": _tension_record(table["time"].to_numpy(), raw.nforce,
+        "stopped_at_s": float(cols["time"][-1]),
+        "contact_tension": _tension_record(cols["time"], raw.nforce,
                                            raw.elements.contacts[0].law == ContactLaw.RIGID if raw.elements.contacts else True),
         "newton_iterations": {"total": int(raw.IT.sum()), "max": int(raw.IT.max())},
     }
@@ -320,8 +323,8 @@ def simulate(
     if turning:
         meta["turning_point"] = turning
     meta["stiffness"] = stiffness = raw.stiffness_check()
-    rigid = {c.columns[0]: table[c.columns[0]].to_numpy() for c in raw.elements.contacts if c.law.unknowns}
-    meta["energy_audit"] = audit = energy_audit(table, rigid)
+    rigid = {c.columns[0]: cols[c.columns[0]] for c in raw.elements.contacts if c.law.unknowns}
+    meta["energy_audit"] = audit = energy_audit(cols, rigid)
     meta["warnings"] = ([stiffness["warning"]] if stiffness["warning"] else []) + audit["warnings"]
     meta["message"] = raw.message
     result = Result(table=table, metadata=meta, wall_time=raw.wall)
@@ -388,15 +391,25 @@ class RawRun:
             return None
         return {"time": float(self.time[self.turn_row]), "flexion": float(self.flexion_deg[self.turn_row])}
 
-    def table(self):
-        """The result table (:func:`kneedyn.solve.result.build_table`), with the external work."""
+    def columns(self) -> dict[str, np.ndarray]:
+        """The result table's columns as arrays (:func:`kneedyn.solve.result.table_columns`), with
+        the external work and, under generalized-alpha, E_num before it."""
         nq = self.system.nq
         work = external_work(self.system, np.ascontiguousarray(self.Z[:, :nq]), np.ascontiguousarray(self.LD), self.WE)
-        table = build_table(self.elements, self.system, self.time, self.Z, self.V, self.LF, self.LL, self.LR, self.IT, self.LD,
-                            work, self.events)
+        cols = table_columns(self.elements, self.system, self.time, self.Z, self.V, self.LF, self.LL, self.LR, self.IT,
+                             self.LD, work, self.events)
         if self.settings.get("integrator") == GENERALIZED_ALPHA:
-            table.insert(table.columns.get_loc("W_ext"), "E_num", numerical_dissipation(table))
-        return table
+            e_num, ordered = numerical_dissipation(cols), {}
+            for c, a in cols.items():
+                if c == "W_ext":
+                    ordered["E_num"] = e_num
+                ordered[c] = a
+            cols = ordered
+        return cols
+
+    def table(self):
+        """The result table (:func:`kneedyn.solve.result.build_table`), with the external work."""
+        return pd.DataFrame(self.columns())
 
     def contact_modes(self) -> np.ndarray:
         """(rows, pairs) 1 where a rigid-unilateral pair is apart at that row (from the run's

@@ -94,6 +94,11 @@ def column_units(el: Elements) -> dict[str, str]:
 
 
 def build_table(el: Elements, S: System, time: np.ndarray, Z, V, LF, LL, LR, IT, LD, W, events=None) -> pd.DataFrame:
+    """The result table of :func:`table_columns`."""
+    return pd.DataFrame(table_columns(el, S, time, Z, V, LF, LL, LR, IT, LD, W, events))
+
+
+def table_columns(el: Elements, S: System, time: np.ndarray, Z, V, LF, LL, LR, IT, LD, W, events=None) -> dict[str, np.ndarray]:
     """The result table from a solver's arrays (SI; angles in degrees); W is the external work [J].
 
     Z (n, unknowns), V (n, 3 per body), LF, LL, LR (n, force elements: tension, length,
@@ -161,7 +166,7 @@ def build_table(el: Elements, S: System, time: np.ndarray, Z, V, LF, LL, LR, IT,
         cols["E_damp"] = damping_dissipation(S, cols["time"], LF, LL, LR)
     cols["W_ext"] = W
     cols["iterations"] = IT
-    return pd.DataFrame(cols)
+    return cols
 
 
 #: the energy balance a run must close to (:func:`energy_audit`): the largest |W_ext - (E - E(0))|
@@ -174,11 +179,11 @@ RIPPLE_TOLERANCE = 0.10
 def energy_accounted(t) -> np.ndarray:
     """KE + U_lig (+ U_grav, E_damp, U_contact, E_contact where the model has them) [J], what
     W_ext must equal (less their values at the start)."""
-    e = t["KE"] + t["U_lig"]
+    e = np.asarray(t["KE"], dtype=np.float64) + np.asarray(t["U_lig"], dtype=np.float64)
     for col in ("U_grav", "E_damp", "U_contact", "E_contact"):
         if col in t:
-            e = e + t[col]
-    return np.asarray(e, dtype=np.float64)
+            e = e + np.asarray(t[col], dtype=np.float64)
+    return e
 
 
 def energy_audit(t: pd.DataFrame, multipliers: dict[str, np.ndarray]) -> dict[str, Any]:
@@ -193,21 +198,21 @@ def energy_audit(t: pd.DataFrame, multipliers: dict[str, np.ndarray]) -> dict[st
     """
     out: dict[str, Any] = {"tolerance": ENERGY_TOLERANCE, "ripple_tolerance": RIPPLE_TOLERANCE, "warnings": []}
     e = energy_accounted(t)
-    w = t["W_ext"].to_numpy(dtype=np.float64)
+    w = np.asarray(t["W_ext"], dtype=np.float64)
     ok = np.isfinite(w) & np.isfinite(e)
     if ok.sum() >= 2:
         de = e[ok] - e[ok][0]
         scale = max(float(np.abs(w[ok]).max()), float(np.abs(de).max()))
         gap = w[ok] - de
         if "E_num" in t:  # a damped integrator: the balance closes by E_num >= 0; energy made shows as E_num < 0
-            out["numerical_dissipation_J"] = float(t["E_num"].to_numpy()[ok][-1])
+            out["numerical_dissipation_J"] = float(np.asarray(t["E_num"])[ok][-1])
             gap = np.minimum(gap, 0.0)
         err = float(np.abs(gap).max() / scale) if scale > 1e-12 else 0.0
         out.update(balance_error=err, energy_scale_J=scale)
         if err > ENERGY_TOLERANCE:
             k = int(np.argmax(np.abs(gap)))
             out["warnings"].append(
-                f"the energy balance does not close: at t = {t['time'].to_numpy()[ok][k]:.4g} s the work of the loads "
+                f"the energy balance does not close: at t = {np.asarray(t['time'])[ok][k]:.4g} s the work of the loads "
                 f"({w[ok][k]:.4g} J) and the change of stored and dissipated energy ({de[k]:.4g} J) differ by "
                 f"{100 * err:.2g} % of the largest energy of the run (tolerance {100 * ENERGY_TOLERANCE:g} %): the step "
                 "is too long for the stiffest element or the contact law (reduce dt, or soften the law).")
