@@ -95,6 +95,13 @@ def side_by_side(baseline: str, label: str, rounds: int) -> dict:
         print(f"  {'adaptive, ' + case + ' [ms]':28s} {x['kernel_ms']:14.2f} {y['kernel_ms']:14.2f}   "
               f"{x['kernel_ms'] / y['kernel_ms']:5.2f}   (rows {x['rows']} / {y['rows']}, Newton iterations "
               f"{x['newton_iterations']} / {y['newton_iterations']})")
+    if all("generalized_alpha" in r for r in runs["this"]):  # this checkout's two integrators, alternated run by run
+        ga = {k: statistics.median(r["generalized_alpha"]["kernel_ms"][k] for r in runs["this"])
+              for k in ("newmark", "generalized-alpha")}
+        summary["this"]["generalized_alpha"] = ga
+        print(f"  this checkout, alternated: paper's rule {ga['newmark']:.2f} ms, generalized-alpha rho_inf 0.9 "
+              f"{ga['generalized-alpha']:.2f} ms ({ga['generalized-alpha'] / ga['newmark']:.2f}; Newton iterations "
+              f"{runs['this'][0]['generalized_alpha']['newton_iterations']})")
     return summary
 
 
