@@ -5,8 +5,8 @@ directory, an interrupted process) leaves the old file as it was, and never a tr
 from __future__ import annotations
 
 import contextlib
-import fcntl
 import os
+import shutil
 import tempfile
 import uuid
 from pathlib import Path
@@ -74,6 +74,11 @@ def write_with(path: str | Path, writer: Callable[[Path], object]) -> Path:
 def _directory_lock(folder: Path) -> Iterator[None]:
     """An exclusive lock on ``folder`` while a set of files in it is replaced (writers of the
     same files, in this or another process, take turns: each set lands whole)."""
+    try:
+        import fcntl
+    except ImportError:  # no POSIX locks (Windows): the digest still refuses a mismatched pair
+        yield
+        return
     fd = os.open(folder, os.O_RDONLY)
     try:
         fcntl.flock(fd, fcntl.LOCK_EX)
@@ -119,8 +124,11 @@ def write_files(files: dict[Path, bytes]) -> None:
                         raise IsADirectoryError(21, "a directory is in the way", str(p))
                     backup = None
                     if p.exists():  # a second name for the old file, to put it back if a later rename fails
-                        backup = folder / f".{p.name}.{os.getpid()}.{uuid.uuid4().hex[:8]}.old"
-                        os.link(p, backup)
+                        backup = backups[p] = folder / f".{p.name}.{os.getpid()}.{uuid.uuid4().hex[:8]}.old"
+                        try:
+                            os.link(p, backup)
+                        except OSError:  # a file system without hard links: a copy
+                            shutil.copy2(p, backup)
                     backups[p] = backup
                     os.replace(tmp, p)
                     done.append(p)

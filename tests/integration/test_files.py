@@ -231,3 +231,33 @@ def test_sigterm_ends_a_command_like_ctrl_c_and_leaves_no_temporary_file(tmp_pat
         atomic._directory_lock = real
     assert exc.value.code == 143
     assert not list(tmp_path.iterdir())
+
+
+def test_a_pair_is_replaced_and_rolled_back_without_hard_links(result, tmp_path, monkeypatch):
+    """On a file system without hard links the old files are kept by copies (a failed second
+    rename still puts the first file back)."""
+    f = _saved(result, tmp_path)
+    old_csv = f.read_bytes()
+
+    def no_links(src, dst):
+        raise OSError(95, "Operation not supported", str(dst))
+
+    monkeypatch.setattr(os, "link", no_links)
+    short = kneedyn.simulate(kneedyn.load_preset("moeinzadeh1983"), force=kneedyn.RectangularPulse(60.0, 0.05), t_end=0.01)
+    real = os.replace
+    calls = []
+
+    def second_fails(src, dst):
+        calls.append(dst)
+        if len(calls) == 2:
+            raise PermissionError(1, "Operation not permitted", str(dst))
+        return real(src, dst)
+
+    monkeypatch.setattr(os, "replace", second_fails)
+    with pytest.raises(WriteError):
+        short.save(f)
+    monkeypatch.setattr(os, "replace", real)
+    assert f.read_bytes() == old_csv
+    short.save(f)  # and a plain replacement works
+    assert len(kneedyn.read_result(f).table) == len(short.table)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run.csv", "run.json"]
