@@ -264,7 +264,12 @@ def test_an_unexpected_error_is_one_sentence_and_exit_3(monkeypatch):
     monkeypatch.setattr(presets, "load_preset", broken)
     r = _cli("run", "--t-end", "0.001")
     assert r.exit_code == 3 and "unexpected RuntimeError: something nobody foresaw" in r.output and "--debug" in r.output
-    r = CliRunner().invoke(app, ["--debug", "run", "--t-end", "0.001"])
+    import os
+
+    try:
+        r = CliRunner().invoke(app, ["--debug", "run", "--t-end", "0.001"])
+    finally:
+        os.environ.pop("KNEEDYN_DEBUG", None)  # --debug sets it for the process; later tests expect the net
     assert isinstance(r.exception, RuntimeError)  # --debug lets the traceback through
 
 
