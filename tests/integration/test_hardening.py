@@ -308,3 +308,15 @@ def test_a_file_given_as_an_output_directory(tmp_path, cmd):
     r = _cli(*args)
     assert r.exit_code == 2 and "is a file" in r.output, r.output
     assert f.read_text() == "keep"
+
+
+def test_the_energy_audit_warns_on_a_nearly_incompressible_layer(paper_model):
+    """The trial's elastic foundation with nu = 0.4999999: 9.9 J of kinetic energy from 1.58 J of
+    work, exit 0, under a warning that spoke of a 2.4 % period error."""
+    from kneedyn.model.contact import TibiofemoralContact
+
+    layer = TibiofemoralContact("elastic-foundation", modulus=5e6, poisson=0.4999999, thickness=3e-3, width=0.03)
+    r = kneedyn.simulate(paper_model.replace(contact=layer), force=kneedyn.RectangularPulse(60.0, 0.05), t_end=0.3,
+                         throw=False)
+    assert r.metadata["energy_audit"]["balance_error"] > 0.5  # measured 1.0
+    assert any("energy balance does not close" in w for w in r.metadata["warnings"])

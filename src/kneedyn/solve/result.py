@@ -193,8 +193,9 @@ def energy_audit(t: pd.DataFrame, multipliers: dict[str, np.ndarray]) -> dict[st
     ``balance_error`` = max |W_ext - (E - E(0))| / max(|W_ext|, |E - E(0)|) over the rows, E the
     stored and dissipated energies of :func:`energy_accounted`: a step that creates energy
     (a contact stiffness the step cannot follow, a nearly incompressible layer) shows here.
-    ``ripple`` = max |N_i - (N_(i-1) + N_(i+1))/2| / max |N| of each rigid pair's multiplier:
-    the undamped period-2 mode of the trapezoidal rule on the constraint forces.
+    ``ripple`` = max |N_i - (N_(i-1) + N_(i+1))/2| / max |N| of each pair's force N: for a rigid
+    pair, the undamped period-2 mode of the trapezoidal rule on the constraint force; for a
+    compliant one, a stiffness the step does not resolve.
     """
     out: dict[str, Any] = {"tolerance": ENERGY_TOLERANCE, "ripple_tolerance": RIPPLE_TOLERANCE, "warnings": []}
     e = energy_accounted(t)
@@ -228,8 +229,9 @@ def energy_audit(t: pd.DataFrame, multipliers: dict[str, np.ndarray]) -> dict[st
         if r > RIPPLE_TOLERANCE:
             out["warnings"].append(
                 f"the contact force {name} alternates from step to step by up to {100 * r:.3g} % of its peak "
-                f"({peak:.4g} N): numerical noise of the constraint force (a time step far below the paper's 1e-4 s, "
-                "or an impact that rings); the positions are unaffected, the force is not to be trusted row by row.")
+                f"({peak:.4g} N): numerical noise, not to be trusted row by row. A rigid contact's constraint force "
+                "rings at steps far below the paper's 1e-4 s or after an impact (--integrator generalized-alpha damps "
+                "it); a compliant contact stiffer than the step resolves does the same (reduce dt).")
     out["ripple"] = ripple
     return out
 
