@@ -32,8 +32,11 @@ def register(app: typer.Typer) -> None:
         out_file: Annotated[Path, typer.Option("--out", help="CSV of the edge's points (x_m, y_m), for kneedyn fit-profile.")] = Path("points.csv"),
     ) -> None:
         """The articular edge of a mesh's plane section, as points for kneedyn fit-profile."""
+        from .errors import InputError
         from .mesh import section_mesh
 
+        if out_file.suffix.lower() != ".csv":
+            raise InputError("--out", f"the points are written as .csv, got {out_file.name!r}.")
         sec = section_mesh(mesh, plane, side, points=points, trim=trim, unit=unit, max_slope_deg=max_slope)
         sec.write_csv(out_file)
         out.print(f"{sec.u.size} points of the {sec.side} edge of {escape(str(mesh))} cut by {sec.plane} "
@@ -72,6 +75,8 @@ def register(app: typer.Typer) -> None:
         from .osim_import import import_opensim, opensim_path_lengths, read_path_lengths, write_path_lengths
         from .presets import load_model
 
+        if out_file.suffix.lower() != ".toml":
+            raise InputError("--out", f"the model file is written as .toml, got {out_file.name!r}.")
         if opensim_paths and path_lengths is not None:
             raise InputError("--path-lengths", "give --path-lengths or --opensim-paths, not both.")
         lengths = opensim_path_lengths(osim) if opensim_paths else (read_path_lengths(path_lengths) if path_lengths else None)

@@ -216,3 +216,16 @@ def test_the_reduced_femur_mesh_cuts_like_the_published_one():
         b = articular_edge(big, Plane(2, z), side, points=80)
         np.testing.assert_allclose(a.u, b.u, atol=1e-12)
         np.testing.assert_allclose(a.v, b.v, atol=1e-12)
+
+
+@pytest.mark.parametrize("cmd,out", [("import-opensim", "knee.csv"), ("section-mesh", "points.txt")])
+def test_an_output_of_the_wrong_kind_is_refused_before_anything_is_written(tmp_path, cmd, out):
+    from typer.testing import CliRunner
+
+    from kneedyn.cli import app
+
+    src = str(DATA / "lenhart2015.osim") if cmd == "import-opensim" else str(next((DATA / "Geometry").iterdir()))
+    args = [cmd, src, "--out", str(tmp_path / out)] + (["--plane", "z=0"] if cmd == "section-mesh" else [])
+    r = CliRunner().invoke(app, args)
+    assert r.exit_code == 2 and "--out" in r.output, r.output
+    assert not (tmp_path / out).exists()
