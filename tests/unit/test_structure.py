@@ -89,3 +89,12 @@ def test_every_function_docs_extending_names_exists():
         block = re.sub(r"\S*/\S*|\S+\.py", " ", block)
         missing += [w for w in re.findall(r"\b[a-z]\w*_\w+\b", block) if w not in known]
     assert not missing, f"docs/extending.md names what does not exist: {sorted(set(missing))}"
+
+
+def test_a_pairs_parameter_row_is_read_by_its_named_slots():
+    """``S.ct_par[k, 0]`` is a restitution for one law and a stiffness for another: the code reads
+    the row through the PAR_* slots of kneedyn.model.contact."""
+    bare = re.compile(r"ct_par\[[^\]]*,\s*\d+\s*\]")
+    hits = [f"{f.relative_to(SRC)}:{n}" for f in SRC.rglob("*.py")
+            for n, line in enumerate(f.read_text().splitlines(), 1) if bare.search(line)]
+    assert not hits, hits

@@ -26,7 +26,7 @@ from .._jit import jit, jit_inner, jit_ir
 from ..model.assembly import (Unknown, assemble, borrowed, borrowed_array, check_contacts, contact_rows,
                               element_state, load_forces, load_magnitude_limits, load_magnitudes,
                               next_load_jump, pair_constrained, pair_gap_rate, pair_normal_arm, update_contact_memory)
-from ..model.contact import SETTLE_SPEED, ContactLaw, impact_impulse
+from ..model.contact import PAR_RESTITUTION, SETTLE_SPEED, ContactLaw, impact_impulse
 from .status import Status
 
 _END = int(Status.END_TIME)
@@ -743,7 +743,7 @@ def apply_event(S, W, k, t, EV, nev):
     else:
         nx, ny, arm, w = normal_mobility(S, k, W.z)
         approach = max(approach, 0.0)
-        e = S.ct_par[k, 0]
+        e = S.ct_par[k, PAR_RESTITUTION]
         kind = IMPACT_REBOUND
         if e * approach < SETTLE_SPEED:
             e = 0.0
