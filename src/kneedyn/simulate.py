@@ -19,7 +19,7 @@ from .model.knee import KneeModel
 from .model.loads import BodyLoad, Load, ZeroLoad, paper_force, paper_moment
 from .solve.adaptive import CONTROL, DEFAULT_TOL, FULL, STAT_FIELDS, adaptive_stepper, resample
 from .solve.newmark import EVENT_FIELDS, NewtonSettings, fixed_stepper, generalized_alpha, new_work
-from .solve.result import (EVENT_KINDS, Result, SimulationFailed, check_columns, table_columns, column_units, energy_audit,
+from .solve.result import (EVENT_KINDS, Result, SimulationFailed, check_columns, table_columns, column_units, energy_accounted, energy_audit,
                            event_records, patella_summary, separation_summary, summarize, unilateral_contact)
 from .solve.status import DESCRIPTION, Status
 
@@ -173,19 +173,13 @@ class SolverSettings:
 #: a contact force counts as tension below -TENSION_FLOOR x its largest magnitude (a converged
 #: Newton iterate of a force that touches zero carries round-off of that order, not a pull)
 TENSION_FLOOR = 1e-6
-#: the energy columns of a result table: stored (potential and kinetic) and dissipated [J]
-STORED_ENERGY = ("KE", "U_lig", "U_grav", "U_contact")
-DISSIPATED_ENERGY = ("E_damp", "E_contact")
-
-
 def numerical_dissipation(table) -> np.ndarray:
     """E_num [J]: the energy the integrator's numerical damping took out since the start, what
-    closes the balance W_ext = Delta(KE + U_lig + U_grav + U_contact) + E_damp + E_contact + E_num
-    (about 0 for the paper's rule, which conserves the discrete energy of a conservative system)."""
-    stored = sum(np.asarray(table[c]) for c in STORED_ENERGY if c in table)
-    w = np.asarray(table["W_ext"])
-    lost = sum((np.asarray(table[c]) for c in DISSIPATED_ENERGY if c in table), np.zeros(w.shape[0]))
-    return w - (stored - stored[0]) - lost
+    closes the balance W_ext = Delta(KE + U_lig + U_grav + U_contact + E_damp + E_contact) + E_num
+    (:func:`~kneedyn.solve.result.energy_accounted`; about 0 for the paper's rule, which conserves
+    the discrete energy of a conservative system)."""
+    e = energy_accounted(table)
+    return np.asarray(table["W_ext"], dtype=np.float64) - (e - e[0])
 
 
 def _tension_record(time_s: np.ndarray, nforce: np.ndarray, bilateral: bool = True) -> dict[str, Any]:
@@ -540,13 +534,14 @@ def integrate_elements(el: Elements, *, settings: SolverSettings = SolverSetting
     Z, V, A, LF, LL, LR, IT, LD, WE, EV = row_arrays(S, nsteps + 1, len(el.forces), len(el.loads))
     t_wall = time.perf_counter()
     W = new_work(S, z0, len(el.forces), len(el.loads))  # the run's work space, held here while the stepper borrows it
+    i_angle = el.flexion_index()
     kernel = fixed_stepper(S, settings.genalpha)
     if settings.genalpha:
         W.ga[:] = generalized_alpha(settings.rho_inf)
     kind = ("fixed, with contact events" if S.has_unilateral else "fixed") + (", generalized-alpha" if settings.genalpha else "")
     with compile_notice(kernel, kind):
         code, last, fail_step, info, turn_row, nev = kernel(
-            S, W, float(dt), nsteps, el.flexion_index(), alpha_stop(settings), bool(settings.stop_at_turning_point),
+            S, W, float(dt), nsteps, i_angle, alpha_stop(settings), bool(settings.stop_at_turning_point),
             math.radians(settings.turning_tolerance_deg), bool(settings.unilateral),
             float(newton.rtol), atol, int(newton.max_iter), Z, V, A, LF, LL, LR, IT, LD, WE, EV,
         )
@@ -554,7 +549,7 @@ def integrate_elements(el: Elements, *, settings: SolverSettings = SolverSetting
     status = Status(code)
     rows = last + 1
     _zero_within_floor(S, Z[:rows], atol)
-    message = run_message(el, settings, status, last, fail_step, info, math.degrees(Z[last, el.flexion_index()]) - 180.0)
+    message = run_message(el, settings, status, last, fail_step, info, math.degrees(Z[last, i_angle]) - 180.0)
     return RawRun(el, S, force, moment, settings.describe(), tuple(el.bodies[0].pose), status, rows, int(turn_row), message,
                   wall, Z[:rows], V[:rows], LF[:rows], LL[:rows], LR[:rows], IT[:rows], LD[:rows], WE[:rows],
                   EV[: min(nev, EV.shape[0])].copy())
@@ -630,6 +625,7 @@ def _integrate_adaptive(el: Elements, S: System, z0: np.ndarray, atol: np.ndarra
     n, nq, nf, nl = S.kind.shape[0], S.nq, len(el.forces), len(el.loads)
     stop_flexion_deg = settings.stop_flexion_deg
     h_max = settings.t_end if settings.max_step is None else min(settings.max_step, settings.t_end)
+    i_angle = el.flexion_index()
     rows = min(max(1024, int(4 * settings.t_end / h0)), 1 << 20)  # enough for most runs; doubled and rerun when not
     t_wall = time.perf_counter()
     while True:
@@ -641,7 +637,7 @@ def _integrate_adaptive(el: Elements, S: System, z0: np.ndarray, atol: np.ndarra
         with compile_notice(kernel, "adaptive, with contact events" if S.has_unilateral else "adaptive"):
             code, last, info, turn_row, nev = kernel(
                 S, W, float(settings.t_end), float(h0), float(settings.min_step), float(h_max), float(settings.tol),
-                np.array(CONTROL, dtype=np.float64), np.ones(nq), el.flexion_index(),
+                np.array(CONTROL, dtype=np.float64), np.ones(nq), i_angle,
                 alpha_stop(settings), bool(settings.stop_at_turning_point), math.radians(settings.turning_tolerance_deg),
                 bool(settings.unilateral), float(newton.rtol), atol, int(newton.max_iter),
                 T, Z, V, A, LF, LL, LR, IT, LD, WE, EV, ST)
@@ -659,7 +655,7 @@ def _integrate_adaptive(el: Elements, S: System, z0: np.ndarray, atol: np.ndarra
     k = last + 1
     T, Z, V, A, LF, LL, LR, IT, LD, WE = T[:k], Z[:k], V[:k], A[:k], LF[:k], LL[:k], LR[:k], IT[:k], LD[:k], WE[:k]
     _zero_within_floor(S, Z, atol)
-    message = _message_adaptive(status, float(T[-1]), math.degrees(Z[-1, el.flexion_index()]) - 180.0, k, stats["time_s"], info,
+    message = _message_adaptive(status, float(T[-1]), math.degrees(Z[-1, i_angle]) - 180.0, k, stats["time_s"], info,
                                 stop_flexion_deg)
     described = settings.describe()
     described["adaptive"]["steps"] = stats

@@ -144,9 +144,8 @@ def test_a_table_with_another_runs_metadata_is_refused(result, tmp_path):
         kneedyn.read_result(f)
 
 
-def test_a_pair_whose_second_file_cannot_be_written_leaves_the_old_pair(result, tmp_path, monkeypatch):
-    f = _saved(result, tmp_path)
-    old_csv, old_json = f.read_bytes(), (tmp_path / "run.json").read_bytes()
+def _second_replace_fails(monkeypatch):
+    """os.replace fails on its second call (the sidecar's rename of a pair); returns the real one."""
     real = os.replace
     calls = []
 
@@ -157,7 +156,14 @@ def test_a_pair_whose_second_file_cannot_be_written_leaves_the_old_pair(result, 
         return real(src, dst)
 
     monkeypatch.setattr(os, "replace", second_fails)
+    return real
+
+
+def test_a_pair_whose_second_file_cannot_be_written_leaves_the_old_pair(result, tmp_path, monkeypatch):
+    f = _saved(result, tmp_path)
+    old_csv, old_json = f.read_bytes(), (tmp_path / "run.json").read_bytes()
     short = kneedyn.simulate(kneedyn.load_preset("moeinzadeh1983"), force=kneedyn.RectangularPulse(60.0, 0.05), t_end=0.01)
+    real = _second_replace_fails(monkeypatch)
     with pytest.raises(WriteError, match="unchanged"):
         short.save(f)
     monkeypatch.setattr(os, "replace", real)
@@ -244,16 +250,7 @@ def test_a_pair_is_replaced_and_rolled_back_without_hard_links(result, tmp_path,
 
     monkeypatch.setattr(os, "link", no_links)
     short = kneedyn.simulate(kneedyn.load_preset("moeinzadeh1983"), force=kneedyn.RectangularPulse(60.0, 0.05), t_end=0.01)
-    real = os.replace
-    calls = []
-
-    def second_fails(src, dst):
-        calls.append(dst)
-        if len(calls) == 2:
-            raise PermissionError(1, "Operation not permitted", str(dst))
-        return real(src, dst)
-
-    monkeypatch.setattr(os, "replace", second_fails)
+    real = _second_replace_fails(monkeypatch)
     with pytest.raises(WriteError):
         short.save(f)
     monkeypatch.setattr(os, "replace", real)

@@ -222,9 +222,14 @@ def _profile_table(profiles: tuple[AttachedProfile, ...]):
     return c, n, dom, frame
 
 
+def _is_index(value, low: int, high: int) -> bool:
+    """An integer index the compiled tables can hold (the kernels do no bounds checks)."""
+    return not isinstance(value, bool) and isinstance(value, (int, np.integer)) and low <= value < high
+
+
 def _index(value, field: str, low: int, high: int, what: str) -> None:
-    """Refuse an index the compiled tables cannot hold (the kernels do no bounds checks)."""
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or not low <= value < high:
+    """Refuse an index that is not :func:`_is_index`."""
+    if not _is_index(value, low, high):
         raise InputError(field, f"{what} must be an index from {low} to {high - 1}, got {value!r}.")
 
 
@@ -246,7 +251,7 @@ def check_indices(el: Elements) -> None:
         _index(f.body_b, f"force_elements.{f.name}.body_b", GROUND, nb, bodies)
     moving = ", ".join(f"{k} ({b.name})" for k, b in enumerate(el.bodies))
     for ld in el.loads:
-        if isinstance(ld.body, bool) or not isinstance(ld.body, (int, np.integer)) or not 0 <= ld.body < nb:
+        if not _is_index(ld.body, 0, nb):
             raise InputError(f"loads.{ld.name}.body", f"load {ld.name!r} acts on body {ld.body!r}, and this model's moving "
                              f"bodies are {moving}.")
     for kind, items in (("bodies", el.bodies), ("profiles", el.profiles), ("contacts", el.contacts),

@@ -32,7 +32,7 @@ from enum import IntEnum
 import numpy as np
 
 from .._jit import jit, jit_inner, jit_inner_py, jit_ir
-from ..errors import InputError
+from ..errors import InputError, check_number
 from .profiles import PolynomialProfile, poly_eval
 
 
@@ -460,9 +460,7 @@ class TibiofemoralContact:
         object.__setattr__(self, "law", ContactLaw(law))
         fields = ("stiffness", "exponent", "dissipation", "restitution", *self.FOUNDATION)
         for k in fields:
-            v = getattr(self, k)
-            if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float))):
-                raise InputError(f"contact.{k}", f"expected a number, got {type(v).__name__} {v!r}.")
+            check_number(getattr(self, k), f"contact.{k}", optional=True)
         given = [k for k in fields if getattr(self, k) is not None and not (k == "dissipation" and self.dissipation == 0.0)]
         takes = self.PARAMETERS[self.law]
         for k in given:
