@@ -37,8 +37,10 @@ _PKG = Path(__file__).resolve().parent
 _NAME = __name__.rpartition(".")[0]  # "kneedyn"
 
 
+@lru_cache(maxsize=None)
 def _module_file(module: str) -> Path | None:
-    """The source file of package module ``module`` (dotted, absolute), or None."""
+    """The source file of package module ``module`` (dotted, absolute), or None (looked up once
+    per process: the guard asks for each module many times)."""
     if module != _NAME and not module.startswith(_NAME + "."):
         return None
     rel = Path(*module.split(".")[1:])

@@ -200,27 +200,28 @@ def summary_table(result) -> Table:
     for name in result.ligament_names:
         tab.add_row(escape(f"peak F_{name} [N]"), f"{s[f'peak_F_{name}']:.1f}", f"{s[f't_peak_F_{name}']:.4f}")
     tab.add_row(escape("peak contact force N [N]"), f"{s['peak_N']:.1f}", f"{s['t_peak_N']:.4f}")
-    t = result.table
-    for col, label in (("F_quad", "peak quadriceps force [N]"), ("F_PT", "peak patellar tendon force [N]"),
-                       ("N_pf", "peak patellofemoral force [N]")):
-        if col in t:
-            k = int(t[col].to_numpy().argmax())
-            tab.add_row(escape(label), f"{t[col].iloc[k]:.1f}", f"{t['time'].iloc[k]:.4f}")
-    tab.add_row(escape("flexion at start [deg]"), f"{result.table['flexion'].iloc[0]:.2f}", "0")
+    have, col = set(result.column_names), result.column
+    time_s = col("time")
+    for name, label in (("F_quad", "peak quadriceps force [N]"), ("F_PT", "peak patellar tendon force [N]"),
+                        ("N_pf", "peak patellofemoral force [N]")):
+        if name in have:
+            k = int(col(name).argmax())
+            tab.add_row(escape(label), f"{col(name)[k]:.1f}", f"{time_s[k]:.4f}")
+    tab.add_row(escape("flexion at start [deg]"), f"{col('flexion')[0]:.2f}", "0")
     tab.add_row(escape("flexion at end [deg]"), f"{s['end_flexion']:.2f}", f"{s['end_time']:.4f}")
     tp = result.metadata.get("turning_point")
     if tp:
         tab.add_row(escape("turning point flexion [deg]"), f"{tp['flexion']:.2f}", f"{tp['time']:.4f}")
-    t = result.table
-    if "gap" in t:  # a contact that can part
+    if "gap" in have:  # a contact that can part
+        gap = col("gap")
         law = result.metadata["model"].get("contact", {}).get("law", "")
         if law != "rigid-unilateral":  # a rigid contact does not penetrate
-            k = int(t["gap"].to_numpy().argmin())
-            tab.add_row(escape("largest penetration [mm]"), f"{-1e3 * t['gap'].iloc[k]:.3f}", f"{t['time'].iloc[k]:.4f}")
-        apart = t["gap"].to_numpy() > 1e-9
+            k = int(gap.argmin())
+            tab.add_row(escape("largest penetration [mm]"), f"{-1e3 * gap[k]:.3f}", f"{time_s[k]:.4f}")
+        apart = gap > 1e-9
         tab.add_row(escape("share of the run apart [%]"), f"{100 * apart.mean():.1f}", "")
         if apart.any():
-            tab.add_row(escape("first lift-off"), "", f"{t['time'].to_numpy()[apart][0]:.4f}")
+            tab.add_row(escape("first lift-off"), "", f"{time_s[apart][0]:.4f}")
     ct = result.metadata["contact_tension"]
     if ct["occurred"]:
         tab.add_row("[yellow]" + escape("contact tension: most negative N [N]") + "[/]", f"{ct['min_N']:.2f}",
@@ -324,7 +325,7 @@ def run(
     out.print(summary_table(result))
     if out_file is not None:
         result.save(out_file)
-        out.print(f"wrote {len(result.table)} rows to {out_file}")
+        out.print(f"wrote {result.rows} rows to {out_file}")
     if plot is not None:
         from .plots.run import run_figure
 
@@ -337,13 +338,12 @@ def run(
                   "moeinzadeh1983-unilateral) to let the tibia lift off there.", highlight=False)
     import numpy as np
 
-    t = result.table
-    if "gap" in t and "separations" not in result.metadata:  # a compliant contact: its spells apart from the rows
-        apart = t["gap"].to_numpy() > 1e-9
+    if "gap" in result.column_names and "separations" not in result.metadata:  # a compliant contact: its spells apart
+        apart = result.column("gap") > 1e-9
         spells = int(np.count_nonzero(apart[1:] & ~apart[:-1]) + apart[0])
         if spells:
             out.print(f"the contact parted {spells} time(s), apart for {100 * apart.mean():.1f} % of the run (first at "
-                      f"t = {t['time'].to_numpy()[apart][0]:.4f} s); the gap column holds the separation [m].",
+                      f"t = {result.column('time')[apart][0]:.4f} s); the gap column holds the separation [m].",
                       highlight=False)
     drives = [ld for ld in result.metadata["loads"].values() if ld.get("shape") == "expsine" and "amplitude" in ld]
     if drives:

@@ -8,7 +8,6 @@ from dataclasses import asdict, dataclass
 from typing import Any, Sequence
 
 import numpy as np
-import pandas as pd
 
 from ._jit import compile_notice
 from ._version import __version__
@@ -288,8 +287,7 @@ def simulate(
                              "give dt (kneedyn run --dt) to override it).") from None
         raise
     raw = integrate(model, force, moment, loads=loads, settings=settings)
-    cols = raw.columns()  # the audit reads these arrays (a DataFrame's column costs ~0.2 ms each)
-    table = pd.DataFrame(cols)
+    cols = raw.columns()  # the result's table, as arrays (the DataFrame is built when it is first asked for)
     meta: dict[str, Any] = {
         "package": "kneedyn", "version": __version__,
         "model": model.to_dict(),
@@ -321,7 +319,7 @@ def simulate(
     meta["energy_audit"] = audit = energy_audit(cols, rigid)
     meta["warnings"] = ([stiffness["warning"]] if stiffness["warning"] else []) + audit["warnings"]
     meta["message"] = raw.message
-    result = Result(table=table, metadata=meta, wall_time=raw.wall)
+    result = Result(table=cols, metadata=meta, wall_time=raw.wall)
     if throw and raw.status.is_error:
         raise SimulationFailed(result)
     return result
@@ -403,6 +401,8 @@ class RawRun:
 
     def table(self):
         """The result table (:func:`kneedyn.solve.result.build_table`), with the external work."""
+        import pandas as pd
+
         return pd.DataFrame(self.columns())
 
     def contact_modes(self) -> np.ndarray:

@@ -157,5 +157,26 @@ def test_run_plot_has_four_panels(tmp_path):
 
 
 def test_version():
+    from importlib.metadata import version
+
     res = invoke("--version")
     assert res.exit_code == 0 and res.output.strip() == f"kneedyn {kneedyn.__version__}"
+    assert version("kneedyn") == kneedyn.__version__  # the installed metadata is read from kneedyn/_version.py
+
+
+def test_a_run_to_csv_and_help_import_no_more_than_they_need(tmp_path):
+    """``kneedyn --help`` imports nothing numerical; ``kneedyn run --out x.csv`` imports no
+    pandas or pyarrow (a quarter of a warm run's time was their import; docs/performance.md)."""
+    code = ("import sys\nfrom kneedyn.cli import main\nsys.argv = sys.argv[:1] + sys.argv[1:]\ntry:\n    main()\n"
+            "except SystemExit:\n    pass\nprint(sorted(m for m in ('numpy', 'numba', 'scipy', 'pandas', 'pyarrow') if m in sys.modules), "
+            "file=sys.stderr)")
+    def loaded(*args):
+        r = subprocess.run([sys.executable, "-c", code, *args], capture_output=True, text=True, timeout=600)
+        return r.stderr.strip().splitlines()[-1]
+    import typer.main
+
+    assert loaded("--help") == "[]"
+    for command in typer.main.get_command(app).commands:
+        assert loaded(command, "--help") == "[]", command
+    assert loaded("run", "--t-end", "0.01", "--out", str(tmp_path / "r.csv")) == "['numba', 'numpy', 'scipy']"
+    assert (tmp_path / "r.csv").is_file() and (tmp_path / "r.json").is_file()

@@ -258,3 +258,40 @@ def test_a_pair_is_replaced_and_rolled_back_without_hard_links(result, tmp_path,
     short.save(f)  # and a plain replacement works
     assert len(kneedyn.read_result(f).table) == len(short.table)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run.csv", "run.json"]
+
+
+def test_the_csv_writer_gives_pandas_bytes(result):
+    """``csv_bytes`` formats numeric columns itself (no pandas on a run's path); its bytes are
+    those of ``DataFrame.to_csv`` for a run's table and for the values that format differently
+    (NaN as an empty cell, inf, -0.0, integers, booleans, tiny and huge numbers)."""
+    import numpy as np
+
+    from kneedyn.solve.result import csv_bytes
+
+    cols = {c: result.column(c) for c in result.column_names}
+    frame = pd.DataFrame(cols)
+    for fmt in ("%.12g", "%.6g"):
+        assert csv_bytes(cols, fmt) == frame.to_csv(index=False, float_format=fmt, lineterminator="\n").encode()
+    odd = {"x": np.array([np.nan, np.inf, -np.inf, -0.0, 1e-300, 1.5e300, 1.0, 2.0 / 3.0]),
+           "n": np.arange(-4, 4, dtype=np.int64), "b": np.array([True, False] * 4)}
+    assert csv_bytes(odd, "%.12g") == pd.DataFrame(odd).to_csv(index=False, float_format="%.12g", lineterminator="\n").encode()
+    assert csv_bytes({"x": np.array([])}, "%.12g") == b"x\n" == pd.DataFrame({"x": []}).to_csv(index=False).encode()
+    text = pd.DataFrame({"case": ["a,b", "c"], "v": [1.0, 2.0]})  # strings: pandas writes them (quoting)
+    assert csv_bytes(text, "%.6g") == text.to_csv(index=False, float_format="%.6g", lineterminator="\n").encode()
+
+
+def test_a_result_is_read_by_column_before_its_table_is_built(result, tmp_path):
+    """A run's result keeps its columns as arrays until ``table`` is asked for; once built, the
+    DataFrame is the table (an edit to it is what ``save`` writes)."""
+    from kneedyn import simulate
+    from kneedyn.presets import load_preset
+    from kneedyn.model.loads import RectangularPulse
+
+    r = simulate(load_preset("moeinzadeh1983"), force=RectangularPulse(60.0, 0.05), t_end=0.02)
+    assert r._frame is None and r.rows == len(r.column("time")) == 201
+    a = r.save(tmp_path / "a.csv").read_bytes()
+    assert r._frame is None  # saving a CSV did not build the DataFrame
+    assert list(r.table.columns) == r.column_names and (r.table["flexion"].to_numpy() == r.column("flexion")).all()
+    assert r.save(tmp_path / "b.csv").read_bytes() == a  # the same bytes from the DataFrame
+    r.table["flexion"] = 0.0
+    assert (r.column("flexion") == 0.0).all() and r.save(tmp_path / "c.csv").read_bytes() != a

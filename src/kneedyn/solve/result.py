@@ -5,12 +5,11 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-from dataclasses import dataclass, field
+from collections.abc import Mapping
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import pandas as pd
 
 from ..atomic import write_files, write_with
 from ..errors import InputError, KneedynError
@@ -21,6 +20,9 @@ from ..model.patella import PATELLA_COLUMNS, patella_outputs
 from .newmark import IMPACT_CONTACT, LIFT_OFF
 from .status import Status
 from .summary import TAIL, column, summary_vector, summary_width
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 METADATA_KEY = "kneedyn"
 
@@ -94,6 +96,8 @@ def column_units(el: Elements) -> dict[str, str]:
 
 
 def build_table(el: Elements, S: System, time: np.ndarray, Z, V, LF, LL, LR, IT, LD, W, events=None) -> pd.DataFrame:
+    import pandas as pd
+
     """The result table of :func:`table_columns`."""
     return pd.DataFrame(table_columns(el, S, time, Z, V, LF, LL, LR, IT, LD, W, events))
 
@@ -375,7 +379,6 @@ def output_unit(name: str) -> str:
     return "1"
 
 
-@dataclass
 class Result:
     """Result of :func:`kneedyn.simulate`.
 
@@ -383,11 +386,49 @@ class Result:
     in degrees). ``metadata``: model parameters, loads, solver settings, package version, status
     and why the run stopped. ``wall_time`` [s] is kept apart so that result files are
     reproducible bit for bit.
+
+    A run's result holds its columns as arrays and builds the DataFrame at the first use of
+    ``table``: a command that prints the summary and writes a CSV never imports pandas (its
+    import is a quarter of a warm ``kneedyn run``). :meth:`column` reads one column without
+    building it. Once ``table`` is built it is the result's table: changes to it are what
+    :meth:`save` writes.
     """
 
-    table: pd.DataFrame
-    metadata: dict[str, Any]
-    wall_time: float = field(default=0.0, compare=False)
+    def __init__(self, table: "pd.DataFrame | Mapping[str, np.ndarray]", metadata: dict[str, Any], wall_time: float = 0.0):
+        if isinstance(table, Mapping):
+            self._columns: dict[str, np.ndarray] | None = {str(k): np.asarray(v) for k, v in table.items()}
+            self._frame = None
+        else:
+            self._columns, self._frame = None, table
+        self.metadata = metadata
+        self.wall_time = wall_time
+
+    def __repr__(self) -> str:
+        return f"Result({self.metadata.get('model', {}).get('name', '?')!r}, {self.rows} rows, status {self.metadata.get('status')})"
+
+    @property
+    def table(self) -> "pd.DataFrame":
+        if self._frame is None:
+            import pandas as pd
+
+            self._frame = pd.DataFrame(self._columns)
+            self._columns = None  # the frame is the table from now on (a user may change it)
+        return self._frame
+
+    @property
+    def column_names(self) -> list[str]:
+        return list(self._columns) if self._frame is None else [str(c) for c in self._frame.columns]
+
+    def column(self, name: str) -> np.ndarray:
+        """One column of the table as an array (KeyError if the table has none of that name)."""
+        return self._columns[name] if self._frame is None else self._frame[name].to_numpy()
+
+    @property
+    def rows(self) -> int:
+        return len(self.table) if self._frame is not None else len(next(iter(self._columns.values()), ()))
+
+    def _data(self) -> "pd.DataFrame | dict[str, np.ndarray]":
+        return self._columns if self._frame is None else self._frame
 
     @property
     def status(self) -> Status:
@@ -408,13 +449,13 @@ class Result:
 
     def summary(self) -> dict[str, Any]:
         """Peak ligament and contact forces [N], end flexion [deg], stop reason (see :func:`summarize`)."""
-        df = self.table
-        names = self.ligament_names + (["PT"] if "F_PT" in df else [])  # a patella's tendon, as in a raw run's
-        out = summarize(df["time"].to_numpy(), df["flexion"].to_numpy(), df["N"].to_numpy(),
-                        {n: df[f"F_{n}"].to_numpy() for n in names}, self.metadata["status"],
+        have = set(self.column_names)
+        col = self.column
+        names = self.ligament_names + (["PT"] if "F_PT" in have else [])  # a patella's tendon, as in a raw run's
+        out = summarize(col("time"), col("flexion"), col("N"), {n: col(f"F_{n}") for n in names}, self.metadata["status"],
                         self.metadata.get("turning_point"))
-        out.update(patella_summary(df["time"].to_numpy(), df["N_pf"].to_numpy() if "N_pf" in df else None,
-                                   df["F_quad"].to_numpy() if "F_quad" in df else None))
+        out.update(patella_summary(col("time"), col("N_pf") if "N_pf" in have else None,
+                                   col("F_quad") if "F_quad" in have else None))
         return out
 
     def save(self, path: str | Path) -> Path:
@@ -427,7 +468,7 @@ class Result:
         if suffix == ".mot":
             write_mot(self, path)
         elif suffix == ".csv":
-            write_csv(self.table, path, self.metadata, float_format="%.12g")
+            write_csv(self._data(), path, self.metadata, float_format="%.12g")
         else:
             write_parquet(self.table, path, self.metadata)
         return path
@@ -442,6 +483,8 @@ def write_mot(result: "Result", path: Path) -> Path:
     negative; the header says so), the contact points [m], the contact force and each ligament
     force [N].
     """
+    import pandas as pd
+
     t = result.table
     cols = {"time": t["time"], "alpha": t["alpha"], "x0": t["x0"], "y0": t["y0"], "knee_angle": -t["flexion"],
             "contact_xc": t["xc"], "contact_xpc": t["xpc"], "contact_force": t["N"]}
@@ -470,10 +513,47 @@ def _meta_json(metadata: dict[str, Any]) -> str:
     return json.dumps(metadata, sort_keys=True, default=_json_default)
 
 
-def _with_layout(df: pd.DataFrame, metadata: dict[str, Any]) -> dict[str, Any]:
+def _with_layout(table: "pd.DataFrame | Mapping[str, np.ndarray]", metadata: dict[str, Any]) -> dict[str, Any]:
     """The metadata plus what a reader checks the table against (rows, columns, last row)."""
-    last = {c: (float(df[c].iloc[-1]) if len(df) and pd.api.types.is_numeric_dtype(df[c]) else None) for c in df.columns[:1]}
-    return {**metadata, "table": {"rows": int(len(df)), "columns": list(map(str, df.columns)), "first_column_last_value": last}}
+    cols = _arrays(table)
+    names = list(cols)
+    rows = len(cols[names[0]]) if names else 0
+    last = {c: (float(cols[c][-1]) if rows and cols[c].dtype.kind in "biuf" else None) for c in names[:1]}
+    return {**metadata, "table": {"rows": int(rows), "columns": names, "first_column_last_value": last}}
+
+
+def _arrays(table: "pd.DataFrame | Mapping[str, np.ndarray]") -> dict[str, np.ndarray]:
+    """A table's columns as arrays, by name: a DataFrame's, or a mapping's as they are."""
+    if isinstance(table, Mapping):
+        return {str(k): np.asarray(v) for k, v in table.items()}
+    return {str(c): table[c].to_numpy() for c in table.columns}
+
+
+#: characters a CSV header cell would have to quote
+_QUOTED = (",", '"', "\n", "\r")
+
+
+def csv_bytes(table: "pd.DataFrame | Mapping[str, np.ndarray]", float_format: str) -> bytes:
+    """The table as CSV bytes: a header row, then one row per time station; floats by
+    ``float_format``, NaN as an empty cell. The bytes are those of pandas' ``to_csv`` (index
+    off, ``\\n`` line ends); a table of numeric columns is formatted here, without pandas (a
+    quarter of a warm ``kneedyn run`` went to pandas' import, a sixth to its writer)."""
+    cols = _arrays(table)
+    if not cols or any(a.ndim != 1 or a.dtype.kind not in "biuf" for a in cols.values()) or \
+            any(q in name for name in cols for q in _QUOTED):
+        import pandas as pd
+
+        frame = table if not isinstance(table, Mapping) else pd.DataFrame(cols)
+        return frame.to_csv(index=False, float_format=float_format, lineterminator="\n").encode()
+    cells = []
+    for a in cols.values():
+        if a.dtype.kind == "f":
+            cells.append(["" if x != x else float_format % x for x in a.tolist()])
+        else:
+            cells.append([str(x) for x in a.tolist()])
+    lines = [",".join(cols)]
+    lines.extend(",".join(row) for row in zip(*cells))
+    return ("\n".join(lines) + "\n").encode()
 
 
 def as_path(value: Any, field: str) -> Path:
@@ -513,15 +593,16 @@ def _check_sidecar_free(side: Path) -> None:
                          "overwrite it; choose another output name.")
 
 
-def write_csv(df: pd.DataFrame, path: Path, metadata: dict[str, Any], float_format: str = "%.6g") -> Path:
+def write_csv(table: "pd.DataFrame | Mapping[str, np.ndarray]", path: Path, metadata: dict[str, Any],
+              float_format: str = "%.6g") -> Path:
     """A plain CSV table (header row first; any tool reads it as it is) and its metadata as JSON
     beside it (``<name>.json``), written as a unit (:func:`kneedyn.atomic.write_files`); the
     metadata records the SHA-256 of the table's bytes, which :func:`read_result` checks."""
     path = Path(path)
     side = sidecar(path)
     _check_sidecar_free(side)
-    body = df.to_csv(index=False, float_format=float_format, lineterminator="\n").encode()
-    meta = _with_layout(df, metadata)
+    body = csv_bytes(table, float_format)
+    meta = _with_layout(table, metadata)
     meta["table"]["sha256"] = hashlib.sha256(body).hexdigest()
     text = json.dumps(meta, indent=1, sort_keys=True, default=_json_default) + "\n"
     write_files({path: body, side: text.encode()})
@@ -629,6 +710,7 @@ def _json_default(obj: Any) -> Any:
 def read_result(path: str | Path) -> Result:
     """Read a file written by :meth:`Result.save`; refuse a table that disagrees with its
     metadata (fewer rows, other columns, another last row: a truncated or edited file)."""
+    import pandas as pd
     import pyarrow as pa
 
     path = as_path(path, "path")
