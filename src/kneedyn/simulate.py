@@ -20,16 +20,13 @@ from .solve.adaptive import CONTROL, DEFAULT_TOL, FULL, STAT_FIELDS, adaptive_st
 from .solve.newmark import EVENT_FIELDS, NewtonSettings, fixed_stepper, generalized_alpha, new_work
 from .solve.result import (EVENT_KINDS, Result, SimulationFailed, check_columns, table_columns, column_units, energy_accounted, energy_audit,
                            event_records, patella_summary, separation_summary, summarize, unilateral_contact)
+from .solve.integrators import GENERALIZED_ALPHA, INTEGRATORS, NEWMARK, check_integrator
 from .solve.status import DESCRIPTION, Status
 
 
 DEFAULT_DT = 1e-4  #: the paper's time step [s]
 MAX_STEPS = 10_000_000  #: about 2 GB of result arrays with four ligaments
 EVENT_CAPACITY = 100_000  #: the contact events a run can list (more: the run stops as chatter, its rows kept)
-NEWMARK = "newmark"  #: the paper's integrator (average acceleration, beta = 1/4, gamma = 1/2)
-GENERALIZED_ALPHA = "generalized-alpha"  #: the numerically damped one (Arnold & Bruls 2007)
-INTEGRATORS = (NEWMARK, GENERALIZED_ALPHA)
-DEFAULT_RHO_INF = 0.9  #: generalized-alpha's spectral radius at infinite frequency when none is given (Exudyn's default)
 
 
 @dataclass(frozen=True)
@@ -54,7 +51,7 @@ class SolverSettings:
     #: multipliers' period-2 ripple; :func:`kneedyn.solve.newmark.generalized_alpha`)
     integrator: str = NEWMARK
     #: generalized-alpha: the spectral radius at infinite frequency, 0 <= rho_inf <= 1 (1: no
-    #: damping, the trapezoidal rule); None: :data:`DEFAULT_RHO_INF`
+    #: damping, the trapezoidal rule); None: :data:`~kneedyn.solve.integrators.DEFAULT_RHO_INF`
     rho_inf: float | None = None
 
     def __post_init__(self) -> None:
@@ -95,20 +92,11 @@ class SolverSettings:
                              f"would need about {self.steps * 200 / 2**30:.0f} GB); use a larger dt or a shorter t_end.")
 
     def _check_integrator(self) -> None:
-        if self.integrator not in INTEGRATORS:
-            raise InputError("integrator", f"the integrator must be one of {', '.join(map(repr, INTEGRATORS))}, "
-                             f"got {self.integrator!r}.")
+        if self.integrator is None:
+            raise InputError("integrator", f"the integrator must be one of {', '.join(map(repr, INTEGRATORS))}, got None.")
+        object.__setattr__(self, "rho_inf", check_integrator(self.integrator, self.rho_inf))
         if self.integrator == NEWMARK:
-            if self.rho_inf is not None:
-                raise InputError("rho_inf", f"rho_inf applies to the generalized-alpha integrator only: give "
-                                 f"integrator = \"{GENERALIZED_ALPHA}\", or leave rho_inf out.")
             return
-        if self.rho_inf is None:
-            object.__setattr__(self, "rho_inf", DEFAULT_RHO_INF)
-        if not (isinstance(self.rho_inf, (int, float)) and math.isfinite(self.rho_inf) and 0.0 <= self.rho_inf <= 1.0):
-            raise InputError("rho_inf", f"the spectral radius at infinite frequency must be a number with "
-                             f"0 <= rho_inf <= 1 (1: no damping), got {self.rho_inf!r}.")
-        object.__setattr__(self, "rho_inf", float(self.rho_inf))
         if self.adaptive:
             raise InputError("integrator", "the error-controlled steps (adaptive) use the paper's rule, whose error "
                              "estimate and consistent restarts are the trapezoidal rule's: give integrator = "

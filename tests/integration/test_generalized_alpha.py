@@ -280,3 +280,18 @@ def test_sweep_runs_generalized_alpha_one_by_one(tmp_path):
     newmark = kneedyn.simulate(kneedyn.load_preset("moeinzadeh1983"), force=RECT60, t_end=0.1).summary()
     row = runs[runs["load.amplitude"] == 60.0].iloc[0]
     assert row["peak_N"] == pytest.approx(direct["peak_N"], rel=1e-12) and row["peak_N"] != newmark["peak_N"]
+
+
+@pytest.mark.parametrize("integrator, rho", [("hht", None), ("newmark", 0.5), ("generalized-alpha", 1.5),
+                                             ("generalized-alpha", float("nan")), ("generalized-alpha", True)])
+def test_a_run_and_a_model_file_refuse_an_integrator_with_one_sentence(integrator, rho):
+    """SolverSettings and a model's [solver] section share one check (solve/integrators.py): the
+    same case gives the same sentence, under the field of each."""
+    from kneedyn.simulate import SolverSettings
+
+    with pytest.raises(InputError) as run:
+        SolverSettings(integrator=integrator, rho_inf=rho)
+    with pytest.raises(InputError) as model:
+        kneedyn.load_preset("moeinzadeh1983").replace(recommended_integrator=integrator, recommended_rho_inf=rho)
+    assert model.value.field == "solver." + run.value.field
+    assert str(model.value).split(": ", 1)[1] == str(run.value).split(": ", 1)[1]

@@ -263,19 +263,10 @@ class KneeModel:
             raise InputError("model", f"the recorded model is incomplete (missing {exc}).") from None
 
     def _check_integrator(self) -> None:
-        if self.recommended_integrator not in (None, "newmark", "generalized-alpha"):
-            raise InputError("solver.integrator", f"the integrator must be \"newmark\" or \"generalized-alpha\", got "
-                             f"{self.recommended_integrator!r}.")
-        rho = self.recommended_rho_inf
-        if rho is None:
-            return
-        if self.recommended_integrator != "generalized-alpha":
-            raise InputError("solver.rho_inf", "rho_inf applies to the generalized-alpha integrator only: give "
-                             "integrator = \"generalized-alpha\", or leave rho_inf out.")
-        if not (isinstance(rho, (int, float)) and math.isfinite(rho) and 0.0 <= rho <= 1.0):
-            raise InputError("solver.rho_inf", f"the spectral radius at infinite frequency must be a number with "
-                             f"0 <= rho_inf <= 1 (1: no damping), got {rho!r}.")
-        object.__setattr__(self, "recommended_rho_inf", float(rho))
+        from ..solve.integrators import check_integrator
+
+        rho = check_integrator(self.recommended_integrator, self.recommended_rho_inf, prefix="solver.", fill_default=False)
+        object.__setattr__(self, "recommended_rho_inf", rho)
 
     def to_dict(self) -> dict[str, Any]:
         """Every model parameter in SI units (what result files record)."""
