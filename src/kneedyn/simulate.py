@@ -19,7 +19,7 @@ from .model.loads import BodyLoad, Load, ZeroLoad, paper_force, paper_moment
 from .solve.adaptive import CONTROL, DEFAULT_TOL, FULL, STAT_FIELDS, adaptive_stepper, resample
 from .solve.newmark import EVENT_FIELDS, NewtonSettings, fixed_stepper, generalized_alpha, new_work
 from .solve.result import (EVENT_KINDS, Result, SimulationFailed, check_columns, table_columns, column_units, energy_accounted, energy_audit,
-                           event_records, patella_summary, separation_summary, summarize, unilateral_contact)
+                           event_records, output_peaks, separation_summary, summarize, unilateral_contact)
 from .solve.integrators import GENERALIZED_ALPHA, INTEGRATORS, NEWMARK, check_integrator
 from .solve.status import DESCRIPTION, Status
 
@@ -447,9 +447,11 @@ class RawRun:
         """The scalar outputs (:func:`kneedyn.solve.result.summarize`) without building the table."""
         out = summarize(self.time, self.flexion_deg, self.nforce,
                         {f.name: self.LF[:, k] for k, f in enumerate(self.elements.forces)}, self.status.name, self.turning())
-        n_pf = [self.Z[:, int(self.system.ct_z[k])] for k, c in enumerate(self.elements.contacts) if c.name == "patellofemoral"]
-        f_quad = [self.LD[:, k] for k, ld in enumerate(self.elements.loads) if ld.name == "F_quad"]
-        out.update(patella_summary(self.time, n_pf[0] if n_pf else None, f_quad[0] if f_quad else None))
+        el = self.elements
+        if el.outputs:  # the columns they read: the pairs' forces and the loads' magnitudes
+            cols = {c.columns[0]: self.Z[:, int(self.system.ct_z[k])] for k, c in enumerate(el.contacts) if c.law.unknowns}
+            cols.update({ld.name: self.LD[:, k] for k, ld in enumerate(el.loads)})
+            out.update(output_peaks(el.output_recipe(), self.time, cols.__getitem__))
         return out
 
 

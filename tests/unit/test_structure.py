@@ -98,3 +98,15 @@ def test_a_pairs_parameter_row_is_read_by_its_named_slots():
     hits = [f"{f.relative_to(SRC)}:{n}" for f in SRC.rglob("*.py")
             for n, line in enumerate(f.read_text().splitlines(), 1) if bare.search(line)]
     assert not hits, hits
+
+
+def test_the_result_layer_knows_no_element_group_by_name():
+    """The result table, the summaries and the facade take a model's derived outputs from
+    ``Elements.outputs`` (the patella's: ``PatellaOutputs``), not from its element or column names."""
+    knee_names = re.compile(r"""["'](?:patellofemoral|F_quad|N_pf|PT|xp|theta_p)["']""")
+    hits = []
+    for rel in ("solve/result.py", "simulate.py", "solve/summary.py", "solve/newmark.py", "solve/adaptive.py"):
+        for n, line in enumerate((SRC / rel).read_text().splitlines(), 1):
+            if knee_names.search(line.split("#", 1)[0]):
+                hits.append(f"{rel}:{n}: {line.strip()}")
+    assert not hits, "an element group's outputs belong in Elements.outputs:\n" + "\n".join(hits)

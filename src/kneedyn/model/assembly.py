@@ -131,6 +131,18 @@ class Elements:
     forces: tuple[ForceElement, ...]
     loads: tuple[BodyLoad, ...]
     gravity: tuple[float, float] = (0.0, 0.0)
+    #: derived outputs of an element group (e.g. :class:`~kneedyn.model.patella.PatellaOutputs`):
+    #: each has ``columns`` (name -> unit), ``table(el, cols)`` (those columns from a run's) and
+    #: ``peaks(el)``/``peak_times(el)`` (scalar output -> the column whose largest value, or its
+    #: time, it is); the result layer asks them, and knows no element group by name
+    outputs: tuple = ()
+
+    def output_recipe(self) -> dict[str, dict[str, str]]:
+        """The scalar outputs :attr:`outputs` add: ``{"peaks": {output: column}, "peak_times":
+        {output: column}}`` (recorded in a result's metadata, so a table read back gives them too)."""
+        peaks = {k: v for o in self.outputs for k, v in o.peaks(self).items()}
+        times = {k: v for o in self.outputs for k, v in o.peak_times(self).items()}
+        return {"peaks": peaks, "peak_times": times}
 
     def bundles(self) -> dict[str, list[int]]:
         """Bundle name -> indices of its fibres, in order of first appearance."""
@@ -170,6 +182,7 @@ class Elements:
             "force_elements": {f.name: f.law.key for f in self.forces},
             "loads": {ld.name: ld.kind.name.lower() for ld in self.loads},  # the histories: metadata["loads"]
             "gravity_m_per_s2": list(self.gravity),
+            **({"outputs": self.output_recipe()} if self.outputs else {}),
         }
 
 

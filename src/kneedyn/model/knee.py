@@ -26,7 +26,7 @@ from .assembly import AttachedProfile, Body, ContactPair, Elements, ForceElement
 from .contact import ContactLaw, TibiofemoralContact, contact_pose, relative_radius
 from .ligaments import Ligament, LigamentLaw, two_point_geometry
 from .loads import BodyLoad, Load
-from .patella import PATELLA, Patella
+from .patella import PATELLA, Patella, PatellaOutputs
 from .profiles import PolynomialProfile
 
 # ---------------------------------------------------------------- plain data
@@ -205,7 +205,7 @@ class KneeModel:
             forces += (ForceElement("PT", tendon.law, tuple(tendon.law_parameters()), PATELLA, p.tendon.patella, 0,
                                     p.tendon.tibia, self.tendon_slack_length()),)
         return Elements(bodies=bodies, profiles=profiles, contacts=contacts, forces=forces, loads=tuple(loads) + self.loads,
-                        gravity=self.gravity)
+                        gravity=self.gravity, outputs=(PatellaOutputs(),) if p is not None else ())
 
     def tendon_length(self, tibia_pose, patella_pose) -> float:
         """The patellar tendon's length [m] at these poses (x, y [m], angle [rad]) of tibia and patella."""

@@ -194,6 +194,35 @@ class Patella:
 
 #: the derived columns of a model with a patella: name -> unit
 PATELLA_COLUMNS = {"PT_angle": "deg", "PT_moment_arm": "m", "PT_quad_ratio": "1", "quad_moment_arm": "m"}
+#: the scalar outputs of a model with a patella (its tendon is a force element, ``peak_F_PT``): name -> unit
+PATELLA_OUTPUTS: dict[str, str] = {"peak_N_pf": "N", "t_peak_N_pf": "s", "peak_F_quad": "N"}
+
+
+def quadriceps_loads(el) -> list[int]:
+    """The loads of ``el`` that are a quadriceps: line forces on the patella."""
+    return [k for k, ld in enumerate(el.loads) if ld.body == PATELLA and ld.kind == BodyLoadKind.LINE]
+
+
+@dataclass(frozen=True)
+class PatellaOutputs:
+    """What a knee with a patella adds to a run's outputs (:attr:`kneedyn.model.assembly.Elements.outputs`):
+    the columns of :func:`patella_outputs`, and the peak of the patellofemoral pair's force (and
+    its time) and of the quadriceps force. ``tendon``: the patellar tendon's force element;
+    ``pair_force``: the patellofemoral pair's force column."""
+
+    tendon: str = "PT"
+    pair_force: str = "N_pf"
+    columns = PATELLA_COLUMNS
+
+    def table(self, el, cols: dict) -> dict:
+        return patella_outputs(el, cols, self.tendon)
+
+    def peaks(self, el) -> dict[str, str]:
+        quads = quadriceps_loads(el)
+        return {"peak_N_pf": self.pair_force, **({"peak_F_quad": el.loads[quads[0]].name} if quads else {})}
+
+    def peak_times(self, el) -> dict[str, str]:
+        return {"t_peak_N_pf": self.pair_force}
 
 
 def _world(x, y, a, p):
@@ -202,7 +231,7 @@ def _world(x, y, a, p):
     return x + ca * p[0] - sa * p[1], y + sa * p[0] + ca * p[1]
 
 
-def patella_outputs(el, cols: dict) -> dict:
+def patella_outputs(el, cols: dict, tendon: str = "PT") -> dict:
     """The quantities clinicians and modellers quote, from a result's columns (SI, angles of the
     table in degrees):
 
@@ -215,8 +244,8 @@ def patella_outputs(el, cols: dict) -> dict:
     - ``quad_moment_arm`` [m]: the effective quadriceps moment arm, the extending moment of the
       tendon about the contact point per newton of quadriceps force.
     """
-    pt = next(f for f in el.forces if f.name == "PT")
-    quads = [k for k, ld in enumerate(el.loads) if ld.body == PATELLA and ld.kind == BodyLoadKind.LINE]
+    pt = next(f for f in el.forces if f.name == tendon)
+    quads = quadriceps_loads(el)
     a_t = np.radians(cols["alpha"])
     a_p = np.radians(cols["theta_p"])
     tx, ty = _world(cols["x0"], cols["y0"], a_t, pt.point_b)  # the tuberosity
@@ -237,7 +266,7 @@ def patella_outputs(el, cols: dict) -> dict:
     out["PT_moment_arm"] = arm
     fq = np.sum([np.asarray(cols[el.loads[k].name]) for k in quads], axis=0) if quads else np.zeros_like(arm)
     with np.errstate(invalid="ignore", divide="ignore"):
-        ratio = np.where(fq > 1.0, np.asarray(cols["F_PT"]) / fq, np.nan)
+        ratio = np.where(fq > 1.0, np.asarray(cols[f"F_{tendon}"]) / fq, np.nan)
     out["PT_quad_ratio"] = ratio
     out["quad_moment_arm"] = ratio * arm
     return out

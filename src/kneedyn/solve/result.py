@@ -16,7 +16,7 @@ from ..errors import InputError, KneedynError
 from ..model.assembly import (Elements, System, contact_histories, damping_dissipation, gravity_potential, kinetic_energy,
                               strain_energy_history)
 from ..model.contact import ContactLaw
-from ..model.patella import PATELLA_COLUMNS, patella_outputs
+from ..model.patella import PATELLA_OUTPUTS, PatellaOutputs
 from .newmark import IMPACT_CONTACT, LIFT_OFF
 from .status import Status
 from .summary import TAIL, column, summary_vector, summary_width
@@ -48,8 +48,8 @@ def table_layout(el: Elements) -> list[tuple[str, str]]:
     for f in el.forces:
         cols += [(f"F_{f.name}", "N"), (f"L_{f.name}", "m"), (f"dL_{f.name}", "m"), (f"Ldot_{f.name}", "m/s")]
     cols += [(f"F_{b}", "N") for b in el.bundles()]
-    if _has_patella(el):
-        cols += list(PATELLA_COLUMNS.items())
+    for o in el.outputs:
+        cols += list(o.columns.items())
     cols += [("KE", "J"), ("U_lig", "J")]
     if any(c.law.compliant for c in el.contacts):
         cols.append(("U_contact", "J"))
@@ -74,11 +74,6 @@ def check_columns(el: Elements) -> None:
     if twice:
         raise InputError("names", f"two result columns would be named {twice[0]!r}: rename the load, ligament or bundle "
                          f"that makes it (a load's name is its column; a ligament or bundle X makes F_X, L_X, dL_X, Ldot_X).")
-
-
-def _has_patella(el: Elements) -> bool:
-    """A knee with the patella of :class:`kneedyn.model.patella.Patella` (its columns and tendon)."""
-    return any(b.columns == ("xp", "yp", "theta_p") for b in el.bodies) and any(f.name == "PT" for f in el.forces)
 
 
 def gap_column(c) -> str:
@@ -150,8 +145,8 @@ def table_columns(el: Elements, S: System, time: np.ndarray, Z, V, LF, LL, LR, I
         cols[f"Ldot_{f.name}"] = LR[:, k]
     for b, idx in el.bundles().items():
         cols[f"F_{b}"] = LF[:, idx].sum(axis=1)
-    if _has_patella(el):
-        cols.update(patella_outputs(el, cols))
+    for o in el.outputs:
+        cols.update(o.table(el, cols))
     cols["KE"] = kinetic_energy(S, V)
     cols["U_lig"] = strain_energy_history(S, np.ascontiguousarray(LL))
     if compliant:
@@ -343,25 +338,21 @@ SCALAR_OUTPUTS: dict[str, str] = {
 BOOL_OUTPUTS = frozenset(k for k, u in SCALAR_OUTPUTS.items() if u == "bool")
 
 
-#: the scalar outputs of a model with a patella (its tendon is a force element, ``peak_F_PT``)
-PATELLA_OUTPUTS: dict[str, str] = {"peak_N_pf": "N", "t_peak_N_pf": "s", "peak_F_quad": "N"}
-
-
-def patella_summary(time: np.ndarray, n_pf: np.ndarray | None, f_quad: np.ndarray | None) -> dict[str, float]:
-    """:data:`PATELLA_OUTPUTS` from a run's time [s], its patellofemoral contact force [N] and
-    its quadriceps force [N] (None: the run has none)."""
+def output_peaks(recipe: dict[str, dict[str, str]], time: np.ndarray, column) -> dict[str, float]:
+    """The scalar outputs an element group adds (:meth:`Elements.output_recipe`; a result's
+    ``metadata["elements"]["outputs"]``): each the largest value of its column, or that value's
+    time [s] (the first maximum, as ``argmax``). ``column(name)`` gives a column as an array."""
     out: dict[str, float] = {}
-    if n_pf is not None:
-        k = int(n_pf.argmax())
-        out["peak_N_pf"], out["t_peak_N_pf"] = float(n_pf[k]), float(time[k])
-    if f_quad is not None:
-        out["peak_F_quad"] = float(f_quad.max())
+    for name, col in recipe.get("peaks", {}).items():
+        out[name] = float(np.max(column(col)))
+    for name, col in recipe.get("peak_times", {}).items():
+        out[name] = float(time[int(np.argmax(column(col)))])
     return out
 
 
 def known_outputs(ligaments: list[str] | tuple[str, ...], patella: bool = False) -> list[str]:
     """Every scalar output :func:`summarize` gives for a model with these ligaments (and a patella)."""
-    names = [*ligaments, "PT"] if patella else list(ligaments)
+    names = [*ligaments, PatellaOutputs().tendon] if patella else list(ligaments)
     per = [f"{p}{n}" for n in names for p in ("peak_F_", "t_peak_F_")]
     return per + list(SCALAR_OUTPUTS) + (list(PATELLA_OUTPUTS) if patella else [])
 
@@ -449,13 +440,11 @@ class Result:
 
     def summary(self) -> dict[str, Any]:
         """Peak ligament and contact forces [N], end flexion [deg], stop reason (see :func:`summarize`)."""
-        have = set(self.column_names)
         col = self.column
-        names = self.ligament_names + (["PT"] if "F_PT" in have else [])  # a patella's tendon, as in a raw run's
+        names = list(self.metadata.get("elements", {}).get("force_elements", {})) or self.ligament_names  # as a raw run's
         out = summarize(col("time"), col("flexion"), col("N"), {n: col(f"F_{n}") for n in names}, self.metadata["status"],
                         self.metadata.get("turning_point"))
-        out.update(patella_summary(col("time"), col("N_pf") if "N_pf" in have else None,
-                                   col("F_quad") if "F_quad" in have else None))
+        out.update(output_peaks(self.metadata.get("elements", {}).get("outputs", {}), col("time"), col))
         return out
 
     def save(self, path: str | Path) -> Path:
