@@ -18,7 +18,7 @@ import numpy as np
 
 import kneedyn
 from kneedyn._jit import jit
-from kneedyn.model.assembly import assemble, borrowed
+from kneedyn.model.assembly import assemble, borrowed, new_run_state
 from kneedyn.simulate import SolverSettings, integrate
 from kneedyn.solve.newmark import _newton_matrix, solve_dense
 
@@ -39,7 +39,7 @@ def _time_matrix_and_solve(S, Z, V, A, mags, reps, do_solve):
     L = np.zeros(nf)
     R = np.zeros(nf)
     dz = np.zeros(n)
-    assemble(S, Z[0], V[0], A[0], mags, res, base, C, Q, cs, f, L, R)
+    assemble(S, new_run_state(S), Z[0], V[0], A[0], mags, res, base, C, Q, cs, f, L, R)
     rhs = res.copy()
     acc = 0.0
     for _ in range(reps):

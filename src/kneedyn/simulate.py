@@ -13,8 +13,9 @@ import pandas as pd
 from ._jit import compile_notice
 from ._version import __version__
 from .errors import InputError, check_flag, check_number
-from .model.assembly import Elements, System, Unknown, assemble, build_system, external_work
-from .model.contact import ContactLaw
+from .model.assembly import (Elements, RunState, System, Unknown, assemble, build_system, contact_memory_history,
+                             external_work, run_state)
+from .model.contact import PAR_CHI, ContactLaw
 from .model.knee import KneeModel
 from .model.loads import BodyLoad, Load, ZeroLoad, paper_force, paper_moment
 from .solve.adaptive import CONTROL, DEFAULT_TOL, FULL, STAT_FIELDS, adaptive_stepper, resample
@@ -417,6 +418,14 @@ class RawRun:
                 modes[:, k] = 1 - unilateral_contact(self.events, k, self.time)
         return modes
 
+    def contact_memories(self) -> np.ndarray:
+        """(rows, pairs) each restitution law's impact memory [m/s] in force at that row
+        (:func:`~kneedyn.model.assembly.contact_memory_history`), else 0."""
+        if not np.any(self.system.ct_par[:, PAR_CHI] != 0.0):
+            return np.zeros((self.rows, len(self.elements.contacts)))
+        nq = self.system.nq
+        return contact_memory_history(self.system, np.ascontiguousarray(self.Z), np.ascontiguousarray(self.V[:, :nq]))
+
     def stiffness_check(self) -> dict[str, Any]:
         """The highest natural frequency met in the run against the step (:func:`highest_frequency`).
 
@@ -426,16 +435,15 @@ class RawRun:
         """
         dt = self.step
         rows = {0, *(int(np.argmax(self.LF[:, k])) for k in range(self.LF.shape[1]))}
-        modes = self.contact_modes()
+        modes, mems = self.contact_modes(), self.contact_memories()
         apart = np.flatnonzero(modes.any(axis=1))
         if apart.size:  # a row apart, where the open pairs' constraints are gone
             rows.add(int(apart[apart.size // 2]))
         best, at = 0.0, 0
         evaluated = []
         for r in sorted(rows):
-            # each row with the contact modes in force at it (not the run's last ones)
-            S = self.system._replace(ct_open=np.ascontiguousarray(modes[r], dtype=np.int64))
-            w = highest_frequency(S, self.Z[r], self.V[r], self.LD[r])
+            # each row with the run's state in force at it (its contact modes and memories)
+            w = highest_frequency(self.system, self.Z[r], self.V[r], self.LD[r], run_state(self.system, modes[r], mems[r]))
             evaluated.append({"t_s": float(self.time[r]), "omega_rad_s": w, "open_pairs": int(modes[r].sum())})
             if w > best:  # a NaN (an unevaluable state) never wins
                 best, at = w, r
@@ -703,9 +711,11 @@ def _message_adaptive(status: Status, t_last: float, flex_last: float, n_rows: i
 OMEGA_DT_LIMIT = 0.2
 
 
-def highest_frequency(S: System, z: np.ndarray, v: np.ndarray, mags: np.ndarray) -> float:
+def highest_frequency(S: System, z: np.ndarray, v: np.ndarray, mags: np.ndarray, state: RunState | None = None) -> float:
     """The highest natural frequency [rad/s] of the model linearized at state (z, v) under body
-    load magnitudes ``mags`` (a follower force's stiffness enters).
+    load magnitudes ``mags`` (a follower force's stiffness enters), with the contact modes and
+    memories of ``state`` (:class:`~kneedyn.model.assembly.RunState`; None: the start's, every
+    pair in contact).
 
     The finite eigenvalues of K x = omega^2 B x, with K = dR/dz the assembly's tangent (its
     multipliers' geometric stiffness included) and B the mass matrix bordered by zeros for the
@@ -718,7 +728,7 @@ def highest_frequency(S: System, z: np.ndarray, v: np.ndarray, mags: np.ndarray)
     n, nq, nf = z.shape[0], S.nq, S.fe_law.shape[0]
     R, K, C, Q = np.zeros(n), np.zeros((n, n)), np.zeros((n, nq)), np.zeros(nq)
     f, L, Ld = np.zeros(nf), np.zeros(nf), np.zeros(nf)
-    assemble(S, np.ascontiguousarray(z, dtype=np.float64), np.ascontiguousarray(v, dtype=np.float64), np.zeros(nq),
+    assemble(S, state if state is not None else run_state(S), np.ascontiguousarray(z, dtype=np.float64), np.ascontiguousarray(v, dtype=np.float64), np.zeros(nq),
                   np.ascontiguousarray(mags, dtype=np.float64), R, K, C, Q, np.zeros((nq // 3, 2)), f, L, Ld)
     B = np.zeros((n, n))
     B[np.arange(nq), np.arange(nq)] = S.mass[:nq]

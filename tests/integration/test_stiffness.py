@@ -15,7 +15,7 @@ from kneedyn.model.loads import paper_force, paper_moment
 from kneedyn.simulate import OMEGA_DT_LIMIT, highest_frequency
 from kneedyn.solve.newmark import initial_state
 from kneedyn.solve.reference import reference_rhs
-from kneedyn.model.assembly import build_system
+from kneedyn.model.assembly import build_system, run_state
 
 HOLD = 60.0  # N: a constant extending force, held by the taut ligaments at the equilibrium
 
@@ -62,7 +62,7 @@ def test_frequencies_match_the_reference_at_an_equilibrium():
     z[4:6] = xc, xpc
     nq, nf = S.nq, len(el.forces)
     acc = np.zeros(nq)
-    initial_state(S, z, np.array([HOLD, 0.0]), acc, np.zeros(z.size), np.zeros(nq), np.zeros(nq), np.zeros(nq),
+    initial_state(S, run_state(S), z, np.array([HOLD, 0.0]), acc, np.zeros(z.size), np.zeros(nq), np.zeros(nq), np.zeros(nq),
                   np.zeros((z.size, nq)), np.zeros((1, 2)), np.zeros(nf), np.zeros(nf), np.zeros(nf))
     assert np.abs(acc).max() < 1e-6  # the equilibrium, seen by the assembly too
     w = highest_frequency(S, z, np.zeros(nq), np.array([HOLD, 0.0]))
@@ -117,8 +117,8 @@ def test_each_row_is_checked_with_its_own_contact_mode():
     rows = {round(r["t_s"], 6): r for r in st["rows"]}
     assert rows[0.0]["open_pairs"] == 0 and any(r["open_pairs"] == 1 for r in st["rows"])
     k = int(np.argmax(raw.LF[:, 0]))
-    closed = highest_frequency(raw.system._replace(ct_open=np.zeros(1, dtype=np.int64)), raw.Z[k], raw.V[k], raw.LD[k])
+    closed = highest_frequency(raw.system, raw.Z[k], raw.V[k], raw.LD[k], run_state(raw.system, [0]))
     # the run's last mode, which the check used to apply to every row
-    opened = highest_frequency(raw.system._replace(ct_open=np.ones(1, dtype=np.int64)), raw.Z[k], raw.V[k], raw.LD[k])
+    opened = highest_frequency(raw.system, raw.Z[k], raw.V[k], raw.LD[k], run_state(raw.system, [1]))
     assert rows[round(float(raw.time[k]), 6)]["omega_rad_s"] == closed
     assert abs(closed - opened) > 0.05 * closed  # measured 309.9 against 352.7 rad/s

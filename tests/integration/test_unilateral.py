@@ -298,3 +298,27 @@ def test_an_adaptive_run_books_an_impacts_loss_on_the_row_after_it():
     drop = t["KE"].iloc[before] - t["KE"].iloc[after]
     assert drop == pytest.approx(impact["dissipated_J"], rel=0.05)
     assert t["in_contact"].iloc[before] == 0 and t["in_contact"].iloc[after] == 1
+
+
+@pytest.mark.parametrize("preset, adaptive", [("moeinzadeh1983-unilateral", False), ("moeinzadeh1983-unilateral", True),
+                                              ("moeinzadeh1983-compliant", False)])
+def test_a_run_never_writes_its_system(preset, adaptive):
+    """The contact modes and impact memories live in the run's state (``RunState``, in its work
+    space): after a run with lift-offs and impacts, or a restitution law's remembered impacts,
+    every table of the run's System is, byte for byte, the one built from its elements (issue 30)."""
+    from kneedyn.model.assembly import build_system
+    from kneedyn.simulate import SolverSettings, integrate
+
+    m = kneedyn.load_preset(preset)
+    raw = integrate(m, kneedyn.RectangularPulse(180.0, 0.05), settings=SolverSettings(t_end=0.04, adaptive=adaptive))
+    if preset.endswith("unilateral"):
+        assert (raw.events[:, 1] == 0).any() and raw.contact_modes().any()  # lifted off, and apart at some rows
+    else:
+        assert raw.contact_memories().max() > 0.0  # an impact remembered
+    fresh = build_system(raw.elements)
+    for name in type(fresh)._fields:
+        ran, built = getattr(raw.system, name), getattr(fresh, name)
+        if isinstance(built, np.ndarray):
+            assert ran.dtype == built.dtype and ran.tobytes() == built.tobytes(), name
+        else:
+            assert ran == built, name

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 import kneedyn
-from kneedyn.model.assembly import ContactLaw, Elements, Unknown, assemble, build_system
+from kneedyn.model.assembly import ContactLaw, Elements, Unknown, assemble, build_system, run_state
 from kneedyn.model.ligaments import LigamentLaw
 from kneedyn.model.loads import BodyLoadKind
 from kneedyn.solve.newmark import initial_state, newmark_system
@@ -57,7 +57,7 @@ def _residual(S, z, v, acc, mags, el):
     n, nq, nf = z.size, S.nq, len(el.forces)
     R, K, C = np.zeros(n), np.zeros((n, n)), np.zeros((n, nq))
     f, L, Ld = np.zeros(nf), np.zeros(nf), np.zeros(nf)
-    assemble(S, z, v, acc, mags, R, K, C, np.zeros(nq), np.zeros((nq // 3, 2)), f, L, Ld)
+    assemble(S, run_state(S), z, v, acc, mags, R, K, C, np.zeros(nq), np.zeros((nq // 3, 2)), f, L, Ld)
     return R, K, C, f
 
 
@@ -101,7 +101,7 @@ def test_newton_matrix_is_the_derivative_of_the_newmark_residual(paper_model, rn
 
     def system(zz):
         res, jac = np.zeros(n), np.zeros((n, n))
-        newmark_system(S, zz, xn, vn, an, 4 / h**2, 4 / h, h, mags, res, jac, np.zeros(nq), np.zeros(nq),
+        newmark_system(S, run_state(S), zz, xn, vn, an, 4 / h**2, 4 / h, h, mags, res, jac, np.zeros(nq), np.zeros(nq),
                             np.zeros(nq), np.zeros((z.size, nq)), np.zeros((nq // 3, 2)), np.zeros(nf), np.zeros(nf),
                             np.zeros(nf))
         return res, jac
@@ -129,7 +129,7 @@ def test_initial_state_satisfies_motion_and_constraint_acceleration(paper_model,
     n, nq, nf = z.size, S.nq, len(el.forces)
     mags = np.array([60.0, 0.0] + [20.0] * (len(el.loads) - 2))
     acc, zdd = np.zeros(nq), np.zeros(n)
-    assert initial_state(S, z, mags, acc, zdd, np.zeros(nq), np.zeros(nq), np.zeros(nq), np.zeros((z.size, nq)),
+    assert initial_state(S, run_state(S), z, mags, acc, zdd, np.zeros(nq), np.zeros(nq), np.zeros(nq), np.zeros((z.size, nq)),
                          np.zeros((nq // 3, 2)), np.zeros(nf), np.zeros(nf), np.zeros(nf))
     R, K, _, _ = _residual(S, z, np.zeros(nq), acc, mags, el)
     Q = S.mass * acc - R[:nq]

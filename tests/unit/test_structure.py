@@ -46,14 +46,27 @@ def _fields_read(func, var: str) -> list[str]:
 
 
 def test_the_positional_field_lists_follow_the_named_tuples():
-    """``borrowed``, ``system_row`` and ``_borrowed_work`` rebuild System and Work by position:
-    two fields of one type swapped there would compile and run silently wrong."""
-    from kneedyn.model.assembly import System, borrowed, system_row
-    from kneedyn.solve.newmark import Work, _borrowed_work
+    """``borrowed``, ``system_row``, ``_borrowed_work`` and ``borrowed_state`` rebuild System,
+    Work and RunState by position: two fields of one type swapped there would compile and run
+    silently wrong. ``new_work`` and ``new_run_state`` build them by position too: their
+    arguments must be as many as the fields, each of its field's kind."""
+    import numpy as np
+
+    import kneedyn
+    from kneedyn.model.assembly import RunState, System, borrowed, borrowed_state, build_system, system_row
+    from kneedyn.solve.newmark import Work, _borrowed_work, new_work
+    from tests.element_cases import paper_elements
 
     assert _fields_read(borrowed, "S") == list(System._fields)
     assert _fields_read(system_row, "B") == list(System._fields)
     assert _fields_read(_borrowed_work, "W") == list(Work._fields)
+    assert _fields_read(borrowed_state, "X") == list(RunState._fields)
+    el = paper_elements(kneedyn.load_preset("moeinzadeh1983"))
+    S = build_system(el)
+    W = new_work(S, el.start_vector(), len(el.forces), len(el.loads))
+    assert isinstance(W.state, RunState)
+    assert W.state.ct_open.dtype == np.int64 and W.state.ct_mem.dtype == np.float64
+    assert W.z.shape == W.zs.shape == (S.kind.shape[0],) and W.ga.shape == (4,)
 
 
 def _defined_names() -> set[str]:

@@ -174,7 +174,9 @@ class Elements:
 
 
 class System(NamedTuple):
-    """The compiled model: element tables by name (SI units). Built by :func:`build_system`."""
+    """The compiled model: element tables by name (SI units). Built by :func:`build_system`.
+
+    Constant during a run: what a run changes as it goes is in its :class:`RunState`."""
 
     nq: int  #: number of body coordinates
     mass: np.ndarray  #: (nq,) diagonal mass matrix dR/dq''
@@ -189,8 +191,6 @@ class System(NamedTuple):
     ct_par: np.ndarray  #: (n_contact, 4) law parameters
     ct_z: np.ndarray  #: (n_contact,) index of the pair's first unknown and constraint row (-1: none)
     ct_framed: np.ndarray  #: (n_contact,) 1: the pair's femoral profile has a frame of its own (int64: numba types a bool array by a slow path, about 20 us per call taking S)
-    ct_mem: np.ndarray  #: (n_contact,) a restitution law's memory: the approach rate [m/s] at the impact's start
-    ct_open: np.ndarray  #: (n_contact,) 1 while a rigid-unilateral pair is apart (the run's state; 0: in contact, as at the start)
     fe_law: np.ndarray  #: (n_force,) :class:`LigamentLaw`
     fe_body: np.ndarray  #: (n_force, 2) bodies a, b (-1: ground)
     fe_pt: np.ndarray  #: (n_force, 4) point on a (x, y), point on b (x, y), local [m]
@@ -208,6 +208,31 @@ class System(NamedTuple):
     has_gravity: bool
     has_rate: bool  #: some force element or contact depends on a rate (C is needed)
     has_unilateral: bool  #: some pair is rigid-unilateral (the stepper watches its lift-offs and impacts)
+
+
+class RunState(NamedTuple):
+    """What a run changes as it goes, apart from the model (the :class:`System` is never written
+    during a run): each contact pair's mode and impact memory. Every compiled function that
+    reads them takes it (``X``, after ``S``); a run makes its own (:func:`new_run_state`, in
+    the stepper's work space), so one System serves any number of runs, threads included."""
+
+    ct_open: np.ndarray  #: (n_contact,) int64: 1 while a rigid-unilateral pair is apart (0: in contact, as at the start)
+    ct_mem: np.ndarray  #: (n_contact,) a restitution law's memory: the approach rate [m/s] at the impact's start
+
+
+@jit_ir
+def new_run_state(S):
+    """The state at a run's start: every pair in contact, no impact remembered."""
+    nc = S.ct_law.shape[0]
+    return RunState(np.zeros(nc, dtype=np.int64), np.zeros(nc))
+
+
+def run_state(S: System, ct_open=None, ct_mem=None) -> RunState:
+    """A :class:`RunState` for ``S`` from Python (a row of a finished run, a test): the modes
+    ``ct_open`` (1: apart) and memories ``ct_mem`` [m/s] given, the start's otherwise."""
+    nc = S.ct_law.shape[0]
+    return RunState(np.ascontiguousarray(np.zeros(nc) if ct_open is None else ct_open, dtype=np.int64),
+                    np.ascontiguousarray(np.zeros(nc) if ct_mem is None else ct_mem, dtype=np.float64))
 
 
 def _profile_table(profiles: tuple[AttachedProfile, ...]):
@@ -312,8 +337,6 @@ def build_system(el: Elements) -> System:
         ct_par=ct_par,
         ct_z=ct_z,
         ct_framed=np.array([el.profiles[c.profiles[0]].framed for c in el.contacts], dtype=np.int64),
-        ct_mem=np.zeros(nc),
-        ct_open=np.zeros(nc, dtype=np.int64),
         fe_law=np.array([int(f.law) for f in el.forces], dtype=np.int64),
         fe_body=np.array([(f.body_a, f.body_b) for f in el.forces], dtype=np.int64).reshape(nf, 2),
         fe_pt=np.array([(*f.point_a, *f.point_b) for f in el.forces], dtype=np.float64).reshape(nf, 4),
@@ -358,7 +381,7 @@ def system_row(B, r):
     """Run ``r`` of a :func:`stack_systems` batch: views of its tables, its flags as bools."""
     return System(
         B.nq, B.mass[r], B.kind[r], B.prof_c[r], B.prof_n[r], B.prof_dom[r], B.prof_frame[r],
-        B.ct_law[r], B.ct_prof[r], B.ct_body[r], B.ct_par[r], B.ct_z[r], B.ct_framed[r], B.ct_mem[r], B.ct_open[r],
+        B.ct_law[r], B.ct_prof[r], B.ct_body[r], B.ct_par[r], B.ct_z[r], B.ct_framed[r],
         B.fe_law[r], B.fe_body[r], B.fe_pt[r], B.fe_par[r], B.fe_l0[r],
         B.ld_kind[r], B.ld_body[r], B.ld_geom[r], B.ld_shape[r], B.ld_par[r], B.ld_tt[r], B.ld_tv[r], B.ld_toff[r],
         B.grav[r], B.has_gravity[r] != 0, B.has_rate[r] != 0, B.has_unilateral[r] != 0,
@@ -403,13 +426,19 @@ def borrowed(S):
         S.nq, borrowed_array(S.mass), borrowed_array(S.kind),
         borrowed_array(S.prof_c), borrowed_array(S.prof_n), borrowed_array(S.prof_dom), borrowed_array(S.prof_frame),
         borrowed_array(S.ct_law), borrowed_array(S.ct_prof), borrowed_array(S.ct_body), borrowed_array(S.ct_par),
-        borrowed_array(S.ct_z), borrowed_array(S.ct_framed), borrowed_array(S.ct_mem), borrowed_array(S.ct_open),
+        borrowed_array(S.ct_z), borrowed_array(S.ct_framed),
         borrowed_array(S.fe_law), borrowed_array(S.fe_body), borrowed_array(S.fe_pt), borrowed_array(S.fe_par),
         borrowed_array(S.fe_l0),
         borrowed_array(S.ld_kind), borrowed_array(S.ld_body), borrowed_array(S.ld_geom), borrowed_array(S.ld_shape),
         borrowed_array(S.ld_par), borrowed_array(S.ld_tt), borrowed_array(S.ld_tv), borrowed_array(S.ld_toff),
         borrowed_array(S.grav), S.has_gravity, S.has_rate, S.has_unilateral,
     )
+
+
+@jit_ir
+def borrowed_state(X):
+    """A :class:`RunState` as borrowed views (:func:`borrowed`), while the caller holds ``X``."""
+    return RunState(borrowed_array(X.ct_open), borrowed_array(X.ct_mem))
 
 
 # ---------------------------------------------------------------- compiled assembly
@@ -501,7 +530,7 @@ def vector_from_frame(fr, p, ux, uy):
 
 
 @jit_inner
-def add_framed_contact(S, k, z, v, cs, Q, R, K, C, with_tangent):
+def add_framed_contact(S, X, k, z, v, cs, Q, R, K, C, with_tangent):
     """Pair ``k``, whose femoral profile has a frame of its own: the law's function works in that
     frame on a local copy (body pose, velocity, the pair's three unknowns), and its force, rows
     and tangents are rotated back. The frame is fixed, so the chain rule is the rotation itself:
@@ -527,7 +556,7 @@ def add_framed_contact(S, k, z, v, cs, Q, R, K, C, with_tangent):
     vl[2] = v[b + 2]
     csl[0, 0] = cs[bj, 0] * co + cs[bj, 1] * si  # cos, sin of (theta - phi)
     csl[0, 1] = cs[bj, 1] * co - cs[bj, 0] * si
-    add_pair(S, k, np.int64(0), np.int64(3), zl, vl, csl, Ql, Rl, Kl, Cl, with_tangent)  # int64, not literals: one compiled add_pair
+    add_pair(S, X, k, np.int64(0), np.int64(3), zl, vl, csl, Ql, Rl, Kl, Cl, with_tangent)  # int64, not literals: one compiled add_pair
     qx, qy = vector_from_frame(fr, pi, Ql[0], Ql[1])
     Q[b] += qx
     Q[b + 1] += qy
@@ -590,14 +619,15 @@ _HERTZ = int(ContactLaw.HERTZ)
 
 
 @jit_ir
-def pair_constrained(S, k):
-    """Pair ``k`` holds its profiles together now: the rigid law, or a rigid-unilateral pair in contact."""
+def pair_constrained(S, X, k):
+    """Pair ``k`` holds its profiles together now (``X``: the run's :class:`RunState`): the
+    rigid law, or a rigid-unilateral pair in contact."""
     law = S.ct_law[k]
-    return law == ContactLaw.RIGID or (law == ContactLaw.RIGID_UNILATERAL and S.ct_open[k] == 0)
+    return law == ContactLaw.RIGID or (law == ContactLaw.RIGID_UNILATERAL and X.ct_open[k] == 0)
 
 
 @jit_inner
-def add_pair(S, k, bj, iz, z, v, cs, Q, R, K, C, with_tangent):
+def add_pair(S, X, k, bj, iz, z, v, cs, Q, R, K, C, with_tangent):
     """Pair ``k``'s law on body ``bj`` with its unknowns at ``iz`` (the arrays: the system's, or a
     framed pair's local copies). A rigid-unilateral pair in contact is the rigid law; apart, it is
     the compliant law's closest points with no force (N = 0)."""
@@ -605,7 +635,7 @@ def add_pair(S, k, bj, iz, z, v, cs, Q, R, K, C, with_tangent):
     nc = S.prof_n
     pi = S.ct_prof[k, 0]
     pj = S.ct_prof[k, 1]
-    if pair_constrained(S, k):
+    if pair_constrained(S, X, k):
         add_rigid_contact(c, pi, nc[pi], pj, nc[pj], bj, iz, z, cs, Q, R, K, with_tangent)
         return
     law = S.ct_law[k]
@@ -613,7 +643,7 @@ def add_pair(S, k, bj, iz, z, v, cs, Q, R, K, C, with_tangent):
     k_h, e_h, c_h, chi = S.ct_par[k, PAR_STIFFNESS], S.ct_par[k, PAR_EXPONENT], S.ct_par[k, PAR_DISSIPATION], S.ct_par[k, PAR_CHI]
     if law == ContactLaw.RIGID_UNILATERAL:  # apart: Hertz with no stiffness (one inlined copy of the compliant law)
         law, k_h, e_h, c_h, chi = _HERTZ, 0.0, 1.5, 0.0, 0.0
-    add_compliant_contact(c, pi, nc[pi], pj, nc[pj], bj, iz, z, v, cs, Q, R, K, C, law, k_h, e_h, c_h, chi, S.ct_mem[k],
+    add_compliant_contact(c, pi, nc[pi], pj, nc[pj], bj, iz, z, v, cs, Q, R, K, C, law, k_h, e_h, c_h, chi, X.ct_mem[k],
                           with_tangent)
 
 
@@ -639,17 +669,17 @@ def pair_normal_arm(S, m, z):
 
 
 @jit_ir
-def add_contacts(S, z, v, cs, Q, R, K, C, with_tangent):
+def add_contacts(S, X, z, v, cs, Q, R, K, C, with_tangent):
     """Every contact pair: its forces on the bodies and, for constraint laws, its rows."""
     for k in range(S.ct_law.shape[0]):
         if S.ct_framed[k]:
-            add_framed_contact(S, k, z, v, cs, Q, R, K, C, with_tangent)
+            add_framed_contact(S, X, k, z, v, cs, Q, R, K, C, with_tangent)
         else:
-            add_pair(S, k, S.ct_body[k], S.ct_z[k], z, v, cs, Q, R, K, C, with_tangent)
+            add_pair(S, X, k, S.ct_body[k], S.ct_z[k], z, v, cs, Q, R, K, C, with_tangent)
 
 
 @jit_ir
-def update_contact_memory(S, z, v):
+def update_contact_memory(S, X, z, v):
     """After an accepted step: each restitution law's pair records its approach rate while the
     profiles are apart, and keeps the last one through the impact that follows (delta'-). A
     contact touching since the start has recorded none: it is elastic until its first impact."""
@@ -658,15 +688,16 @@ def update_contact_memory(S, z, v):
             continue
         g, rate = pair_gap_rate(S, m, z, v)
         if g > 1e-12:  # apart (by more than round-off: the start touches, and is no impact)
-            S.ct_mem[m] = max(rate, 0.0)
+            X.ct_mem[m] = max(rate, 0.0)
 
 
 @jit_inner_py
-def assemble(S, z, v, acc, mags, R, K, C, Q, cs, force, length, rate):
+def assemble(S, X, z, v, acc, mags, R, K, C, Q, cs, force, length, rate):
     """Residual R (n) and tangent K = dR/dz (n x n), C = dR/dq' (n x nq, rate laws only).
 
-    ``z``: unknowns; ``v``, ``acc``: the coordinates' velocities and accelerations; ``mags``:
-    the body loads' magnitudes at this time (:func:`load_magnitudes`). Q (nq) receives the
+    ``X``: the run's :class:`RunState` (the pairs' modes and impact memories); ``z``: unknowns;
+    ``v``, ``acc``: the coordinates' velocities and accelerations; ``mags``: the body loads'
+    magnitudes at this time (:func:`load_magnitudes`). Q (nq) receives the
     generalized applied and contact forces, ``cs`` (n_body, 2) the bodies' cos and sin;
     ``force``, ``length``, ``rate`` each force element's tension [N], length [m] and
     lengthening rate [m/s] (0 unless a law depends on it).
@@ -684,7 +715,7 @@ def assemble(S, z, v, acc, mags, R, K, C, Q, cs, force, length, rate):
                 C[i, j] = 0.0
     body_trig(S, z, cs)
     add_force_elements(S, z, v, cs, Q, K, C, force, length, rate, np.bool_(True))
-    add_contacts(S, z, v, cs, Q, R, K, C, np.bool_(True))
+    add_contacts(S, X, z, v, cs, Q, R, K, C, np.bool_(True))
     add_loads(S, z, cs, mags, Q, K, np.bool_(True))
     mass = S.mass
     for i in range(nq):
@@ -693,11 +724,11 @@ def assemble(S, z, v, acc, mags, R, K, C, Q, cs, force, length, rate):
 
 
 @jit_ir
-def contact_rows(S, z, v, R, K, C, Q, cs):
+def contact_rows(S, X, z, v, R, K, C, Q, cs):
     """The contact pairs' rows of the residual R at z, the values :func:`assemble` gives them,
     without the tangent and the rest of the assembly. Q and ``cs``: work space."""
     body_trig(S, z, cs)
-    add_contacts(S, z, v, cs, Q, R, K, C, np.bool_(False))
+    add_contacts(S, X, z, v, cs, Q, R, K, C, np.bool_(False))
 
 
 @jit_inner
@@ -833,6 +864,21 @@ def contact_histories(S, Z, V):
                 # the damping force N - K delta^e times the penetration rate
                 power[k] += (Z[k, S.ct_z[m]] - hertz_force(k_h, e_h, -g)[0]) * rate
     return gap, energy, power
+
+
+@jit
+def contact_memory_history(S, Z, V):
+    """Each pair's impact memory (:attr:`RunState.ct_mem`) in force at each row of unknowns Z
+    (n, unknowns) and velocities V (n, nq): :func:`update_contact_memory` replayed over the rows,
+    as the stepper applies it after each accepted step (a sub-step's between rows is not seen)."""
+    S = borrowed(S)  # the caller holds S
+    X = new_run_state(S)
+    out = np.zeros((Z.shape[0], S.ct_law.shape[0]))
+    for k in range(Z.shape[0]):
+        update_contact_memory(S, X, Z[k], V[k])
+        for m in range(S.ct_law.shape[0]):
+            out[k, m] = X.ct_mem[m]
+    return out
 
 
 @jit

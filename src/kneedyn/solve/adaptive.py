@@ -114,11 +114,11 @@ def _local_error(S, z, xn, vn, an, h, t, T, Z, row, smooth, weight):
 
 
 @jit_ir
-def _holds_together(S):
+def _holds_together(S, X):
     """Some pair holds its profiles together (a rigid one, or a closed rigid-unilateral one): only
     then do the trapezoidal rule's multipliers ripple and the steps need :func:`restart`."""
     for k in range(S.ct_law.shape[0]):
-        if S.ct_z[k] >= 0 and pair_constrained(S, k):
+        if S.ct_z[k] >= 0 and pair_constrained(S, X, k):
             return True
     return False
 
@@ -141,13 +141,13 @@ def restart(S, W, zp, vp, h_old, h_new):
     z = W.z
     vn = W.vn
     for k in range(S.ct_law.shape[0]):
-        if S.ct_framed[k] or S.ct_z[k] < 0 or not pair_constrained(S, k):
+        if S.ct_framed[k] or S.ct_z[k] < 0 or not pair_constrained(S, W.state, k):
             continue
         rate = pair_gap_rate(S, k, z, vn)[1]
         offset = 0.5 * (rate + pair_gap_rate(S, k, zp, vp)[1]) * (h_new / h_old) if h_old > 0.0 else 0.0
         nx, ny, arm, w = normal_mobility(S, k, z)
         add_normal_impulse(S, k, vn, impact_impulse(0.0, rate - offset, w)[0], nx, ny, arm)
-    consistent_state(S, z, vn, W.mags, W.an, W.dz, W.v, W.acc, W.Q, W.C, W.cs, W.force, W.length, W.rate)
+    consistent_state(S, W.state, z, vn, W.mags, W.an, W.dz, W.v, W.acc, W.Q, W.C, W.cs, W.force, W.length, W.rate)
 
 
 @jit
@@ -225,7 +225,7 @@ def _make_adaptive(events: bool):
         ST[4] = 0.0
         ST[5] = 0.0
         load_magnitudes(S, 0.0, W.mags)
-        initial_state(S, z, W.mags, an, W.dz, W.v, W.acc, W.Q, W.C, W.cs, W.force, W.length, W.rate)
+        initial_state(S, W.state, z, W.mags, an, W.dz, W.v, W.acc, W.Q, W.C, W.cs, W.force, W.length, W.rate)
         for i in range(nq):
             xn[i] = z[i]
             vn[i] = 0.0
@@ -272,7 +272,7 @@ def _make_adaptive(events: bool):
             grow = max(1.0, (h0 / hs) ** 2)
             for i in range(n):
                 floors[i] = atol[i] * grow if S.kind[i] == _MULT else atol[i]
-            code, its, info = newton_solve(S, z, xn, vn, an, hs, W.mags, rtol, floors, max_iter, W.res, W.jac, W.dz,
+            code, its, info = newton_solve(S, W.state, z, xn, vn, an, hs, W.mags, rtol, floors, max_iter, W.res, W.jac, W.dz,
                                                W.v, W.acc, W.Q, W.C, W.cs, W.force, W.length, W.rate)
             if code != 0:
                 if hs > h_min * (1.0 + 1e-9):
@@ -341,7 +341,7 @@ def _make_adaptive(events: bool):
             if hs > 0.0:
                 work = _step_work(S, W.qs, W.qe, W.mags, xn, z, W.cs)  # inlined: once per step
                 _advance_piece(S, W, hs, h_ctrl)
-                update_contact_memory(S, z, vn)
+                update_contact_memory(S, W.state, z, vn)
                 accepted += 1
                 h_small = min(h_small, hs)
                 h_large = max(h_large, hs)
@@ -350,7 +350,7 @@ def _make_adaptive(events: bool):
             t = jump if land else t + hs
             restarted = False
             if EVENTS and ev >= 0:
-                impact = S.ct_open[ev] == 1
+                impact = W.state.ct_open[ev] == 1
                 if impact and hs > 0.0:  # the row before the impulse
                     row += 1
                     _write_row(S, W, row, t, its, work, T, Z, V, A, LF, LL, LR, IT, LD, WE)
@@ -388,7 +388,7 @@ def _make_adaptive(events: bool):
             elif fac < keep_low or fac > keep_high:
                 h_next = h_ctrl * fac
             h_next = min(max(h_next, h_min), h_max)
-            if not restarted and _holds_together(S):  # every step starts consistent (an event and a jump have restarted already)
+            if not restarted and _holds_together(S, W.state):  # every step starts consistent (an event and a jump have restarted already)
                 restart(S, W, Z[row], V[row], hs, h_next)
             h = h_next
             row += 1

@@ -23,9 +23,10 @@ from typing import NamedTuple
 import numpy as np
 from .._jit import jit, jit_inner, jit_ir
 
-from ..model.assembly import (Unknown, assemble, borrowed, borrowed_array, check_contacts, contact_rows,
-                              element_state, load_forces, load_magnitude_limits, load_magnitudes,
-                              next_load_jump, pair_constrained, pair_gap_rate, pair_normal_arm, update_contact_memory)
+from ..model.assembly import (RunState, Unknown, assemble, borrowed, borrowed_array, borrowed_state, check_contacts,
+                              contact_rows, element_state, load_forces, load_magnitude_limits, load_magnitudes,
+                              new_run_state, next_load_jump, pair_constrained, pair_gap_rate, pair_normal_arm,
+                              update_contact_memory)
 from ..model.contact import PAR_RESTITUTION, SETTLE_SPEED, ContactLaw, impact_impulse
 from .status import Status
 
@@ -132,23 +133,24 @@ def _newton_matrix(S, jac, c0, c1, C):
 
 
 @jit
-def newmark_system(S, z, xn, vn, an, c0, c1, h, mags, res, jac, v, acc, Q, C, cs, force, length, rate):
+def newmark_system(S, X, z, xn, vn, an, c0, c1, h, mags, res, jac, v, acc, Q, C, cs, force, length, rate):
     """Residual ``res`` (n) and Newton matrix ``jac`` (n x n) of the discrete equations at z.
     ``v`` ... ``rate``: work space of the assembly (:func:`kneedyn.model.assembly.assemble`).
     :func:`newton_solve` writes these three lines out (the tests check the Jacobian here)."""
     S = borrowed(S)  # the caller holds S: its tables read without reference counts
+    X = borrowed_state(X)
     _newmark_kinematics(S, z, xn, vn, an, c0, c1, h, v, acc)
-    assemble(S, z, v, acc, mags, res, jac, C, Q, cs, force, length, rate)
+    assemble(S, X, z, v, acc, mags, res, jac, C, Q, cs, force, length, rate)
     _newton_matrix(S, jac, c0, c1, C)
 
 
 @jit_ir
-def initial_state(S, z, mags, acc, zdd, v, a0, Q, C, cs, force, length, rate):
+def initial_state(S, X, z, mags, acc, zdd, v, a0, Q, C, cs, force, length, rate):
     """Multipliers and accelerations consistent with the equations of motion at rest
     (:func:`consistent_state` at zero velocities). Returns False when the matrix is singular."""
     for i in range(S.nq):
         v[i] = 0.0
-    return consistent_state(S, z, v.copy(), mags, acc, zdd, v, a0, Q, C, cs, force, length, rate)
+    return consistent_state(S, X, z, v.copy(), mags, acc, zdd, v, a0, Q, C, cs, force, length, rate)
 
 
 #: the largest change of any unknown [m or rad] along the motion in the second difference of
@@ -157,7 +159,7 @@ _CURVATURE_STEP = 1e-5
 
 
 @jit_inner
-def _constraint_curvature(S, z, vel, K, R0, rhs, Q, C, cs):
+def _constraint_curvature(S, X, z, vel, K, R0, rhs, Q, C, cs):
     """rhs <- -(the constraints' second time derivative at zero accelerations) in the rows of every
     pair that holds its profiles together, for the motion with body velocities ``vel``: the
     abscissae's rates follow from the velocity constraints (least squares, exact for an admissible
@@ -173,7 +175,7 @@ def _constraint_curvature(S, z, vel, K, R0, rhs, Q, C, cs):
         zd[i] = vel[i]
     for k in range(S.ct_law.shape[0]):
         iz = S.ct_z[k]
-        if iz < 0 or not pair_constrained(S, k):
+        if iz < 0 or not pair_constrained(S, X, k):
             continue
         b = 3 * S.ct_body[k]
         # Phi_u u' = -Phi_q v, by the normal equations (3 rows, 2 abscissae)
@@ -207,17 +209,17 @@ def _constraint_curvature(S, z, vel, K, R0, rhs, Q, C, cs):
         zpm[1, i] = z[i] - eps * zd[i]
     Kw = np.zeros((1, 1))  # not written: no tangent
     for side in range(2):
-        contact_rows(S, zpm[side], vel, rpm[side], Kw, C, Q, cs)
+        contact_rows(S, X, zpm[side], vel, rpm[side], Kw, C, Q, cs)
     for k in range(S.ct_law.shape[0]):
         iz = S.ct_z[k]
-        if iz < 0 or not pair_constrained(S, k):
+        if iz < 0 or not pair_constrained(S, X, k):
             continue
         for r in range(3):
             rhs[iz + r] = -(rpm[0, iz + r] - 2.0 * R0[iz + r] + rpm[1, iz + r]) / (eps * eps)
 
 
 @jit
-def consistent_state(S, z, vel, mags, acc, zdd, v, a0, Q, C, cs, force, length, rate):
+def consistent_state(S, X, z, vel, mags, acc, zdd, v, a0, Q, C, cs, force, length, rate):
     """Multipliers and accelerations consistent with the equations of motion at the positions z
     and body velocities ``vel``.
 
@@ -230,7 +232,8 @@ def consistent_state(S, z, vel, mags, acc, zdd, v, a0, Q, C, cs, force, length, 
     (accelerations, multipliers, abscissae's accelerations) into ``zdd``; returns False when the
     matrix is singular. ``v``, ``a0``: work space.
     """
-    S = borrowed(S)  # the caller holds S: its tables read without reference counts
+    S = borrowed(S)  # the caller holds S and X: their tables read without reference counts
+    X = borrowed_state(X)
     n = z.shape[0]
     nq = S.nq
     for i in range(n):
@@ -241,9 +244,9 @@ def consistent_state(S, z, vel, mags, acc, zdd, v, a0, Q, C, cs, force, length, 
         a0[i] = 0.0
     res = np.zeros(n)
     mat = np.zeros((n, n))
-    assemble(S, z, v, a0, mags, res, mat, C, Q, cs, force, length, rate)
+    assemble(S, X, z, v, a0, mags, res, mat, C, Q, cs, force, length, rate)
     rhs = np.zeros(n)
-    _constraint_curvature(S, z, vel, mat, res, rhs, Q, C, cs)
+    _constraint_curvature(S, X, z, vel, mat, res, rhs, Q, C, cs)
     for i in range(nq):
         rhs[i] = -res[i]
         for j in range(n):
@@ -252,7 +255,7 @@ def consistent_state(S, z, vel, mags, acc, zdd, v, a0, Q, C, cs, force, length, 
             elif S.kind[j] != _MULT:
                 mat[i, j] = 0.0
     for k in range(S.ct_law.shape[0]):
-        if not pair_constrained(S, k):  # a compliant law's force row holds at the position level: N = F(delta)
+        if not pair_constrained(S, X, k):  # a compliant law's force row holds at the position level: N = F(delta)
             i = S.ct_z[k] + 1
             for j in range(n):
                 mat[i, j] = 0.0
@@ -295,7 +298,7 @@ def _newton_increment(z, res, jac, dz, rtol, atol):
 
 
 @jit_inner
-def newton_solve(S, z, xn, vn, an, h, mags, rtol, atol, max_iter, res, jac, dz, v, acc, Q, C, cs, force, length, rate):
+def newton_solve(S, X, z, xn, vn, an, h, mags, rtol, atol, max_iter, res, jac, dz, v, acc, Q, C, cs, force, length, rate):
     """Newton-Raphson on the step of length ``h`` [s] from (xn, vn, an); z holds the predictor
     and receives the solution. Returns (code, iterations, info): code 0 when converged, else a
     failure status (info: the largest residual for Newton, inf for non-finite values). The
@@ -308,7 +311,7 @@ def newton_solve(S, z, xn, vn, an, h, mags, rtol, atol, max_iter, res, jac, dz, 
     it = 0
     while True:
         _newmark_kinematics(S, z, xn, vn, an, c0, c1, h, v, acc)
-        assemble(S, z, v, acc, mags, res, jac, C, Q, cs, force, length, rate)
+        assemble(S, X, z, v, acc, mags, res, jac, C, Q, cs, force, length, rate)
         if it >= max_iter:  # not converged: the residual at the last iterate
             rnorm = 0.0
             for i in range(n):
@@ -395,7 +398,7 @@ def newton_solve_ga(S, W, h, mags, rtol, atol, max_iter):
             d = z[i] - xn[i]
             v[i] = W.bv[i] + cv * d
             acc[i] = W.bq[i] + cq * d
-        assemble(S, z, v, acc, mags, res, jac, C, W.Q, W.cs, W.force, W.length, W.rate)
+        assemble(S, W.state, z, v, acc, mags, res, jac, C, W.Q, W.cs, W.force, W.length, W.rate)
         if it >= max_iter:
             rnorm = 0.0
             for i in range(n):
@@ -438,7 +441,7 @@ def _step_work(S, qs, qe, mags, x_start, z, cs):
 
 
 @jit
-def _substeps(S, z, xn, vn, an, row, mags0, jump, t_cur, t, eps, rtol, atol, max_iter,
+def _substeps(S, X, z, xn, vn, an, row, mags0, jump, t_cur, t, eps, rtol, atol, max_iter,
               res, jac, dz, v, acc, Q, C, cs, force, length, rate, qs, qe, qj, left, right):
     """The sub-steps of a step (t_cur, t) that holds load jumps, out of the hot loop's way.
 
@@ -446,7 +449,8 @@ def _substeps(S, z, xn, vn, an, row, mags0, jump, t_cur, t, eps, rtol, atol, max
     external load (M da = dQ_ext), so that the trapezoidal impulse on both sides is exact.
     Returns (code, info, t_cur, iterations, next jump, external work of the sub-steps).
     """
-    S = borrowed(S)  # the caller holds S: its tables read without reference counts
+    S = borrowed(S)  # the caller holds S and X: their tables read without reference counts
+    X = borrowed_state(X)
     nq = S.nq
     n = z.shape[0]
     load_forces(S, xn, mags0, qs, cs)
@@ -459,14 +463,14 @@ def _substeps(S, z, xn, vn, an, row, mags0, jump, t_cur, t, eps, rtol, atol, max
         for i in range(nq):
             z[i] = xn[i] + h * vn[i] + 0.5 * h * h * an[i]
         load_magnitude_limits(S, jump, left, right)
-        code, it, info = newton_solve(S, z, xn, vn, an, h, left, rtol, atol, max_iter, res, jac, dz,
+        code, it, info = newton_solve(S, X, z, xn, vn, an, h, left, rtol, atol, max_iter, res, jac, dz,
                                       v, acc, Q, C, cs, force, length, rate)
         its += it
         if code != 0:
             return code, info, t_cur, its, jump, work
         work += _step_work(S, qs, qe, left, xn, z, cs)
         _advance(S, z, xn, vn, an, h)
-        update_contact_memory(S, z, vn)
+        update_contact_memory(S, X, z, vn)
         for k in range(left.shape[0]):
             right[k] -= left[k]
         load_forces(S, z, right, qj, cs)
@@ -489,9 +493,9 @@ _CHATTER = int(Status.CONTACT_CHATTER)
 
 
 @jit_ir
-def _event_value(S, k, z):
+def _event_value(S, X, k, z):
     """What crosses zero at pair ``k``'s next event: N while in contact, the gap while apart."""
-    if S.ct_open[k] == 0:
+    if X.ct_open[k] == 0:
         return z[S.ct_z[k]]
     return pair_gap_rate(S, k, z, z)[0]
 
@@ -504,12 +508,12 @@ def _event_value_now(S, W, k, consistent):
     the lift-off (the adaptive stepper's steps are long)."""
     S = borrowed(S)  # the caller holds S and W: reads without reference counts
     W = _borrowed_work(W)
-    if consistent and S.ct_open[k] == 0:
+    if consistent and W.state.ct_open[k] == 0:
         zc = W.z.copy()
-        consistent_state(S, zc, W.v.copy(), W.mags, np.empty(S.nq), np.empty(zc.shape[0]), W.v, W.acc, W.Q, W.C, W.cs,
+        consistent_state(S, W.state, zc, W.v.copy(), W.mags, np.empty(S.nq), np.empty(zc.shape[0]), W.v, W.acc, W.Q, W.C, W.cs,
                          W.force, W.length, W.rate)
         return zc[S.ct_z[k]]
-    return _event_value(S, k, W.z)
+    return _event_value(S, W.state, k, W.z)
 
 
 #: a piece of a step shorter than this fraction of dt is a Taylor step, x + s v + s^2/2 a, with
@@ -538,7 +542,7 @@ def _trial(S, W, zs, t0, s, rtol, atol, max_iter, dt):
         vel = np.empty(nq)
         for i in range(nq):
             vel[i] = W.vn[i] + s * W.an[i]
-        consistent_state(S, z, vel, W.mags, np.empty(nq), np.empty(z.shape[0]), W.v, W.acc, W.Q, W.C, W.cs, W.force,
+        consistent_state(S, W.state, z, vel, W.mags, np.empty(nq), np.empty(z.shape[0]), W.v, W.acc, W.Q, W.C, W.cs, W.force,
                          W.length, W.rate)
         return 0, 0, 0.0
     floors = atol.copy()
@@ -546,7 +550,7 @@ def _trial(S, W, zs, t0, s, rtol, atol, max_iter, dt):
     for i in range(z.shape[0]):
         if S.kind[i] == _MULT:
             floors[i] *= grow
-    return newton_solve(S, z, W.xn, W.vn, W.an, s, W.mags, rtol, floors, max_iter, W.res, W.jac, W.dz, W.v, W.acc,
+    return newton_solve(S, W.state, z, W.xn, W.vn, W.an, s, W.mags, rtol, floors, max_iter, W.res, W.jac, W.dz, W.v, W.acc,
                         W.Q, W.C, W.cs, W.force, W.length, W.rate)
 
 
@@ -604,7 +608,7 @@ def _locate(S, W, k, zs, t0, h, f0, f1, rtol, atol, max_iter, dt, consistent):
     flo = max(f0, 0.0)
     fhi = f1
     side = 0
-    tol = atol[S.ct_z[k]] if S.ct_open[k] == 0 else 1e-13
+    tol = atol[S.ct_z[k]] if W.state.ct_open[k] == 0 else 1e-13
     if f0 <= tol:
         # the start lies on the event's surface (another event just happened there: a rebound
         # leaves the gap at 0): the crossing sought is the next one, after the value has been
@@ -664,11 +668,11 @@ def _restart(S, W, t, EV, nev):
     W = _borrowed_work(W)
     load_magnitude_limits(S, t, W.left, W.mags)
     for _ in range(S.ct_law.shape[0] + 1):
-        consistent_state(S, W.z, W.vn, W.mags, W.an, W.dz, W.v, W.acc, W.Q, W.C, W.cs, W.force, W.length, W.rate)
+        consistent_state(S, W.state, W.z, W.vn, W.mags, W.an, W.dz, W.v, W.acc, W.Q, W.C, W.cs, W.force, W.length, W.rate)
         again = False
         for k in range(S.ct_law.shape[0]):
-            if S.ct_law[k] == ContactLaw.RIGID_UNILATERAL and S.ct_open[k] == 0 and W.z[S.ct_z[k]] < 0.0:
-                S.ct_open[k] = 1
+            if S.ct_law[k] == ContactLaw.RIGID_UNILATERAL and W.state.ct_open[k] == 0 and W.z[S.ct_z[k]] < 0.0:
+                W.state.ct_open[k] = 1
                 nev = _record(EV, nev, t, LIFT_OFF, k, 0.0, -pair_gap_rate(S, k, W.z, W.vn)[1], 0.0, 0.0)
                 again = True
         if not again:
@@ -691,12 +695,12 @@ def first_event(S, W, zs, t0, h, rtol, atol, max_iter, dt, consistent):
         if S.ct_law[k] != ContactLaw.RIGID_UNILATERAL:
             continue
         f1 = _event_value_now(S, W, k, consistent)
-        if S.ct_open[k] == 0:
+        if W.state.ct_open[k] == 0:
             if f1 >= -atol[S.ct_z[k]]:
                 continue
         elif f1 >= -1e-12:
             continue
-        f0 = _event_value(S, k, zs)
+        f0 = _event_value(S, W.state, k, zs)
         zend = W.z.copy()
         code, s = _locate(S, W, k, zs, t0, h, f0, f1, rtol, atol, max_iter, dt, consistent)
         W.z[:] = zend
@@ -737,8 +741,8 @@ def apply_event(S, W, k, t, EV, nev):
     S = borrowed(S)  # the caller holds S and W: reads without reference counts
     W = _borrowed_work(W)
     g, approach = pair_gap_rate(S, k, W.z, W.vn)
-    if S.ct_open[k] == 0:
-        S.ct_open[k] = 1
+    if W.state.ct_open[k] == 0:
+        W.state.ct_open[k] = 1
         nev = _record(EV, nev, t, LIFT_OFF, k, g, approach, 0.0, 0.0)
     else:
         nx, ny, arm, w = normal_mobility(S, k, W.z)
@@ -748,7 +752,7 @@ def apply_event(S, W, k, t, EV, nev):
         if e * approach < SETTLE_SPEED:
             e = 0.0
             kind = IMPACT_CONTACT
-            S.ct_open[k] = 0
+            W.state.ct_open[k] = 0
         p, loss = impact_impulse(e, approach, w)
         add_normal_impulse(S, k, W.vn, p, nx, ny, arm)
         nev = _record(EV, nev, t, kind, k, g, approach, p, loss)
@@ -794,7 +798,7 @@ def _contact_events(S, W, zs, t0, t1, fresh, rtol, atol, max_iter, dt, EV, nev, 
                 return code, info, nev, h, its, work
             work += _step_work(S, W.qs, W.qe, W.mags, W.xn, W.z, W.cs)
             _advance_piece(S, W, s_first, dt)
-            update_contact_memory(S, W.z, W.vn)
+            update_contact_memory(S, W.state, W.z, W.vn)
         else:
             W.z[:] = zs
         t0 += s_first
@@ -844,6 +848,7 @@ class Work(NamedTuple):
     bv: np.ndarray  #: generalized-alpha: the step's affine kinematics, v = bv + cv (q - q_n) (nq)
     bq: np.ndarray  #: generalized-alpha: q'' = bq + cq (q - q_n) (nq)
     ga: np.ndarray  #: generalized-alpha: (alpha_m, alpha_f, beta, gamma) (:func:`generalized_alpha`) (4)
+    state: RunState  #: the run's state: the pairs' modes and impact memories (:class:`~kneedyn.model.assembly.RunState`)
 
 
 @jit_ir
@@ -851,21 +856,21 @@ def _borrowed_work(W):
     b = borrowed_array
     return Work(b(W.z), b(W.res), b(W.jac), b(W.dz), b(W.v), b(W.acc), b(W.Q), b(W.C), b(W.cs), b(W.force), b(W.length),
                 b(W.rate), b(W.vel), b(W.a0), b(W.xn), b(W.vn), b(W.an), b(W.mags), b(W.left), b(W.right), b(W.qs),
-                b(W.qe), b(W.qj), b(W.zs), b(W.pa), b(W.bv), b(W.bq), b(W.ga))
+                b(W.qe), b(W.qj), b(W.zs), b(W.pa), b(W.bv), b(W.bq), b(W.ga), borrowed_state(W.state))
 
 
 @jit
 def new_work(S, z0, nf, nl):
     """A run's work space (:class:`Work`), from the state z0, for ``nf`` force elements and ``nl``
-    body loads; every pair starts in contact (``S.ct_open`` reset)."""
+    body loads; its :class:`~kneedyn.model.assembly.RunState` at the start (every pair in contact,
+    no impact remembered). ``S`` is only read."""
     n = z0.shape[0]
     nq = S.nq
-    S.ct_open[:] = 0
     return Work(z0.copy(), np.zeros(n), np.zeros((n, n)), np.zeros(n), np.zeros(nq), np.zeros(nq), np.zeros(nq),
                 np.zeros((n, nq)), np.zeros((nq // 3, 2)), np.zeros(nf), np.zeros(nf), np.zeros(nf), np.zeros(nq),
                 np.zeros(nq), np.zeros(nq), np.zeros(nq), np.zeros(nq), np.zeros(nl), np.zeros(nl), np.zeros(nl),
                 np.zeros(nq), np.zeros(nq), np.zeros(nq), np.zeros(n), np.zeros(nq), np.zeros(nq), np.zeros(nq),
-                np.zeros(4))
+                np.zeros(4), new_run_state(S))
 
 
 def fixed_stepper(S, genalpha: bool = False):
@@ -918,6 +923,7 @@ def _make_run(events: bool, genalpha: bool = False):
         b = borrowed_array
         S = borrowed(S)
         W = _borrowed_work(W)
+        X = W.state  # the run's contact modes and memories (written here, never S)
         atol = b(atol)
         Z, V, A, LF, LL, LR, IT, LD, WE, EV = b(Z), b(V), b(A), b(LF), b(LL), b(LR), b(IT), b(LD), b(WE), b(EV)
         nev = np.int64(0)  # not the literal 0: a literal's first typing would compile every callee taking nev twice
@@ -930,7 +936,7 @@ def _make_run(events: bool, genalpha: bool = False):
         nf = LF.shape[1]
         nl = LD.shape[1]
         load_magnitudes(S, 0.0, mags)
-        initial_state(S, z, mags, acc, dz, wv, wacc, wQ, wC, cs, force, length, rate)
+        initial_state(S, X, z, mags, acc, dz, wv, wacc, wQ, wC, cs, force, length, rate)
         if EVENTS and S.has_unilateral:  # a rigid-unilateral pair that would pull at the start parts at once
             pulls = False
             for k in range(S.ct_law.shape[0]):
@@ -987,7 +993,7 @@ def _make_run(events: bool, genalpha: bool = False):
             work = 0.0
             if jump < t - eps:
                 code, info, t_cur, its, jump, work = _substeps(
-                    S, z, xn, vn, an, Z[step], LD[step], jump, step * dt, t, eps, rtol, atol, max_iter,
+                    S, X, z, xn, vn, an, Z[step], LD[step], jump, step * dt, t, eps, rtol, atol, max_iter,
                     res, jac, dz, wv, wacc, wQ, wC, cs, force, length, rate, qs, qe, qj, left, right)
                 if code != 0:
                     return code, step, step + 1, info, turn_row, nev
@@ -1025,7 +1031,7 @@ def _make_run(events: bool, genalpha: bool = False):
             if GENALPHA:  # a closure constant: the paper's rule never compiles the generalized-alpha step
                 code, it, info = newton_solve_ga(S, W, h, mags, rtol, atol, max_iter)
             else:
-                code, it, info = newton_solve(S, z, xn, vn, an, h, mags, rtol, atol, max_iter, res, jac, dz, wv, wacc, wQ,
+                code, it, info = newton_solve(S, X, z, xn, vn, an, h, mags, rtol, atol, max_iter, res, jac, dz, wv, wacc, wQ,
                                               wC, cs, force, length, rate)
             if code != 0:
                 return code, step, step + 1, info, turn_row, nev
@@ -1089,12 +1095,12 @@ def _make_run(events: bool, genalpha: bool = False):
                     vel[i] = vn[i]
             if GENALPHA and split:  # a and q'' restart at the acceleration consistent with the step's end
                 zc = z.copy()
-                consistent_state(S, zc, vel, mags, W.pa, dz, wv, wacc, wQ, wC, cs, force, length, rate)
+                consistent_state(S, X, zc, vel, mags, W.pa, dz, wv, wacc, wQ, wC, cs, force, length, rate)
                 for i in range(nq):
                     A[step + 1, i] = W.pa[i]
             # element outputs at the converged state, and the contacts' memory of impacts
             element_state(S, z, vel, cs, force, length, rate)
-            update_contact_memory(S, z, vel)
+            update_contact_memory(S, X, z, vel)
             for k in range(nf):
                 LF[step + 1, k] = force[k]
                 LL[step + 1, k] = length[k]

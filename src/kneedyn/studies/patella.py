@@ -19,7 +19,7 @@ import numpy as np
 import pandas as pd
 
 from ..errors import InputError, KneedynError
-from ..model.assembly import Unknown, assemble, build_system, element_state
+from ..model.assembly import Unknown, assemble, build_system, element_state, run_state
 from ..model.knee import KneeModel
 from ..model.loads import RectangularPulse, TabulatedLoad, ZeroLoad, paper_force, paper_moment
 from ..solve.result import build_table
@@ -71,7 +71,7 @@ def quasi_static(model: KneeModel, flexion_deg: Sequence[float], quadriceps_N: f
         mags[i_force] = tibial_force_N
         mags[i_moment] = moment
         mags[i_quad] = quad
-        assemble(S, z, zero, zero, mags, R, K, C, Q, cs, f, L, Ld)
+        assemble(S, run_state(S), z, zero, zero, mags, R, K, C, Q, cs, f, L, Ld)
         return R.copy(), K.copy()
 
     def unit_moment_column(z: np.ndarray, quad: float) -> np.ndarray:
