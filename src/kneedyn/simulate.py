@@ -554,13 +554,37 @@ def integrate_elements(el: Elements, *, settings: SolverSettings = SolverSetting
             float(newton.rtol), atol, int(newton.max_iter), Z, V, A, LF, LL, LR, IT, LD, WE, EV,
         )
     wall = time.perf_counter() - t_wall
-    status = Status(code)
+    status = stop_status(el, code, info)
     rows = last + 1
     _zero_within_floor(S, Z[:rows], atol)
     message = run_message(el, settings, status, last, fail_step, info, math.degrees(Z[last, i_angle]) - 180.0)
     return RawRun(el, S, force, moment, settings.describe(), tuple(el.bodies[0].pose), status, rows, int(turn_row), message,
                   wall, Z[:rows], V[:rows], LF[:rows], LL[:rows], LR[:rows], IT[:rows], LD[:rows], WE[:rows],
                   EV[: min(nev, EV.shape[0])].copy())
+
+
+#: the knee's profiles (the names :meth:`kneedyn.KneeModel.elements` gives them) whose domain has
+#: a status of its own; a contact point leaving any other profile's is Status.CONTACT_DOMAIN
+PROFILE_DOMAIN = {"femur": Status.FEMUR_DOMAIN, "tibia": Status.TIBIA_DOMAIN, "trochlea": Status.TROCHLEA_DOMAIN,
+                  "patella": Status.PATELLA_DOMAIN}
+
+
+def domain_exit(el: Elements, info: float) -> tuple[Status, str]:
+    """The status and the sentence of a run whose contact point left its profile's domain: the
+    kernels report the pair c and side (0: its femoral profile, 1: the other) as info = 2 c +
+    side (:func:`kneedyn.solve.newmark.check_stops`), named here from the model's elements."""
+    c, side = divmod(int(info), 2)
+    pair = el.contacts[c]
+    profile = el.profiles[pair.profiles[side]].name
+    status = PROFILE_DOMAIN.get(profile, Status.CONTACT_DOMAIN)
+    if status != Status.CONTACT_DOMAIN:
+        return status, DESCRIPTION[status]
+    return status, f"the contact point of pair {pair.name!r} on profile {profile!r} left that profile's domain"
+
+
+def stop_status(el: Elements, code: int, info: float) -> Status:
+    """The :class:`Status` of a kernel's stop ``code`` (a domain's named by :func:`domain_exit`)."""
+    return domain_exit(el, info)[0] if code == Status.CONTACT_DOMAIN else Status(code)
 
 
 def _zero_within_floor(S: System, Z: np.ndarray, atol: np.ndarray) -> None:
@@ -579,7 +603,8 @@ def run_message(el: Elements, settings: SolverSettings, status: Status, last: in
     """The sentence for a fixed-step run of ``el`` that ended with ``status`` at row ``last``
     (the stepper's failing step and its ``info``; ``flex_last`` [deg], the last row's flexion)."""
     dt = settings.dt
-    message = _message(status, last * dt, flex_last, last + 1, fail_step, dt, info, settings.stop_flexion_deg)
+    message = _message(status, last * dt, flex_last, last + 1, fail_step, dt, info, settings.stop_flexion_deg,
+                       domain_exit(el, info)[1] if status.at_model_limit else "")
     crushed = [c for c in el.contacts if c.law == ContactLaw.ELASTIC_FOUNDATION_LOG]
     if status.is_error and crushed:
         message += (f" A log elastic foundation has no force once the penetration reaches its layer's thickness "
@@ -588,7 +613,8 @@ def run_message(el: Elements, settings: SolverSettings, status: Status, last: in
     return message
 
 
-def integrate_batch(runs: Sequence[tuple[System, np.ndarray, np.ndarray]], settings: SolverSettings) -> np.ndarray | None:
+def integrate_batch(runs: Sequence[tuple[System, np.ndarray, np.ndarray]], settings: SolverSettings,
+                    elements: Sequence[Elements] | None = None) -> np.ndarray | None:
     """Runs of one model structure, each ``(S, z0, atol)`` from :func:`prepare`, with the fixed
     stepper in one compiled call (:func:`kneedyn.solve.batch.newmark_batch`).
 
@@ -596,6 +622,9 @@ def integrate_batch(runs: Sequence[tuple[System, np.ndarray, np.ndarray]], setti
     last row, failing step, info, turning row, events, turning time and flexion, then its
     :func:`~kneedyn.solve.summary.summary_vector`; the same values as one :func:`integrate_elements`
     per run. None when the runs' tables differ in shape (models of other structures: run them one by one).
+    ``elements``: each run's, which name a contact point's leaving its profile's domain
+    (:func:`stop_status`); without them such a stop is Status.CONTACT_DOMAIN, info 2 c + side.
+    The summary's contact force (peak_N, min_N) is the first pair's N, as :attr:`RawRun.nforce`.
     """
     from .model.assembly import stack_systems
     from .solve.batch import HEAD, batch_stepper
@@ -609,6 +638,8 @@ def integrate_batch(runs: Sequence[tuple[System, np.ndarray, np.ndarray]], setti
     if B is None:
         return None
     nf, nl = S0.fe_law.shape[0], S0.ld_kind.shape[0]
+    if S0.ct_z.shape[0] == 0 or S0.ct_z[0] < 0:
+        raise ValueError("integrate_batch summarizes the first contact pair's force: the runs need a pair with a force unknown")
     Z0 = np.array([z0 for _, z0, _ in runs])
     ATOL = np.array([atol for _, _, atol in runs])
     nsteps, dt, newton = settings.steps, settings.dt, settings.newton
@@ -623,6 +654,8 @@ def integrate_batch(runs: Sequence[tuple[System, np.ndarray, np.ndarray]], setti
                math.radians(settings.turning_tolerance_deg), bool(settings.unilateral), float(newton.rtol),
                int(newton.max_iter), (np.arange(m) * dt).reshape(m, 1), np.zeros((m, 1)),
                *row_arrays(S0, m, nf, nl), OUT)
+    for el, o in zip(elements or (), OUT):
+        o[0] = int(stop_status(el, int(o[0]), o[3]))
     return OUT
 
 
@@ -656,7 +689,7 @@ def _integrate_adaptive(el: Elements, S: System, z0: np.ndarray, atol: np.ndarra
             break
         rows = min(2 * rows, MAX_STEPS)
     wall = time.perf_counter() - t_wall
-    status = Status(code)
+    status = stop_status(el, code, info)
     stats = dict(zip(STAT_FIELDS, (float(x) for x in ST)))
     for key in ("accepted", "rejected", "rejected_iterations"):
         stats[key] = int(stats[key])
@@ -664,7 +697,7 @@ def _integrate_adaptive(el: Elements, S: System, z0: np.ndarray, atol: np.ndarra
     T, Z, V, A, LF, LL, LR, IT, LD, WE = T[:k], Z[:k], V[:k], A[:k], LF[:k], LL[:k], LR[:k], IT[:k], LD[:k], WE[:k]
     _zero_within_floor(S, Z, atol)
     message = _message_adaptive(status, float(T[-1]), math.degrees(Z[-1, i_angle]) - 180.0, k, stats["time_s"], info,
-                                stop_flexion_deg)
+                                stop_flexion_deg, domain_exit(el, info)[1] if status.at_model_limit else "")
     described = settings.describe()
     described["adaptive"]["steps"] = stats
     turning_time = float(T[turn_row]) if turn_row >= 0 else None
@@ -689,7 +722,7 @@ def _integrate_adaptive(el: Elements, S: System, z0: np.ndarray, atol: np.ndarra
 
 
 def _message_adaptive(status: Status, t_last: float, flex_last: float, n_rows: int, t_fail: float, info: float,
-                      stop_flexion: float | None) -> str:
+                      stop_flexion: float | None, domain: str = "") -> str:
     base = DESCRIPTION[status]
     if status.completed:
         return _completed_message(status, f"{t_last:.6f}", flex_last, stop_flexion)
@@ -701,7 +734,7 @@ def _message_adaptive(status: Status, t_last: float, flex_last: float, n_rows: i
         return (f"The contact would have to pull at t = {t_fail:.6f} s (N = {info:.3g} N) and unilateral contact was "
                 f"requested; the {n_rows} rows before it are kept.")
     if status.at_model_limit:
-        return _domain_message(base, f"{t_fail:.6f}", n_rows)
+        return _domain_message(domain or base, f"{t_fail:.6f}", n_rows)
     return f"The run stopped near t = {t_fail:.6f} s: {base}; the {n_rows} rows before it are kept."
 
 
@@ -773,7 +806,7 @@ def _completed_message(status: Status, t_text: str, flex_last: float, stop_flexi
 
 
 def _message(status: Status, t_last: float, flex_last: float, n_rows: int, fail_step: int, dt: float, info: float,
-             stop_flexion: float | None) -> str:
+             stop_flexion: float | None, domain: str = "") -> str:
     base = DESCRIPTION[status]
     d = max(4, math.ceil(-math.log10(dt) - 1e-9))  # enough digits to locate the step
     if status.completed:
@@ -786,7 +819,7 @@ def _message(status: Status, t_last: float, flex_last: float, n_rows: int, fail_
         return (f"The contact would have to pull at step {fail_step} (t = {t_fail:.{d}f} s, N = {info:.3g} N) and "
                 f"unilateral contact was requested; the {n_rows} rows before it are kept.")
     if status.at_model_limit:
-        return _domain_message(base, f"{t_fail:.{d}f}", n_rows)
+        return _domain_message(domain or base, f"{t_fail:.{d}f}", n_rows)
     return f"The run stopped at step {fail_step} (t = {t_fail:.{d}f} s): {base}; the {n_rows} rows before it are kept."
 
 

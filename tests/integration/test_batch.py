@@ -64,13 +64,14 @@ def test_batch_of_a_rigid_unilateral_knee_equals_its_runs():
     """A model whose contact separates: events and their work space live in the batch too."""
     model = kneedyn.load_preset("moeinzadeh1983-unilateral")
     settings = SolverSettings(t_end=0.15)
-    runs, singles = [], []
+    runs, singles, els = [], [], []
     for amp in (60.0, 180.0, 400.0):
         el = model_elements(model, kneedyn.RectangularPulse(amp, 0.05))
         runs.append(prepare(el, settings))
+        els.append(el)
         raw = integrate(model, kneedyn.RectangularPulse(amp, 0.05), settings=settings)
         singles.append(raw)
-    out = integrate_batch(runs, settings)
+    out = integrate_batch(runs, settings, els)
     for o, raw in zip(out, singles):
         assert int(o[0]) == int(raw.status) and int(o[1]) == raw.rows - 1 and int(o[5]) == len(raw.events)
         s = raw.summary()

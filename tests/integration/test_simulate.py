@@ -155,6 +155,25 @@ def test_leaving_the_profile_domain_stops_and_keeps_rows(paper_model):
     assert "left the tibial profile's domain" in res.message
 
 
+def test_a_domain_stop_is_named_from_the_models_elements(paper_model):
+    """The kernels report a domain stop as the pair and side (info 2 c + side); the facade names it
+    from the elements: the knee's profiles keep their statuses, any other profile's names its pair
+    (a third pair is no longer reported as the patella: issue 30)."""
+    import dataclasses
+
+    from kneedyn.simulate import domain_exit, model_elements
+
+    el = model_elements(paper_model)
+    assert domain_exit(el, 0.0) == (Status.FEMUR_DOMAIN, "the femoral contact point left the femoral profile's domain")
+    assert domain_exit(el, 1.0)[0] is Status.TIBIA_DOMAIN
+    pat = model_elements(kneedyn.load_preset("knee-with-patella"))
+    assert [domain_exit(pat, i)[0] for i in (2.0, 3.0)] == [Status.TROCHLEA_DOMAIN, Status.PATELLA_DOMAIN]
+    other = dataclasses.replace(el, profiles=(el.profiles[0], dataclasses.replace(el.profiles[1], name="insert")))
+    status, text = domain_exit(other, 1.0)
+    assert status is Status.CONTACT_DOMAIN and status.at_model_limit and not status.is_error
+    assert text == "the contact point of pair 'tibiofemoral' on profile 'insert' left that profile's domain"
+
+
 def test_newton_failure_is_typed_and_keeps_rows(paper_model):
     newton = kneedyn.NewtonSettings(max_iter=1)
     r = kneedyn.simulate(paper_model, force=kneedyn.RectangularPulse(60.0, 0.05), t_end=0.1, newton=newton, throw=False)

@@ -46,7 +46,7 @@ def _fields_read(func, var: str) -> list[str]:
 
 
 def test_the_positional_field_lists_follow_the_named_tuples():
-    """``borrowed``, ``system_row``, ``_borrowed_work`` and ``borrowed_state`` rebuild System,
+    """``borrowed``, ``system_row``, ``borrowed_work`` and ``borrowed_state`` rebuild System,
     Work and RunState by position: two fields of one type swapped there would compile and run
     silently wrong. ``new_work`` and ``new_run_state`` build them by position too: their
     arguments must be as many as the fields, each of its field's kind."""
@@ -54,12 +54,12 @@ def test_the_positional_field_lists_follow_the_named_tuples():
 
     import kneedyn
     from kneedyn.model.assembly import RunState, System, borrowed, borrowed_state, build_system, system_row
-    from kneedyn.solve.newmark import Work, _borrowed_work, new_work
+    from kneedyn.solve.newmark import Work, borrowed_work, new_work
     from tests.element_cases import paper_elements
 
     assert _fields_read(borrowed, "S") == list(System._fields)
     assert _fields_read(system_row, "B") == list(System._fields)
-    assert _fields_read(_borrowed_work, "W") == list(Work._fields)
+    assert _fields_read(borrowed_work, "W") == list(Work._fields)
     assert _fields_read(borrowed_state, "X") == list(RunState._fields)
     el = paper_elements(kneedyn.load_preset("moeinzadeh1983"))
     S = build_system(el)

@@ -28,17 +28,13 @@ from __future__ import annotations
 import numpy as np
 
 from .._jit import jit, jit_inner, jit_ir
-from ..model.assembly import (borrowed, borrowed_array, check_contacts, element_state, load_forces,
-                              load_magnitude_limits, load_magnitudes, next_load_jump, pair_constrained, pair_gap_rate,
-                              update_contact_memory)
-from ..model.contact import ContactLaw, impact_impulse
-from .newmark import (_CHATTER, _FDOM, _FLEX, _MULT, _PDOM, _TDOM, _TENSION, _TRDOM, _TURN, EVENTS_PER_STEP,
-                      _advance_piece, _borrowed_work, _step_work, _trial, add_normal_impulse, apply_event, consistent_state,
-                      first_event, illinois_point, illinois_update, initial_state, newton_solve,
-                      normal_mobility)
-from .status import Status
-
-_END = int(Status.END_TIME)
+from ..model.assembly import (borrowed, borrowed_array, element_state, load_forces, load_magnitude_limits, load_magnitudes,
+                              next_load_jump, pair_constrained, pair_gap_rate, update_contact_memory)
+from ..model.contact import impact_impulse
+from .newmark import (EVENTS_PER_STEP, MULTIPLIER, add_normal_impulse, advance_piece, apply_event, borrowed_work, check_stops,
+                      consistent_state, first_event, illinois_point, illinois_update, initial_state, newton_solve,
+                      normal_mobility, step_work, trial_step, turning_point)
+from .status import CHATTER, END, FLEX, TURN
 #: the returned status when the output arrays are full (the caller enlarges them and reruns)
 FULL = -1
 #: the default local error per step [m or rad]: with it every paper case stays within 0.01 deg
@@ -156,7 +152,7 @@ def _land_on_angle(S, W, zs, t0, h, target, i_angle, rtol, floors, max_iter):
     Illinois variant of regula falsi (W.z at h has crossed it). Returns (code, s, iterations, info),
     W.z the solution at s."""
     S = borrowed(S)  # the caller holds S and W: reads without reference counts
-    W = _borrowed_work(W)
+    W = borrowed_work(W)
     lo = 0.0
     flo = W.xn[i_angle] - target
     hi = h
@@ -168,7 +164,7 @@ def _land_on_angle(S, W, zs, t0, h, target, i_angle, rtol, floors, max_iter):
         if fhi == 0.0 or hi - lo <= 1e-12 * h:
             break
         s = illinois_point(lo, flo, hi, fhi)
-        code, it, info = _trial(S, W, zs, t0, s, rtol, floors, max_iter, h)
+        code, it, info = trial_step(S, W, zs, t0, s, rtol, floors, max_iter, h)
         its += it
         if code != 0:
             return code, s, its, info
@@ -177,7 +173,7 @@ def _land_on_angle(S, W, zs, t0, h, target, i_angle, rtol, floors, max_iter):
             return 0, s, its, 0.0
         lo, flo, hi, fhi, side = illinois_update(lo, flo, hi, fhi, side, s, f)
     s = hi  # the side at or past the limit: the run stops on it
-    code, it, info = _trial(S, W, zs, t0, s, rtol, floors, max_iter, h)
+    code, it, info = trial_step(S, W, zs, t0, s, rtol, floors, max_iter, h)
     return code, s, its + it, info
 
 
@@ -203,7 +199,7 @@ def _make_adaptive(events: bool):
         """
         b = borrowed_array
         S = borrowed(S)
-        W = _borrowed_work(W)
+        W = borrowed_work(W)
         atol = b(atol)
         T, Z, V, A, LF, LL, LR, IT, LD, WE, EV, ST = (b(T), b(Z), b(V), b(A), b(LF), b(LL), b(LR), b(IT), b(LD), b(WE),
                                                        b(EV), b(ST))
@@ -271,7 +267,7 @@ def _make_adaptive(events: bool):
                 load_magnitudes(S, t + hs, W.mags)
             grow = max(1.0, (h0 / hs) ** 2)
             for i in range(n):
-                floors[i] = atol[i] * grow if S.kind[i] == _MULT else atol[i]
+                floors[i] = atol[i] * grow if S.kind[i] == MULTIPLIER else atol[i]
             code, its, info = newton_solve(S, W.state, z, xn, vn, an, hs, W.mags, rtol, floors, max_iter, W.res, W.jac, W.dz,
                                                W.v, W.acc, W.Q, W.C, W.cs, W.force, W.length, W.rate)
             if code != 0:
@@ -290,10 +286,6 @@ def _make_adaptive(events: bool):
                 ST[5] += its
                 h = max(h_min, hs * max(shrink_max, safety * err ** (-1.0 / order)))
                 continue
-            side = check_contacts(S, z)
-            if side != 0:
-                ST[4] = t + hs
-                return (_FDOM if side == 1 else _TDOM if side == 2 else _TRDOM if side == 3 else _PDOM), row, 0.0, turn_row, nev
             h_ctrl = hs  # the length the error was controlled on
             cut = land  # the step was shortened to a jump, an event or the flexion limit
             # a rigid-unilateral pair's lift-off or impact ends the step where it happens
@@ -309,7 +301,7 @@ def _make_adaptive(events: bool):
                     land = False
                     cut = True
                     if s_ev > 0.0:
-                        code, it, info = _trial(S, W, zs, t, s_ev, rtol, floors, max_iter, hs)
+                        code, it, info = trial_step(S, W, zs, t, s_ev, rtol, floors, max_iter, hs)
                         its += it
                         if code != 0:
                             ST[4] = t + s_ev
@@ -334,13 +326,13 @@ def _make_adaptive(events: bool):
                 zero_events += 1
                 if zero_events > EVENTS_PER_STEP:
                     ST[4] = t
-                    return _CHATTER, row, 0.0, turn_row, nev
+                    return CHATTER, row, 0.0, turn_row, nev
             else:
                 zero_events = 0
             # accept the step of length hs
             if hs > 0.0:
-                work = _step_work(S, W.qs, W.qe, W.mags, xn, z, W.cs)  # inlined: once per step
-                _advance_piece(S, W, hs, h_ctrl)
+                work = step_work(S, W.qs, W.qe, W.mags, xn, z, W.cs)  # inlined: once per step
+                advance_piece(S, W, hs, h_ctrl)
                 update_contact_memory(S, W.state, z, vn)
                 accepted += 1
                 h_small = min(h_small, hs)
@@ -361,7 +353,7 @@ def _make_adaptive(events: bool):
                 smooth = 0
                 if nev >= EV.shape[0]:
                     ST[4] = t
-                    return _CHATTER, row, 0.0, turn_row, nev
+                    return CHATTER, row, 0.0, turn_row, nev
             if land:  # the loads jump: the motion goes on from accelerations and multipliers consistent with their right limits
                 load_magnitude_limits(S, jump, W.left, W.right)
                 for k in range(W.left.shape[0]):
@@ -374,11 +366,10 @@ def _make_adaptive(events: bool):
                 jump = next_load_jump(S, jump, eps)
                 restarted = True
                 smooth = 0
-            if unilateral:
-                for k in range(S.ct_law.shape[0]):
-                    if S.ct_law[k] == ContactLaw.RIGID and z[S.ct_z[k]] < 0.0:
-                        ST[4] = t
-                        return _TENSION, row, z[S.ct_z[k]], turn_row, nev
+            code, info = check_stops(S, z, unilateral)
+            if code != 0:
+                ST[4] = t
+                return code, row, info, turn_row, nev
             # the next step's length
             fac = grow_max if err <= 0.0 else min(grow_max, safety * err ** (-1.0 / order))
             h_next = h
@@ -400,16 +391,12 @@ def _make_adaptive(events: bool):
             ST[3] = h_large
             ST[4] = t
             if turn_row < 0:
-                if z[i_angle] < alpha_min:
-                    alpha_min = z[i_angle]
-                    row_min = row
-                elif z[i_angle] - alpha_min > turn_tol and Z[0, i_angle] - alpha_min > turn_tol:
-                    turn_row = row_min
-                    if stop_turning:
-                        return _TURN, turn_row, 0.0, turn_row, nev
+                alpha_min, row_min, turn_row = turning_point(z[i_angle], Z[0, i_angle], alpha_min, row_min, row, turn_tol)
+                if turn_row >= 0 and stop_turning:
+                    return TURN, turn_row, 0.0, turn_row, nev
             if stop:
-                return _FLEX, row, 0.0, turn_row, nev
-        return _END, row, 0.0, turn_row, nev
+                return FLEX, row, 0.0, turn_row, nev
+        return END, row, 0.0, turn_row, nev
 
     return adaptive_run
 

@@ -68,6 +68,7 @@ def _make_batch(events: bool):
             o[5] = nev
             o[6] = TIME[turn_row, 0] if turn_row >= 0 else np.nan
             o[7] = FLEX[turn_row, 0] if turn_row >= 0 else np.nan
+            # the summary's contact force: the first pair's N (RawRun.nforce; integrate_batch checks it has one)
             summary_vector(TIME, FLEX, Z, S.ct_z[0], LF, rows, o[_H:])
 
 

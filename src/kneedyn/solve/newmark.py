@@ -28,19 +28,7 @@ from ..model.assembly import (RunState, Unknown, assemble, borrowed, borrowed_ar
                               new_run_state, next_load_jump, pair_constrained, pair_gap_rate, pair_normal_arm,
                               update_contact_memory)
 from ..model.contact import PAR_RESTITUTION, SETTLE_SPEED, ContactLaw, impact_impulse
-from .status import Status
-
-_END = int(Status.END_TIME)
-_FLEX = int(Status.FLEXION_LIMIT)
-_TURN = int(Status.TURNING_POINT)
-_NEWTON = int(Status.NEWTON_FAILED)
-_FDOM = int(Status.FEMUR_DOMAIN)
-_TDOM = int(Status.TIBIA_DOMAIN)
-_TRDOM = int(Status.TROCHLEA_DOMAIN)  # the second pair's sides: the patella's
-_PDOM = int(Status.PATELLA_DOMAIN)
-_TENSION = int(Status.CONTACT_TENSION)
-_NONFINITE = int(Status.NON_FINITE)
-_SINGULAR = int(Status.SINGULAR)
+from .status import CHATTER, DOMAIN, END, FLEX, NEWTON, NONFINITE, SINGULAR, TENSION, TURN
 
 
 @dataclass(frozen=True)
@@ -107,7 +95,7 @@ def solve_dense(a, b, x):
 
 _COORD_L = int(Unknown.LENGTH)
 _COORD_A = int(Unknown.ANGLE)
-_MULT = int(Unknown.FORCE)
+MULTIPLIER = int(Unknown.FORCE)
 
 
 @jit_ir
@@ -237,7 +225,7 @@ def consistent_state(S, X, z, vel, mags, acc, zdd, v, a0, Q, C, cs, force, lengt
     n = z.shape[0]
     nq = S.nq
     for i in range(n):
-        if S.kind[i] == _MULT:
+        if S.kind[i] == MULTIPLIER:
             z[i] = 0.0
     for i in range(nq):
         v[i] = vel[i]
@@ -252,7 +240,7 @@ def consistent_state(S, X, z, vel, mags, acc, zdd, v, a0, Q, C, cs, force, lengt
         for j in range(n):
             if j < nq:
                 mat[i, j] = S.mass[i] if i == j else 0.0
-            elif S.kind[j] != _MULT:
+            elif S.kind[j] != MULTIPLIER:
                 mat[i, j] = 0.0
     for k in range(S.ct_law.shape[0]):
         if not pair_constrained(S, X, k):  # a compliant law's force row holds at the position level: N = F(delta)
@@ -267,7 +255,7 @@ def consistent_state(S, X, z, vel, mags, acc, zdd, v, a0, Q, C, cs, force, lengt
     for i in range(nq):
         acc[i] = zdd[i]
     for i in range(nq, n):
-        if S.kind[i] == _MULT:
+        if S.kind[i] == MULTIPLIER:
             z[i] = zdd[i]
     return ok
 
@@ -286,11 +274,11 @@ def _newton_increment(z, res, jac, dz, rtol, atol):
     for i in range(n):
         res[i] = -res[i]
     if not solve_dense(jac, res, dz):
-        return _SINGULAR, 0.0
+        return SINGULAR, 0.0
     done = True
     for i in range(n):
         if not np.isfinite(dz[i]):
-            return _NONFINITE, np.inf
+            return NONFINITE, np.inf
         if abs(dz[i]) > rtol * abs(z[i]) + atol[i]:
             done = False
         z[i] += dz[i]
@@ -316,17 +304,17 @@ def newton_solve(S, X, z, xn, vn, an, h, mags, rtol, atol, max_iter, res, jac, d
             rnorm = 0.0
             for i in range(n):
                 rnorm = max(rnorm, abs(res[i]))
-            return _NEWTON, it, rnorm
+            return NEWTON, it, rnorm
         it += 1
         _newton_matrix(S, jac, c0, c1, C)
         for i in range(n):
             res[i] = -res[i]
         if not solve_dense(jac, res, dz):
-            return _SINGULAR, it, 0.0
+            return SINGULAR, it, 0.0
         done = True
         for i in range(n):
             if not np.isfinite(dz[i]):
-                return _NONFINITE, it, np.inf
+                return NONFINITE, it, np.inf
             if abs(dz[i]) > rtol * abs(z[i]) + atol[i]:
                 done = False
             z[i] += dz[i]
@@ -403,7 +391,7 @@ def newton_solve_ga(S, W, h, mags, rtol, atol, max_iter):
             rnorm = 0.0
             for i in range(n):
                 rnorm = max(rnorm, abs(res[i]))
-            return _NEWTON, it, rnorm
+            return NEWTON, it, rnorm
         it += 1
         for i in range(nq):
             jac[i, i] += S.mass[i] * cq
@@ -429,7 +417,7 @@ def _advance(S, z, xn, vn, an, h):
 
 
 @jit_ir
-def _step_work(S, qs, qe, mags, x_start, z, cs):
+def step_work(S, qs, qe, mags, x_start, z, cs):
     """External work over a (sub-)step, trapezoidal in the load; qs <- the load at its end."""
     load_forces(S, z, mags, qe, cs)
     w = 0.0
@@ -468,7 +456,7 @@ def _substeps(S, X, z, xn, vn, an, row, mags0, jump, t_cur, t, eps, rtol, atol, 
         its += it
         if code != 0:
             return code, info, t_cur, its, jump, work
-        work += _step_work(S, qs, qe, left, xn, z, cs)
+        work += step_work(S, qs, qe, left, xn, z, cs)
         _advance(S, z, xn, vn, an, h)
         update_contact_memory(S, X, z, vn)
         for k in range(left.shape[0]):
@@ -489,7 +477,6 @@ IMPACT_REBOUND = 1  #: an impact after which the bodies part again (restitution 
 IMPACT_CONTACT = 2  #: an impact that ends in contact (e = 0, or a rebound slower than SETTLE_SPEED)
 #: more events than this within one step of the grid is chatter: the run stops, its rows kept
 EVENTS_PER_STEP = 50
-_CHATTER = int(Status.CONTACT_CHATTER)
 
 
 @jit_ir
@@ -507,7 +494,7 @@ def _event_value_now(S, W, k, consistent):
     than the trapezoidal rule's own, whose error after one step from a consistent start shifts
     the lift-off (the adaptive stepper's steps are long)."""
     S = borrowed(S)  # the caller holds S and W: reads without reference counts
-    W = _borrowed_work(W)
+    W = borrowed_work(W)
     if consistent and W.state.ct_open[k] == 0:
         zc = W.z.copy()
         consistent_state(S, W.state, zc, W.v.copy(), W.mags, np.empty(S.nq), np.empty(zc.shape[0]), W.v, W.acc, W.Q, W.C, W.cs,
@@ -524,13 +511,13 @@ _SHORT = 1e-3
 
 
 @jit
-def _trial(S, W, zs, t0, s, rtol, atol, max_iter, dt):
+def trial_step(S, W, zs, t0, s, rtol, atol, max_iter, dt):
     """The Newmark step of length ``s`` from the step start (W.xn, W.vn, W.an; the algebraic
     unknowns ``zs``) at time t0, into W.z (a Taylor step below ``_SHORT`` dt). The multipliers'
     Newton floors grow as (dt/s)^2, as the round-off of the inertia term does. Returns (code,
     iterations, info)."""
     S = borrowed(S)  # the caller holds S and W: reads without reference counts
-    W = _borrowed_work(W)
+    W = borrowed_work(W)
     z = W.z
     nq = S.nq
     for i in range(z.shape[0]):
@@ -548,15 +535,15 @@ def _trial(S, W, zs, t0, s, rtol, atol, max_iter, dt):
     floors = atol.copy()
     grow = max(1.0, (dt / s) ** 2)
     for i in range(z.shape[0]):
-        if S.kind[i] == _MULT:
+        if S.kind[i] == MULTIPLIER:
             floors[i] *= grow
     return newton_solve(S, W.state, z, W.xn, W.vn, W.an, s, W.mags, rtol, floors, max_iter, W.res, W.jac, W.dz, W.v, W.acc,
                         W.Q, W.C, W.cs, W.force, W.length, W.rate)
 
 
 @jit_ir
-def _advance_piece(S, W, s, dt):
-    """(W.xn, W.vn, W.an) <- the state after the piece of length ``s`` just solved by :func:`_trial`."""
+def advance_piece(S, W, s, dt):
+    """(W.xn, W.vn, W.an) <- the state after the piece of length ``s`` just solved by :func:`trial_step`."""
     if s >= _SHORT * dt:
         _advance(S, W.z, W.xn, W.vn, W.an, s)
         return
@@ -602,7 +589,7 @@ def _locate(S, W, k, zs, t0, h, f0, f1, rtol, atol, max_iter, dt, consistent):
     at h. Returns (code, s), s on the side not yet crossed (N >= 0 in contact, the gap >= 0 apart);
     a failed trial's (code, info)."""
     S = borrowed(S)  # the caller holds S and W: reads without reference counts
-    W = _borrowed_work(W)
+    W = borrowed_work(W)
     lo = 0.0
     hi = h
     flo = max(f0, 0.0)
@@ -618,7 +605,7 @@ def _locate(S, W, k, zs, t0, h, f0, f1, rtol, atol, max_iter, dt, consistent):
         s = h
         for _ in range(40):
             s *= 0.5
-            code, it, info = _trial(S, W, zs, t0, s, rtol, atol, max_iter, dt)
+            code, it, info = trial_step(S, W, zs, t0, s, rtol, atol, max_iter, dt)
             if code != 0:
                 return code, info
             f = _event_value_now(S, W, k, consistent)
@@ -634,7 +621,7 @@ def _locate(S, W, k, zs, t0, h, f0, f1, rtol, atol, max_iter, dt, consistent):
             return 0, 0.0
     for _ in range(80):
         s = illinois_point(lo, flo, hi, fhi)
-        code, it, info = _trial(S, W, zs, t0, s, rtol, atol, max_iter, dt)
+        code, it, info = trial_step(S, W, zs, t0, s, rtol, atol, max_iter, dt)
         if code != 0:
             return code, info
         f = _event_value_now(S, W, k, consistent)
@@ -665,7 +652,7 @@ def _restart(S, W, t, EV, nev):
     pair that would have to pull there parts at once (its lift-off recorded). The loads take their
     right limits: the motion goes on from t (an event may fall on a load's jump)."""
     S = borrowed(S)  # the caller holds S and W: reads without reference counts
-    W = _borrowed_work(W)
+    W = borrowed_work(W)
     load_magnitude_limits(S, t, W.left, W.mags)
     for _ in range(S.ct_law.shape[0] + 1):
         consistent_state(S, W.state, W.z, W.vn, W.mags, W.an, W.dz, W.v, W.acc, W.Q, W.C, W.cs, W.force, W.length, W.rate)
@@ -688,7 +675,7 @@ def first_event(S, W, zs, t0, h, rtol, atol, max_iter, dt, consistent):
     pair -1 when none crossed; W.z is kept; a failed trial's (code, info, -1). ``consistent``:
     N by :func:`_event_value_now`'s consistent multiplier (the adaptive stepper)."""
     S = borrowed(S)  # the caller holds S and W: reads without reference counts
-    W = _borrowed_work(W)
+    W = borrowed_work(W)
     first = -1
     s_first = h
     for k in range(S.ct_law.shape[0]):
@@ -739,7 +726,7 @@ def apply_event(S, W, k, t, EV, nev):
     to rebound. The event is recorded, and the multipliers and accelerations restart consistent
     (:func:`_restart`). Returns the number of events."""
     S = borrowed(S)  # the caller holds S and W: reads without reference counts
-    W = _borrowed_work(W)
+    W = borrowed_work(W)
     g, approach = pair_gap_rate(S, k, W.z, W.vn)
     if W.state.ct_open[k] == 0:
         W.state.ct_open[k] = 1
@@ -774,7 +761,7 @@ def _contact_events(S, W, zs, t0, t1, fresh, rtol, atol, max_iter, dt, EV, nev, 
     for a step W.z of another rule than the trapezoidal trials' (generalized-alpha).
     """
     S = borrowed(S)  # the caller holds S and W: reads without reference counts
-    W = _borrowed_work(W)
+    W = borrowed_work(W)
     its = 0
     work = 0.0
     h = t1 - t0
@@ -792,12 +779,12 @@ def _contact_events(S, W, zs, t0, t1, fresh, rtol, atol, max_iter, dt, EV, nev, 
             fresh = False
         # the step to the event
         if s_first > 0.0:
-            code, it, info = _trial(S, W, zs, t0, s_first, rtol, atol, max_iter, dt)
+            code, it, info = trial_step(S, W, zs, t0, s_first, rtol, atol, max_iter, dt)
             its += it
             if code != 0:
                 return code, info, nev, h, its, work
-            work += _step_work(S, W.qs, W.qe, W.mags, W.xn, W.z, W.cs)
-            _advance_piece(S, W, s_first, dt)
+            work += step_work(S, W.qs, W.qe, W.mags, W.xn, W.z, W.cs)
+            advance_piece(S, W, s_first, dt)
             update_contact_memory(S, W.state, W.z, W.vn)
         else:
             W.z[:] = zs
@@ -806,15 +793,46 @@ def _contact_events(S, W, zs, t0, t1, fresh, rtol, atol, max_iter, dt, EV, nev, 
         for i in range(W.z.shape[0]):
             zs[i] = W.z[i]
         h = t1 - t0
-        code, it, info = _trial(S, W, zs, t0, h, rtol, atol, max_iter, dt)
+        code, it, info = trial_step(S, W, zs, t0, h, rtol, atol, max_iter, dt)
         its += it
         if code != 0:
             return code, info, nev, h, its, work
         if h < _SHORT * dt:  # the step ends (nearly) on the event: a Taylor step to its end
-            work += _step_work(S, W.qs, W.qe, W.mags, W.xn, W.z, W.cs)
-            _advance_piece(S, W, h, dt)
+            work += step_work(S, W.qs, W.qe, W.mags, W.xn, W.z, W.cs)
+            advance_piece(S, W, h, dt)
             h = 0.0
-    return _CHATTER, 0.0, nev, h, its, work
+    return CHATTER, 0.0, nev, h, its, work
+
+
+@jit_ir
+def check_stops(S, z, unilateral):
+    """The stops a step's solution ``z`` calls for, as both drivers test them before its row is
+    written: a contact point outside its profile's domain (:data:`~kneedyn.solve.status.DOMAIN`,
+    info 2 c + side for pair c, side 0 its femoral profile, 1 the other, which the facade names
+    from the model's elements: :func:`kneedyn.simulate.domain_exit`), then, with ``unilateral``,
+    a rigid pair that would pull (:data:`~kneedyn.solve.status.TENSION`, info its N [N]).
+    Returns (code, info); code 0: the run goes on."""
+    side = check_contacts(S, z)
+    if side != 0:
+        return DOMAIN, float(side - 1)
+    if unilateral:
+        for k in range(S.ct_law.shape[0]):
+            if S.ct_law[k] == ContactLaw.RIGID and z[S.ct_z[k]] < 0.0:
+                return TENSION, z[S.ct_z[k]]
+    return 0, 0.0
+
+
+@jit_ir
+def turning_point(angle, start, least, row_least, row, turn_tol):
+    """The turning-point test of both drivers on the flexing body's angle ``angle`` [rad] at
+    ``row`` (``start``: its value at the first row): the end of the extension phase is the row
+    of least angle, confirmed once the angle has risen ``turn_tol`` [rad] above it (after the
+    knee has extended by ``turn_tol``). Returns (least angle, its row, the turning row or -1)."""
+    if angle < least:
+        return angle, row, -1
+    if angle - least > turn_tol and start - least > turn_tol:
+        return least, row_least, row_least
+    return least, row_least, -1
 
 
 class Work(NamedTuple):
@@ -852,7 +870,7 @@ class Work(NamedTuple):
 
 
 @jit_ir
-def _borrowed_work(W):
+def borrowed_work(W):
     b = borrowed_array
     return Work(b(W.z), b(W.res), b(W.jac), b(W.dz), b(W.v), b(W.acc), b(W.Q), b(W.C), b(W.cs), b(W.force), b(W.length),
                 b(W.rate), b(W.vel), b(W.a0), b(W.xn), b(W.vn), b(W.an), b(W.mags), b(W.left), b(W.right), b(W.qs),
@@ -922,7 +940,7 @@ def _make_run(events: bool, genalpha: bool = False):
         """
         b = borrowed_array
         S = borrowed(S)
-        W = _borrowed_work(W)
+        W = borrowed_work(W)
         X = W.state  # the run's contact modes and memories (written here, never S)
         atol = b(atol)
         Z, V, A, LF, LL, LR, IT, LD, WE, EV = b(Z), b(V), b(A), b(LF), b(LL), b(LR), b(IT), b(LD), b(WE), b(EV)
@@ -1017,7 +1035,7 @@ def _make_run(events: bool, genalpha: bool = False):
             # After sub-steps, their solution is the predictor.
             if not substep:
                 for i in range(nq, n):
-                    if S.kind[i] == _MULT:
+                    if S.kind[i] == MULTIPLIER:
                         if step >= 5:
                             z[i] = 3.0 * Z[step - 1, i] - 3.0 * Z[step - 3, i] + Z[step - 5, i]
                         else:
@@ -1036,15 +1054,6 @@ def _make_run(events: bool, genalpha: bool = False):
             if code != 0:
                 return code, step, step + 1, info, turn_row, nev
             split = False  # the step was split at contact events
-            side = check_contacts(S, z)
-            if side == 1:
-                return _FDOM, step, step + 1, 0.0, turn_row, nev
-            if side == 2:
-                return _TDOM, step, step + 1, 0.0, turn_row, nev
-            if side == 3:
-                return _TRDOM, step, step + 1, 0.0, turn_row, nev
-            if side > 3:
-                return _PDOM, step, step + 1, 0.0, turn_row, nev
             if EVENTS and S.has_unilateral:  # a closure constant: False prunes the events' code before typing
                 if not substep:
                     for i in range(n):
@@ -1064,15 +1073,14 @@ def _make_run(events: bool, genalpha: bool = False):
                         c0 = 4.0 / (h * h)
                         c1 = 4.0 / h
                 if nev >= EV.shape[0]:
-                    return _CHATTER, step, step + 1, 0.0, turn_row, nev
-            if unilateral:
-                for k in range(S.ct_law.shape[0]):
-                    if S.ct_law[k] == ContactLaw.RIGID and z[S.ct_z[k]] < 0.0:
-                        return _TENSION, step, step + 1, z[S.ct_z[k]], turn_row, nev
+                    return CHATTER, step, step + 1, 0.0, turn_row, nev
+            code, info = check_stops(S, z, unilateral)
+            if code != 0:
+                return code, step, step + 1, info, turn_row, nev
             for i in range(n):
                 Z[step + 1, i] = z[i]
             if substep:
-                work += _step_work(S, qs, qe, mags, xn, z, cs)
+                work += step_work(S, qs, qe, mags, xn, z, cs)
                 WE[step + 1] = work
             else:
                 WE[step + 1] = np.nan
@@ -1109,16 +1117,12 @@ def _make_run(events: bool, genalpha: bool = False):
             for k in range(nl):
                 LD[step + 1, k] = mags[k]
             if turn_row < 0:
-                if z[i_angle] < alpha_min:
-                    alpha_min = z[i_angle]
-                    row_min = step + 1
-                elif z[i_angle] - alpha_min > turn_tol and Z[0, i_angle] - alpha_min > turn_tol:
-                    turn_row = row_min
-                    if stop_turning:
-                        return _TURN, turn_row, -1, 0.0, turn_row, nev
+                alpha_min, row_min, turn_row = turning_point(z[i_angle], Z[0, i_angle], alpha_min, row_min, step + 1, turn_tol)
+                if turn_row >= 0 and stop_turning:
+                    return TURN, turn_row, -1, 0.0, turn_row, nev
             if z[i_angle] <= alpha_stop:
-                return _FLEX, step + 1, -1, 0.0, turn_row, nev
-        return _END, nsteps, -1, 0.0, turn_row, nev
+                return FLEX, step + 1, -1, 0.0, turn_row, nev
+        return END, nsteps, -1, 0.0, turn_row, nev
 
 
     return newmark_run

@@ -19,6 +19,7 @@ class Status(IntEnum):
     PATELLA_DOMAIN = 10
     CONTACT_CHATTER = 11
     ROW_LIMIT = 12
+    CONTACT_DOMAIN = 13  #: a contact point left the domain of a profile the knee's names do not name (the pair in the message)
 
     @property
     def completed(self) -> bool:
@@ -29,7 +30,8 @@ class Status(IntEnum):
     def at_model_limit(self) -> bool:
         """Stopped because a contact point left its profile's declared domain (the model's data
         end there); the rows up to it are valid."""
-        return self in (Status.FEMUR_DOMAIN, Status.TIBIA_DOMAIN, Status.TROCHLEA_DOMAIN, Status.PATELLA_DOMAIN)
+        return self in (Status.FEMUR_DOMAIN, Status.TIBIA_DOMAIN, Status.TROCHLEA_DOMAIN, Status.PATELLA_DOMAIN,
+                        Status.CONTACT_DOMAIN)
 
     @property
     def is_error(self) -> bool:
@@ -50,6 +52,22 @@ DESCRIPTION = {
     Status.NON_FINITE: "the solution became non-finite",
     Status.SINGULAR: "the Newton matrix became singular",
     Status.CONTACT_CHATTER: "a rigid-unilateral contact lifted off and struck again more often than a step can hold (chatter)",
+    Status.CONTACT_DOMAIN: "a contact point left its profile's domain",
     Status.ROW_LIMIT: "the error-controlled steps needed more rows than a run may hold (10,000,000); the rows computed "
                       "are kept: loosen tol, raise min_step or shorten t_end",
 }
+
+
+# The codes as plain ints, for the compiled steppers (a tuple's code must be one integer type).
+# A contact point leaving its profile's domain is reported by the kernels as CONTACT_DOMAIN, its
+# info 2 c + side (pair c; side 0: its femoral profile, 1: the other); the facade names the
+# status and the message from the model's elements (kneedyn.simulate.domain_exit).
+END = int(Status.END_TIME)
+FLEX = int(Status.FLEXION_LIMIT)
+TURN = int(Status.TURNING_POINT)
+NEWTON = int(Status.NEWTON_FAILED)
+DOMAIN = int(Status.CONTACT_DOMAIN)
+TENSION = int(Status.CONTACT_TENSION)
+NONFINITE = int(Status.NON_FINITE)
+SINGULAR = int(Status.SINGULAR)
+CHATTER = int(Status.CONTACT_CHATTER)

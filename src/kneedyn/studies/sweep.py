@@ -129,7 +129,7 @@ def batch_rows(rs: RunSpec, run_ids: np.ndarray, values: np.ndarray) -> list[dic
             continue
         where.append(j)
         els.append(el)
-    out = integrate_batch(prepared, rs.solver) if prepared else None
+    out = integrate_batch(prepared, rs.solver, els) if prepared else None
     if out is None:  # another structure in the chunk (or none left): one by one
         for j in where:
             rows[j] = evaluate_run(rs, int(run_ids[j]), values[j])
