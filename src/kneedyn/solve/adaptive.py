@@ -194,8 +194,9 @@ def _make_adaptive(events: bool):
         (and two at an impact), with the rows' times in T; WE holds every step's external work.
         ``atol``: the Newton floors at a step of ``h0`` (the multipliers' grow as (h0/h)^2, like the
         inertia term's round-off). ST (6) receives the statistics (:data:`STAT_FIELDS`). Returns
-        ``(status, last_row, info, turning_row, number of events)``; status :data:`FULL` when the
-        rows ran out.
+        ``(status, last_row, info, turning_row, number of events)`` (the stops of
+        :func:`kneedyn.solve.newmark.check_stops` and :func:`kneedyn.solve.newmark.turning_point`, as
+        the fixed steps'); status :data:`FULL` when the rows ran out.
         """
         b = borrowed_array
         S = borrowed(S)

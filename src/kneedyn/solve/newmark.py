@@ -836,7 +836,7 @@ def turning_point(angle, start, least, row_least, row, turn_tol):
 
 
 class Work(NamedTuple):
-    """The stepper's work space (allocated once per run by :func:`newmark_run`)."""
+    """A run's work space and state (:func:`new_work`, made by the stepper's caller once per run)."""
 
     z: np.ndarray  #: unknowns (n)
     res: np.ndarray  #: residual (n)
@@ -930,13 +930,14 @@ def _make_run(events: bool, genalpha: bool = False):
         tension, length, rate), IT (n+1), LD (n+1, n_load: the load magnitudes) and WE (the work of
         the steps split at load jumps or contact events, NaN elsewhere), EV (capacity, 7) the contact
         events (:data:`EVENT_FIELDS`). Returns ``(status, last_row, step_of_failure, info, turning_row,
-        number of events)``.
+        number of events)``; a domain stop's info is its pair and side (:func:`check_stops`).
 
-        The stop conditions watch the angle ``z[i_angle]`` (the tibial rotation alpha). The turning
-        point is the end of the extension phase: the row of least alpha, confirmed once alpha has
-        risen ``turn_tol`` [rad] above it (after the knee has extended by ``turn_tol``). The
-        hysteresis keeps the fast anterior-posterior rocking that rides on the extension from being
-        taken for the reversal. ``turning_row`` is -1 when none was confirmed.
+        The stop conditions watch the angle ``z[i_angle]`` (the flexing body's rotation, for the knee
+        the tibial alpha; the caller takes its index from the unknowns' kinds). The turning point
+        is the end of the extension phase (:func:`turning_point`): the row of least alpha, confirmed
+        once alpha has risen ``turn_tol`` [rad] above it (after the knee has extended by
+        ``turn_tol``). The hysteresis keeps the fast anterior-posterior rocking that rides on the
+        extension from being taken for the reversal. ``turning_row`` is -1 when none was confirmed.
         """
         b = borrowed_array
         S = borrowed(S)
