@@ -23,23 +23,12 @@ from typing import NamedTuple
 import numpy as np
 from .._jit import jit, jit_inner, jit_ir
 
-from ..model.assembly import (Unknown, assemble, borrowed, borrowed_array, check_contacts, contact_rows,
-                              element_state, load_forces, load_magnitude_limits, load_magnitudes,
-                              next_load_jump, pair_constrained, pair_gap_rate, pair_normal_arm, update_contact_memory)
+from ..model.assembly import (RunState, Unknown, assemble, borrowed, borrowed_array, borrowed_state, check_contacts,
+                              contact_rows, element_state, load_forces, load_magnitude_limits, load_magnitudes,
+                              new_run_state, next_load_jump, pair_constrained, pair_gap_rate, pair_normal_arm,
+                              update_contact_memory)
 from ..model.contact import PAR_RESTITUTION, SETTLE_SPEED, ContactLaw, impact_impulse
-from .status import Status
-
-_END = int(Status.END_TIME)
-_FLEX = int(Status.FLEXION_LIMIT)
-_TURN = int(Status.TURNING_POINT)
-_NEWTON = int(Status.NEWTON_FAILED)
-_FDOM = int(Status.FEMUR_DOMAIN)
-_TDOM = int(Status.TIBIA_DOMAIN)
-_TRDOM = int(Status.TROCHLEA_DOMAIN)  # the second pair's sides: the patella's
-_PDOM = int(Status.PATELLA_DOMAIN)
-_TENSION = int(Status.CONTACT_TENSION)
-_NONFINITE = int(Status.NON_FINITE)
-_SINGULAR = int(Status.SINGULAR)
+from .status import CHATTER, DOMAIN, END, FLEX, NEWTON, NONFINITE, SINGULAR, TENSION, TURN
 
 
 @dataclass(frozen=True)
@@ -106,7 +95,7 @@ def solve_dense(a, b, x):
 
 _COORD_L = int(Unknown.LENGTH)
 _COORD_A = int(Unknown.ANGLE)
-_MULT = int(Unknown.FORCE)
+MULTIPLIER = int(Unknown.FORCE)
 
 
 @jit_ir
@@ -132,23 +121,24 @@ def _newton_matrix(S, jac, c0, c1, C):
 
 
 @jit
-def newmark_system(S, z, xn, vn, an, c0, c1, h, mags, res, jac, v, acc, Q, C, cs, force, length, rate):
+def newmark_system(S, X, z, xn, vn, an, c0, c1, h, mags, res, jac, v, acc, Q, C, cs, force, length, rate):
     """Residual ``res`` (n) and Newton matrix ``jac`` (n x n) of the discrete equations at z.
     ``v`` ... ``rate``: work space of the assembly (:func:`kneedyn.model.assembly.assemble`).
     :func:`newton_solve` writes these three lines out (the tests check the Jacobian here)."""
     S = borrowed(S)  # the caller holds S: its tables read without reference counts
+    X = borrowed_state(X)
     _newmark_kinematics(S, z, xn, vn, an, c0, c1, h, v, acc)
-    assemble(S, z, v, acc, mags, res, jac, C, Q, cs, force, length, rate)
+    assemble(S, X, z, v, acc, mags, res, jac, C, Q, cs, force, length, rate)
     _newton_matrix(S, jac, c0, c1, C)
 
 
 @jit_ir
-def initial_state(S, z, mags, acc, zdd, v, a0, Q, C, cs, force, length, rate):
+def initial_state(S, X, z, mags, acc, zdd, v, a0, Q, C, cs, force, length, rate):
     """Multipliers and accelerations consistent with the equations of motion at rest
     (:func:`consistent_state` at zero velocities). Returns False when the matrix is singular."""
     for i in range(S.nq):
         v[i] = 0.0
-    return consistent_state(S, z, v.copy(), mags, acc, zdd, v, a0, Q, C, cs, force, length, rate)
+    return consistent_state(S, X, z, v.copy(), mags, acc, zdd, v, a0, Q, C, cs, force, length, rate)
 
 
 #: the largest change of any unknown [m or rad] along the motion in the second difference of
@@ -157,7 +147,7 @@ _CURVATURE_STEP = 1e-5
 
 
 @jit_inner
-def _constraint_curvature(S, z, vel, K, R0, rhs, Q, C, cs):
+def _constraint_curvature(S, X, z, vel, K, R0, rhs, Q, C, cs):
     """rhs <- -(the constraints' second time derivative at zero accelerations) in the rows of every
     pair that holds its profiles together, for the motion with body velocities ``vel``: the
     abscissae's rates follow from the velocity constraints (least squares, exact for an admissible
@@ -173,7 +163,7 @@ def _constraint_curvature(S, z, vel, K, R0, rhs, Q, C, cs):
         zd[i] = vel[i]
     for k in range(S.ct_law.shape[0]):
         iz = S.ct_z[k]
-        if iz < 0 or not pair_constrained(S, k):
+        if iz < 0 or not pair_constrained(S, X, k):
             continue
         b = 3 * S.ct_body[k]
         # Phi_u u' = -Phi_q v, by the normal equations (3 rows, 2 abscissae)
@@ -207,17 +197,17 @@ def _constraint_curvature(S, z, vel, K, R0, rhs, Q, C, cs):
         zpm[1, i] = z[i] - eps * zd[i]
     Kw = np.zeros((1, 1))  # not written: no tangent
     for side in range(2):
-        contact_rows(S, zpm[side], vel, rpm[side], Kw, C, Q, cs)
+        contact_rows(S, X, zpm[side], vel, rpm[side], Kw, C, Q, cs)
     for k in range(S.ct_law.shape[0]):
         iz = S.ct_z[k]
-        if iz < 0 or not pair_constrained(S, k):
+        if iz < 0 or not pair_constrained(S, X, k):
             continue
         for r in range(3):
             rhs[iz + r] = -(rpm[0, iz + r] - 2.0 * R0[iz + r] + rpm[1, iz + r]) / (eps * eps)
 
 
 @jit
-def consistent_state(S, z, vel, mags, acc, zdd, v, a0, Q, C, cs, force, length, rate):
+def consistent_state(S, X, z, vel, mags, acc, zdd, v, a0, Q, C, cs, force, length, rate):
     """Multipliers and accelerations consistent with the equations of motion at the positions z
     and body velocities ``vel``.
 
@@ -230,29 +220,30 @@ def consistent_state(S, z, vel, mags, acc, zdd, v, a0, Q, C, cs, force, length, 
     (accelerations, multipliers, abscissae's accelerations) into ``zdd``; returns False when the
     matrix is singular. ``v``, ``a0``: work space.
     """
-    S = borrowed(S)  # the caller holds S: its tables read without reference counts
+    S = borrowed(S)  # the caller holds S and X: their tables read without reference counts
+    X = borrowed_state(X)
     n = z.shape[0]
     nq = S.nq
     for i in range(n):
-        if S.kind[i] == _MULT:
+        if S.kind[i] == MULTIPLIER:
             z[i] = 0.0
     for i in range(nq):
         v[i] = vel[i]
         a0[i] = 0.0
     res = np.zeros(n)
     mat = np.zeros((n, n))
-    assemble(S, z, v, a0, mags, res, mat, C, Q, cs, force, length, rate)
+    assemble(S, X, z, v, a0, mags, res, mat, C, Q, cs, force, length, rate)
     rhs = np.zeros(n)
-    _constraint_curvature(S, z, vel, mat, res, rhs, Q, C, cs)
+    _constraint_curvature(S, X, z, vel, mat, res, rhs, Q, C, cs)
     for i in range(nq):
         rhs[i] = -res[i]
         for j in range(n):
             if j < nq:
                 mat[i, j] = S.mass[i] if i == j else 0.0
-            elif S.kind[j] != _MULT:
+            elif S.kind[j] != MULTIPLIER:
                 mat[i, j] = 0.0
     for k in range(S.ct_law.shape[0]):
-        if not pair_constrained(S, k):  # a compliant law's force row holds at the position level: N = F(delta)
+        if not pair_constrained(S, X, k):  # a compliant law's force row holds at the position level: N = F(delta)
             i = S.ct_z[k] + 1
             for j in range(n):
                 mat[i, j] = 0.0
@@ -264,7 +255,7 @@ def consistent_state(S, z, vel, mags, acc, zdd, v, a0, Q, C, cs, force, length, 
     for i in range(nq):
         acc[i] = zdd[i]
     for i in range(nq, n):
-        if S.kind[i] == _MULT:
+        if S.kind[i] == MULTIPLIER:
             z[i] = zdd[i]
     return ok
 
@@ -283,11 +274,11 @@ def _newton_increment(z, res, jac, dz, rtol, atol):
     for i in range(n):
         res[i] = -res[i]
     if not solve_dense(jac, res, dz):
-        return _SINGULAR, 0.0
+        return SINGULAR, 0.0
     done = True
     for i in range(n):
         if not np.isfinite(dz[i]):
-            return _NONFINITE, np.inf
+            return NONFINITE, np.inf
         if abs(dz[i]) > rtol * abs(z[i]) + atol[i]:
             done = False
         z[i] += dz[i]
@@ -295,7 +286,7 @@ def _newton_increment(z, res, jac, dz, rtol, atol):
 
 
 @jit_inner
-def newton_solve(S, z, xn, vn, an, h, mags, rtol, atol, max_iter, res, jac, dz, v, acc, Q, C, cs, force, length, rate):
+def newton_solve(S, X, z, xn, vn, an, h, mags, rtol, atol, max_iter, res, jac, dz, v, acc, Q, C, cs, force, length, rate):
     """Newton-Raphson on the step of length ``h`` [s] from (xn, vn, an); z holds the predictor
     and receives the solution. Returns (code, iterations, info): code 0 when converged, else a
     failure status (info: the largest residual for Newton, inf for non-finite values). The
@@ -308,22 +299,22 @@ def newton_solve(S, z, xn, vn, an, h, mags, rtol, atol, max_iter, res, jac, dz, 
     it = 0
     while True:
         _newmark_kinematics(S, z, xn, vn, an, c0, c1, h, v, acc)
-        assemble(S, z, v, acc, mags, res, jac, C, Q, cs, force, length, rate)
+        assemble(S, X, z, v, acc, mags, res, jac, C, Q, cs, force, length, rate)
         if it >= max_iter:  # not converged: the residual at the last iterate
             rnorm = 0.0
             for i in range(n):
                 rnorm = max(rnorm, abs(res[i]))
-            return _NEWTON, it, rnorm
+            return NEWTON, it, rnorm
         it += 1
         _newton_matrix(S, jac, c0, c1, C)
         for i in range(n):
             res[i] = -res[i]
         if not solve_dense(jac, res, dz):
-            return _SINGULAR, it, 0.0
+            return SINGULAR, it, 0.0
         done = True
         for i in range(n):
             if not np.isfinite(dz[i]):
-                return _NONFINITE, it, np.inf
+                return NONFINITE, it, np.inf
             if abs(dz[i]) > rtol * abs(z[i]) + atol[i]:
                 done = False
             z[i] += dz[i]
@@ -395,12 +386,12 @@ def newton_solve_ga(S, W, h, mags, rtol, atol, max_iter):
             d = z[i] - xn[i]
             v[i] = W.bv[i] + cv * d
             acc[i] = W.bq[i] + cq * d
-        assemble(S, z, v, acc, mags, res, jac, C, W.Q, W.cs, W.force, W.length, W.rate)
+        assemble(S, W.state, z, v, acc, mags, res, jac, C, W.Q, W.cs, W.force, W.length, W.rate)
         if it >= max_iter:
             rnorm = 0.0
             for i in range(n):
                 rnorm = max(rnorm, abs(res[i]))
-            return _NEWTON, it, rnorm
+            return NEWTON, it, rnorm
         it += 1
         for i in range(nq):
             jac[i, i] += S.mass[i] * cq
@@ -426,7 +417,7 @@ def _advance(S, z, xn, vn, an, h):
 
 
 @jit_ir
-def _step_work(S, qs, qe, mags, x_start, z, cs):
+def step_work(S, qs, qe, mags, x_start, z, cs):
     """External work over a (sub-)step, trapezoidal in the load; qs <- the load at its end."""
     load_forces(S, z, mags, qe, cs)
     w = 0.0
@@ -438,7 +429,7 @@ def _step_work(S, qs, qe, mags, x_start, z, cs):
 
 
 @jit
-def _substeps(S, z, xn, vn, an, row, mags0, jump, t_cur, t, eps, rtol, atol, max_iter,
+def _substeps(S, X, z, xn, vn, an, row, mags0, jump, t_cur, t, eps, rtol, atol, max_iter,
               res, jac, dz, v, acc, Q, C, cs, force, length, rate, qs, qe, qj, left, right):
     """The sub-steps of a step (t_cur, t) that holds load jumps, out of the hot loop's way.
 
@@ -446,7 +437,8 @@ def _substeps(S, z, xn, vn, an, row, mags0, jump, t_cur, t, eps, rtol, atol, max
     external load (M da = dQ_ext), so that the trapezoidal impulse on both sides is exact.
     Returns (code, info, t_cur, iterations, next jump, external work of the sub-steps).
     """
-    S = borrowed(S)  # the caller holds S: its tables read without reference counts
+    S = borrowed(S)  # the caller holds S and X: their tables read without reference counts
+    X = borrowed_state(X)
     nq = S.nq
     n = z.shape[0]
     load_forces(S, xn, mags0, qs, cs)
@@ -459,14 +451,14 @@ def _substeps(S, z, xn, vn, an, row, mags0, jump, t_cur, t, eps, rtol, atol, max
         for i in range(nq):
             z[i] = xn[i] + h * vn[i] + 0.5 * h * h * an[i]
         load_magnitude_limits(S, jump, left, right)
-        code, it, info = newton_solve(S, z, xn, vn, an, h, left, rtol, atol, max_iter, res, jac, dz,
+        code, it, info = newton_solve(S, X, z, xn, vn, an, h, left, rtol, atol, max_iter, res, jac, dz,
                                       v, acc, Q, C, cs, force, length, rate)
         its += it
         if code != 0:
             return code, info, t_cur, its, jump, work
-        work += _step_work(S, qs, qe, left, xn, z, cs)
+        work += step_work(S, qs, qe, left, xn, z, cs)
         _advance(S, z, xn, vn, an, h)
-        update_contact_memory(S, z, vn)
+        update_contact_memory(S, X, z, vn)
         for k in range(left.shape[0]):
             right[k] -= left[k]
         load_forces(S, z, right, qj, cs)
@@ -485,13 +477,12 @@ IMPACT_REBOUND = 1  #: an impact after which the bodies part again (restitution 
 IMPACT_CONTACT = 2  #: an impact that ends in contact (e = 0, or a rebound slower than SETTLE_SPEED)
 #: more events than this within one step of the grid is chatter: the run stops, its rows kept
 EVENTS_PER_STEP = 50
-_CHATTER = int(Status.CONTACT_CHATTER)
 
 
 @jit_ir
-def _event_value(S, k, z):
+def _event_value(S, X, k, z):
     """What crosses zero at pair ``k``'s next event: N while in contact, the gap while apart."""
-    if S.ct_open[k] == 0:
+    if X.ct_open[k] == 0:
         return z[S.ct_z[k]]
     return pair_gap_rate(S, k, z, z)[0]
 
@@ -503,13 +494,13 @@ def _event_value_now(S, W, k, consistent):
     than the trapezoidal rule's own, whose error after one step from a consistent start shifts
     the lift-off (the adaptive stepper's steps are long)."""
     S = borrowed(S)  # the caller holds S and W: reads without reference counts
-    W = _borrowed_work(W)
-    if consistent and S.ct_open[k] == 0:
+    W = borrowed_work(W)
+    if consistent and W.state.ct_open[k] == 0:
         zc = W.z.copy()
-        consistent_state(S, zc, W.v.copy(), W.mags, np.empty(S.nq), np.empty(zc.shape[0]), W.v, W.acc, W.Q, W.C, W.cs,
+        consistent_state(S, W.state, zc, W.v.copy(), W.mags, np.empty(S.nq), np.empty(zc.shape[0]), W.v, W.acc, W.Q, W.C, W.cs,
                          W.force, W.length, W.rate)
         return zc[S.ct_z[k]]
-    return _event_value(S, k, W.z)
+    return _event_value(S, W.state, k, W.z)
 
 
 #: a piece of a step shorter than this fraction of dt is a Taylor step, x + s v + s^2/2 a, with
@@ -520,13 +511,13 @@ _SHORT = 1e-3
 
 
 @jit
-def _trial(S, W, zs, t0, s, rtol, atol, max_iter, dt):
+def trial_step(S, W, zs, t0, s, rtol, atol, max_iter, dt):
     """The Newmark step of length ``s`` from the step start (W.xn, W.vn, W.an; the algebraic
     unknowns ``zs``) at time t0, into W.z (a Taylor step below ``_SHORT`` dt). The multipliers'
     Newton floors grow as (dt/s)^2, as the round-off of the inertia term does. Returns (code,
     iterations, info)."""
     S = borrowed(S)  # the caller holds S and W: reads without reference counts
-    W = _borrowed_work(W)
+    W = borrowed_work(W)
     z = W.z
     nq = S.nq
     for i in range(z.shape[0]):
@@ -538,21 +529,21 @@ def _trial(S, W, zs, t0, s, rtol, atol, max_iter, dt):
         vel = np.empty(nq)
         for i in range(nq):
             vel[i] = W.vn[i] + s * W.an[i]
-        consistent_state(S, z, vel, W.mags, np.empty(nq), np.empty(z.shape[0]), W.v, W.acc, W.Q, W.C, W.cs, W.force,
+        consistent_state(S, W.state, z, vel, W.mags, np.empty(nq), np.empty(z.shape[0]), W.v, W.acc, W.Q, W.C, W.cs, W.force,
                          W.length, W.rate)
         return 0, 0, 0.0
     floors = atol.copy()
     grow = max(1.0, (dt / s) ** 2)
     for i in range(z.shape[0]):
-        if S.kind[i] == _MULT:
+        if S.kind[i] == MULTIPLIER:
             floors[i] *= grow
-    return newton_solve(S, z, W.xn, W.vn, W.an, s, W.mags, rtol, floors, max_iter, W.res, W.jac, W.dz, W.v, W.acc,
+    return newton_solve(S, W.state, z, W.xn, W.vn, W.an, s, W.mags, rtol, floors, max_iter, W.res, W.jac, W.dz, W.v, W.acc,
                         W.Q, W.C, W.cs, W.force, W.length, W.rate)
 
 
 @jit_ir
-def _advance_piece(S, W, s, dt):
-    """(W.xn, W.vn, W.an) <- the state after the piece of length ``s`` just solved by :func:`_trial`."""
+def advance_piece(S, W, s, dt):
+    """(W.xn, W.vn, W.an) <- the state after the piece of length ``s`` just solved by :func:`trial_step`."""
     if s >= _SHORT * dt:
         _advance(S, W.z, W.xn, W.vn, W.an, s)
         return
@@ -598,13 +589,13 @@ def _locate(S, W, k, zs, t0, h, f0, f1, rtol, atol, max_iter, dt, consistent):
     at h. Returns (code, s), s on the side not yet crossed (N >= 0 in contact, the gap >= 0 apart);
     a failed trial's (code, info)."""
     S = borrowed(S)  # the caller holds S and W: reads without reference counts
-    W = _borrowed_work(W)
+    W = borrowed_work(W)
     lo = 0.0
     hi = h
     flo = max(f0, 0.0)
     fhi = f1
     side = 0
-    tol = atol[S.ct_z[k]] if S.ct_open[k] == 0 else 1e-13
+    tol = atol[S.ct_z[k]] if W.state.ct_open[k] == 0 else 1e-13
     if f0 <= tol:
         # the start lies on the event's surface (another event just happened there: a rebound
         # leaves the gap at 0): the crossing sought is the next one, after the value has been
@@ -614,7 +605,7 @@ def _locate(S, W, k, zs, t0, h, f0, f1, rtol, atol, max_iter, dt, consistent):
         s = h
         for _ in range(40):
             s *= 0.5
-            code, it, info = _trial(S, W, zs, t0, s, rtol, atol, max_iter, dt)
+            code, it, info = trial_step(S, W, zs, t0, s, rtol, atol, max_iter, dt)
             if code != 0:
                 return code, info
             f = _event_value_now(S, W, k, consistent)
@@ -630,7 +621,7 @@ def _locate(S, W, k, zs, t0, h, f0, f1, rtol, atol, max_iter, dt, consistent):
             return 0, 0.0
     for _ in range(80):
         s = illinois_point(lo, flo, hi, fhi)
-        code, it, info = _trial(S, W, zs, t0, s, rtol, atol, max_iter, dt)
+        code, it, info = trial_step(S, W, zs, t0, s, rtol, atol, max_iter, dt)
         if code != 0:
             return code, info
         f = _event_value_now(S, W, k, consistent)
@@ -661,14 +652,14 @@ def _restart(S, W, t, EV, nev):
     pair that would have to pull there parts at once (its lift-off recorded). The loads take their
     right limits: the motion goes on from t (an event may fall on a load's jump)."""
     S = borrowed(S)  # the caller holds S and W: reads without reference counts
-    W = _borrowed_work(W)
+    W = borrowed_work(W)
     load_magnitude_limits(S, t, W.left, W.mags)
     for _ in range(S.ct_law.shape[0] + 1):
-        consistent_state(S, W.z, W.vn, W.mags, W.an, W.dz, W.v, W.acc, W.Q, W.C, W.cs, W.force, W.length, W.rate)
+        consistent_state(S, W.state, W.z, W.vn, W.mags, W.an, W.dz, W.v, W.acc, W.Q, W.C, W.cs, W.force, W.length, W.rate)
         again = False
         for k in range(S.ct_law.shape[0]):
-            if S.ct_law[k] == ContactLaw.RIGID_UNILATERAL and S.ct_open[k] == 0 and W.z[S.ct_z[k]] < 0.0:
-                S.ct_open[k] = 1
+            if S.ct_law[k] == ContactLaw.RIGID_UNILATERAL and W.state.ct_open[k] == 0 and W.z[S.ct_z[k]] < 0.0:
+                W.state.ct_open[k] = 1
                 nev = _record(EV, nev, t, LIFT_OFF, k, 0.0, -pair_gap_rate(S, k, W.z, W.vn)[1], 0.0, 0.0)
                 again = True
         if not again:
@@ -684,19 +675,19 @@ def first_event(S, W, zs, t0, h, rtol, atol, max_iter, dt, consistent):
     pair -1 when none crossed; W.z is kept; a failed trial's (code, info, -1). ``consistent``:
     N by :func:`_event_value_now`'s consistent multiplier (the adaptive stepper)."""
     S = borrowed(S)  # the caller holds S and W: reads without reference counts
-    W = _borrowed_work(W)
+    W = borrowed_work(W)
     first = -1
     s_first = h
     for k in range(S.ct_law.shape[0]):
         if S.ct_law[k] != ContactLaw.RIGID_UNILATERAL:
             continue
         f1 = _event_value_now(S, W, k, consistent)
-        if S.ct_open[k] == 0:
+        if W.state.ct_open[k] == 0:
             if f1 >= -atol[S.ct_z[k]]:
                 continue
         elif f1 >= -1e-12:
             continue
-        f0 = _event_value(S, k, zs)
+        f0 = _event_value(S, W.state, k, zs)
         zend = W.z.copy()
         code, s = _locate(S, W, k, zs, t0, h, f0, f1, rtol, atol, max_iter, dt, consistent)
         W.z[:] = zend
@@ -735,10 +726,10 @@ def apply_event(S, W, k, t, EV, nev):
     to rebound. The event is recorded, and the multipliers and accelerations restart consistent
     (:func:`_restart`). Returns the number of events."""
     S = borrowed(S)  # the caller holds S and W: reads without reference counts
-    W = _borrowed_work(W)
+    W = borrowed_work(W)
     g, approach = pair_gap_rate(S, k, W.z, W.vn)
-    if S.ct_open[k] == 0:
-        S.ct_open[k] = 1
+    if W.state.ct_open[k] == 0:
+        W.state.ct_open[k] = 1
         nev = _record(EV, nev, t, LIFT_OFF, k, g, approach, 0.0, 0.0)
     else:
         nx, ny, arm, w = normal_mobility(S, k, W.z)
@@ -748,7 +739,7 @@ def apply_event(S, W, k, t, EV, nev):
         if e * approach < SETTLE_SPEED:
             e = 0.0
             kind = IMPACT_CONTACT
-            S.ct_open[k] = 0
+            W.state.ct_open[k] = 0
         p, loss = impact_impulse(e, approach, w)
         add_normal_impulse(S, k, W.vn, p, nx, ny, arm)
         nev = _record(EV, nev, t, kind, k, g, approach, p, loss)
@@ -770,7 +761,7 @@ def _contact_events(S, W, zs, t0, t1, fresh, rtol, atol, max_iter, dt, EV, nev, 
     for a step W.z of another rule than the trapezoidal trials' (generalized-alpha).
     """
     S = borrowed(S)  # the caller holds S and W: reads without reference counts
-    W = _borrowed_work(W)
+    W = borrowed_work(W)
     its = 0
     work = 0.0
     h = t1 - t0
@@ -788,13 +779,13 @@ def _contact_events(S, W, zs, t0, t1, fresh, rtol, atol, max_iter, dt, EV, nev, 
             fresh = False
         # the step to the event
         if s_first > 0.0:
-            code, it, info = _trial(S, W, zs, t0, s_first, rtol, atol, max_iter, dt)
+            code, it, info = trial_step(S, W, zs, t0, s_first, rtol, atol, max_iter, dt)
             its += it
             if code != 0:
                 return code, info, nev, h, its, work
-            work += _step_work(S, W.qs, W.qe, W.mags, W.xn, W.z, W.cs)
-            _advance_piece(S, W, s_first, dt)
-            update_contact_memory(S, W.z, W.vn)
+            work += step_work(S, W.qs, W.qe, W.mags, W.xn, W.z, W.cs)
+            advance_piece(S, W, s_first, dt)
+            update_contact_memory(S, W.state, W.z, W.vn)
         else:
             W.z[:] = zs
         t0 += s_first
@@ -802,19 +793,50 @@ def _contact_events(S, W, zs, t0, t1, fresh, rtol, atol, max_iter, dt, EV, nev, 
         for i in range(W.z.shape[0]):
             zs[i] = W.z[i]
         h = t1 - t0
-        code, it, info = _trial(S, W, zs, t0, h, rtol, atol, max_iter, dt)
+        code, it, info = trial_step(S, W, zs, t0, h, rtol, atol, max_iter, dt)
         its += it
         if code != 0:
             return code, info, nev, h, its, work
         if h < _SHORT * dt:  # the step ends (nearly) on the event: a Taylor step to its end
-            work += _step_work(S, W.qs, W.qe, W.mags, W.xn, W.z, W.cs)
-            _advance_piece(S, W, h, dt)
+            work += step_work(S, W.qs, W.qe, W.mags, W.xn, W.z, W.cs)
+            advance_piece(S, W, h, dt)
             h = 0.0
-    return _CHATTER, 0.0, nev, h, its, work
+    return CHATTER, 0.0, nev, h, its, work
+
+
+@jit_ir
+def check_stops(S, z, unilateral):
+    """The stops a step's solution ``z`` calls for, as both drivers test them before its row is
+    written: a contact point outside its profile's domain (:data:`~kneedyn.solve.status.DOMAIN`,
+    info 2 c + side for pair c, side 0 its femoral profile, 1 the other, which the facade names
+    from the model's elements: :func:`kneedyn.simulate.domain_exit`), then, with ``unilateral``,
+    a rigid pair that would pull (:data:`~kneedyn.solve.status.TENSION`, info its N [N]).
+    Returns (code, info); code 0: the run goes on."""
+    side = check_contacts(S, z)
+    if side != 0:
+        return DOMAIN, float(side - 1)
+    if unilateral:
+        for k in range(S.ct_law.shape[0]):
+            if S.ct_law[k] == ContactLaw.RIGID and z[S.ct_z[k]] < 0.0:
+                return TENSION, z[S.ct_z[k]]
+    return 0, 0.0
+
+
+@jit_ir
+def turning_point(angle, start, least, row_least, row, turn_tol):
+    """The turning-point test of both drivers on the flexing body's angle ``angle`` [rad] at
+    ``row`` (``start``: its value at the first row): the end of the extension phase is the row
+    of least angle, confirmed once the angle has risen ``turn_tol`` [rad] above it (after the
+    knee has extended by ``turn_tol``). Returns (least angle, its row, the turning row or -1)."""
+    if angle < least:
+        return angle, row, -1
+    if angle - least > turn_tol and start - least > turn_tol:
+        return least, row_least, row_least
+    return least, row_least, -1
 
 
 class Work(NamedTuple):
-    """The stepper's work space (allocated once per run by :func:`newmark_run`)."""
+    """A run's work space and state (:func:`new_work`, made by the stepper's caller once per run)."""
 
     z: np.ndarray  #: unknowns (n)
     res: np.ndarray  #: residual (n)
@@ -844,28 +866,29 @@ class Work(NamedTuple):
     bv: np.ndarray  #: generalized-alpha: the step's affine kinematics, v = bv + cv (q - q_n) (nq)
     bq: np.ndarray  #: generalized-alpha: q'' = bq + cq (q - q_n) (nq)
     ga: np.ndarray  #: generalized-alpha: (alpha_m, alpha_f, beta, gamma) (:func:`generalized_alpha`) (4)
+    state: RunState  #: the run's state: the pairs' modes and impact memories (:class:`~kneedyn.model.assembly.RunState`)
 
 
 @jit_ir
-def _borrowed_work(W):
+def borrowed_work(W):
     b = borrowed_array
     return Work(b(W.z), b(W.res), b(W.jac), b(W.dz), b(W.v), b(W.acc), b(W.Q), b(W.C), b(W.cs), b(W.force), b(W.length),
                 b(W.rate), b(W.vel), b(W.a0), b(W.xn), b(W.vn), b(W.an), b(W.mags), b(W.left), b(W.right), b(W.qs),
-                b(W.qe), b(W.qj), b(W.zs), b(W.pa), b(W.bv), b(W.bq), b(W.ga))
+                b(W.qe), b(W.qj), b(W.zs), b(W.pa), b(W.bv), b(W.bq), b(W.ga), borrowed_state(W.state))
 
 
 @jit
 def new_work(S, z0, nf, nl):
     """A run's work space (:class:`Work`), from the state z0, for ``nf`` force elements and ``nl``
-    body loads; every pair starts in contact (``S.ct_open`` reset)."""
+    body loads; its :class:`~kneedyn.model.assembly.RunState` at the start (every pair in contact,
+    no impact remembered). ``S`` is only read."""
     n = z0.shape[0]
     nq = S.nq
-    S.ct_open[:] = 0
     return Work(z0.copy(), np.zeros(n), np.zeros((n, n)), np.zeros(n), np.zeros(nq), np.zeros(nq), np.zeros(nq),
                 np.zeros((n, nq)), np.zeros((nq // 3, 2)), np.zeros(nf), np.zeros(nf), np.zeros(nf), np.zeros(nq),
                 np.zeros(nq), np.zeros(nq), np.zeros(nq), np.zeros(nq), np.zeros(nl), np.zeros(nl), np.zeros(nl),
                 np.zeros(nq), np.zeros(nq), np.zeros(nq), np.zeros(n), np.zeros(nq), np.zeros(nq), np.zeros(nq),
-                np.zeros(4))
+                np.zeros(4), new_run_state(S))
 
 
 def fixed_stepper(S, genalpha: bool = False):
@@ -907,17 +930,19 @@ def _make_run(events: bool, genalpha: bool = False):
         tension, length, rate), IT (n+1), LD (n+1, n_load: the load magnitudes) and WE (the work of
         the steps split at load jumps or contact events, NaN elsewhere), EV (capacity, 7) the contact
         events (:data:`EVENT_FIELDS`). Returns ``(status, last_row, step_of_failure, info, turning_row,
-        number of events)``.
+        number of events)``; a domain stop's info is its pair and side (:func:`check_stops`).
 
-        The stop conditions watch the angle ``z[i_angle]`` (the tibial rotation alpha). The turning
-        point is the end of the extension phase: the row of least alpha, confirmed once alpha has
-        risen ``turn_tol`` [rad] above it (after the knee has extended by ``turn_tol``). The
-        hysteresis keeps the fast anterior-posterior rocking that rides on the extension from being
-        taken for the reversal. ``turning_row`` is -1 when none was confirmed.
+        The stop conditions watch the angle ``z[i_angle]`` (the flexing body's rotation, for the knee
+        the tibial alpha; the caller takes its index from the unknowns' kinds). The turning point
+        is the end of the extension phase (:func:`turning_point`): the row of least alpha, confirmed
+        once alpha has risen ``turn_tol`` [rad] above it (after the knee has extended by
+        ``turn_tol``). The hysteresis keeps the fast anterior-posterior rocking that rides on the
+        extension from being taken for the reversal. ``turning_row`` is -1 when none was confirmed.
         """
         b = borrowed_array
         S = borrowed(S)
-        W = _borrowed_work(W)
+        W = borrowed_work(W)
+        X = W.state  # the run's contact modes and memories (written here, never S)
         atol = b(atol)
         Z, V, A, LF, LL, LR, IT, LD, WE, EV = b(Z), b(V), b(A), b(LF), b(LL), b(LR), b(IT), b(LD), b(WE), b(EV)
         nev = np.int64(0)  # not the literal 0: a literal's first typing would compile every callee taking nev twice
@@ -930,7 +955,7 @@ def _make_run(events: bool, genalpha: bool = False):
         nf = LF.shape[1]
         nl = LD.shape[1]
         load_magnitudes(S, 0.0, mags)
-        initial_state(S, z, mags, acc, dz, wv, wacc, wQ, wC, cs, force, length, rate)
+        initial_state(S, X, z, mags, acc, dz, wv, wacc, wQ, wC, cs, force, length, rate)
         if EVENTS and S.has_unilateral:  # a rigid-unilateral pair that would pull at the start parts at once
             pulls = False
             for k in range(S.ct_law.shape[0]):
@@ -987,7 +1012,7 @@ def _make_run(events: bool, genalpha: bool = False):
             work = 0.0
             if jump < t - eps:
                 code, info, t_cur, its, jump, work = _substeps(
-                    S, z, xn, vn, an, Z[step], LD[step], jump, step * dt, t, eps, rtol, atol, max_iter,
+                    S, X, z, xn, vn, an, Z[step], LD[step], jump, step * dt, t, eps, rtol, atol, max_iter,
                     res, jac, dz, wv, wacc, wQ, wC, cs, force, length, rate, qs, qe, qj, left, right)
                 if code != 0:
                     return code, step, step + 1, info, turn_row, nev
@@ -1011,7 +1036,7 @@ def _make_run(events: bool, genalpha: bool = False):
             # After sub-steps, their solution is the predictor.
             if not substep:
                 for i in range(nq, n):
-                    if S.kind[i] == _MULT:
+                    if S.kind[i] == MULTIPLIER:
                         if step >= 5:
                             z[i] = 3.0 * Z[step - 1, i] - 3.0 * Z[step - 3, i] + Z[step - 5, i]
                         else:
@@ -1025,20 +1050,11 @@ def _make_run(events: bool, genalpha: bool = False):
             if GENALPHA:  # a closure constant: the paper's rule never compiles the generalized-alpha step
                 code, it, info = newton_solve_ga(S, W, h, mags, rtol, atol, max_iter)
             else:
-                code, it, info = newton_solve(S, z, xn, vn, an, h, mags, rtol, atol, max_iter, res, jac, dz, wv, wacc, wQ,
+                code, it, info = newton_solve(S, X, z, xn, vn, an, h, mags, rtol, atol, max_iter, res, jac, dz, wv, wacc, wQ,
                                               wC, cs, force, length, rate)
             if code != 0:
                 return code, step, step + 1, info, turn_row, nev
             split = False  # the step was split at contact events
-            side = check_contacts(S, z)
-            if side == 1:
-                return _FDOM, step, step + 1, 0.0, turn_row, nev
-            if side == 2:
-                return _TDOM, step, step + 1, 0.0, turn_row, nev
-            if side == 3:
-                return _TRDOM, step, step + 1, 0.0, turn_row, nev
-            if side > 3:
-                return _PDOM, step, step + 1, 0.0, turn_row, nev
             if EVENTS and S.has_unilateral:  # a closure constant: False prunes the events' code before typing
                 if not substep:
                     for i in range(n):
@@ -1058,15 +1074,14 @@ def _make_run(events: bool, genalpha: bool = False):
                         c0 = 4.0 / (h * h)
                         c1 = 4.0 / h
                 if nev >= EV.shape[0]:
-                    return _CHATTER, step, step + 1, 0.0, turn_row, nev
-            if unilateral:
-                for k in range(S.ct_law.shape[0]):
-                    if S.ct_law[k] == ContactLaw.RIGID and z[S.ct_z[k]] < 0.0:
-                        return _TENSION, step, step + 1, z[S.ct_z[k]], turn_row, nev
+                    return CHATTER, step, step + 1, 0.0, turn_row, nev
+            code, info = check_stops(S, z, unilateral)
+            if code != 0:
+                return code, step, step + 1, info, turn_row, nev
             for i in range(n):
                 Z[step + 1, i] = z[i]
             if substep:
-                work += _step_work(S, qs, qe, mags, xn, z, cs)
+                work += step_work(S, qs, qe, mags, xn, z, cs)
                 WE[step + 1] = work
             else:
                 WE[step + 1] = np.nan
@@ -1089,12 +1104,12 @@ def _make_run(events: bool, genalpha: bool = False):
                     vel[i] = vn[i]
             if GENALPHA and split:  # a and q'' restart at the acceleration consistent with the step's end
                 zc = z.copy()
-                consistent_state(S, zc, vel, mags, W.pa, dz, wv, wacc, wQ, wC, cs, force, length, rate)
+                consistent_state(S, X, zc, vel, mags, W.pa, dz, wv, wacc, wQ, wC, cs, force, length, rate)
                 for i in range(nq):
                     A[step + 1, i] = W.pa[i]
             # element outputs at the converged state, and the contacts' memory of impacts
             element_state(S, z, vel, cs, force, length, rate)
-            update_contact_memory(S, z, vel)
+            update_contact_memory(S, X, z, vel)
             for k in range(nf):
                 LF[step + 1, k] = force[k]
                 LL[step + 1, k] = length[k]
@@ -1103,16 +1118,12 @@ def _make_run(events: bool, genalpha: bool = False):
             for k in range(nl):
                 LD[step + 1, k] = mags[k]
             if turn_row < 0:
-                if z[i_angle] < alpha_min:
-                    alpha_min = z[i_angle]
-                    row_min = step + 1
-                elif z[i_angle] - alpha_min > turn_tol and Z[0, i_angle] - alpha_min > turn_tol:
-                    turn_row = row_min
-                    if stop_turning:
-                        return _TURN, turn_row, -1, 0.0, turn_row, nev
+                alpha_min, row_min, turn_row = turning_point(z[i_angle], Z[0, i_angle], alpha_min, row_min, step + 1, turn_tol)
+                if turn_row >= 0 and stop_turning:
+                    return TURN, turn_row, -1, 0.0, turn_row, nev
             if z[i_angle] <= alpha_stop:
-                return _FLEX, step + 1, -1, 0.0, turn_row, nev
-        return _END, nsteps, -1, 0.0, turn_row, nev
+                return FLEX, step + 1, -1, 0.0, turn_row, nev
+        return END, nsteps, -1, 0.0, turn_row, nev
 
 
     return newmark_run
