@@ -127,9 +127,8 @@ def build_model(el: Elements, name: str, mesh_dir: Path | None = None, mesh_pref
             path = o.updGeometryPath()
             path.appendNewPathPoint(f"{fe.name}_a", frame(fe.body_a), osim.Vec3(*fe.point_a, 0.0))
             path.appendNewPathPoint(f"{fe.name}_b", frame(fe.body_b), osim.Vec3(*fe.point_b, 0.0))
-            o.set_linear_stiffness(float(fe.params[0]))
-            o.set_transition_strain(float(fe.params[1]))
-            o.set_damping_coefficient(float(fe.params[2]))
+            for p in fe.law.parameters:  # each declared parameter to the property it names (``Param.osim``)
+                getattr(o, f"set_{p.osim}")(float(fe.params[p.slot]))
             o.set_slack_length(float(fe.slack_length))
         elif fe.law == LigamentLaw.QUADRATIC:
             o = osim.ExpressionBasedPointToPointForce()
@@ -138,7 +137,8 @@ def build_model(el: Elements, name: str, mesh_dir: Path | None = None, mesh_pref
             o.setBody2Name(_body_path(el, fe.body_b))
             o.setPoint1(osim.Vec3(*fe.point_a, 0.0))
             o.setPoint2(osim.Vec3(*fe.point_b, 0.0))
-            o.setExpression(_expression_quadratic(float(fe.params[0]), float(fe.slack_length)))
+            (k,) = (float(fe.params[p.slot]) for p in fe.law.parameters)
+            o.setExpression(_expression_quadratic(k, float(fe.slack_length)))
         else:  # pragma: no cover - a new law must say how it exports
             raise KneedynError(f"force element {fe.name}: the law {fe.law.key} has no OpenSim counterpart yet.")
         m.addForce(o)

@@ -47,7 +47,7 @@ def test_unknown_preset():
     (lambda d: d["tibia"].update(mas=1.0), r"tibia\.mas: unknown field"),
     (lambda d: d["tibia"].update(mass={"value": "2.2"}), r"tibia\.mass: input should be a valid number"),
     (lambda d: d["tibia"].update(mass=-2.2), r"tibia\.mass: mass must be a positive number"),
-    (lambda d: d["ligaments"]["AC"].update(stiffness=-1.0), r"ligaments\.AC\.stiffness: stiffness must be a positive"),
+    (lambda d: d["ligaments"]["AC"].update(stiffness=-1.0), r"ligaments\.AC\.stiffness: a quadratic ligament needs a stiffness K > 0 N/m\^2"),
     (lambda d: d["ligaments"]["AC"]["stiffness"].update(unit="N/mm^2"), r"ligaments\.AC\.stiffness: unit 'N/mm\^2' is not accepted"),
     (lambda d: d["ligaments"]["AC"].update(tibia=[0.1]), r"ligaments\.AC\.tibia"),
     (lambda d: d["start"].update(femur_x=0.2), r"start\.femur_x: .* outside the femoral profile's domain"),

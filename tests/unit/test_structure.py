@@ -98,3 +98,36 @@ def test_a_pairs_parameter_row_is_read_by_its_named_slots():
     hits = [f"{f.relative_to(SRC)}:{n}" for f in SRC.rglob("*.py")
             for n, line in enumerate(f.read_text().splitlines(), 1) if bare.search(line)]
     assert not hits, hits
+
+
+#: the places that once listed a law's parameters by name (issue 30): they read the declaration now
+DECLARATION_READERS = ("presets/__init__.py", "model/knee.py", "model/patella.py", "osim_export.py", "studies/parameters.py",
+                       "studies/report.py", "studies/sweep.py", "studies/study.py", "studies/calibrate.py")
+
+
+def _law_parameter_names() -> set[str]:
+    from kneedyn.model.contact import ContactLaw
+    from kneedyn.model.ligaments import TENDON_REFERENCES, LigamentLaw
+
+    declared = [p for law in ContactLaw for p in law.parameters]
+    declared += [p for law in LigamentLaw for p in (*law.parameters, *law.references)] + list(TENDON_REFERENCES)
+    return {n for p in declared for n in (p.name, p.file_key, p.record_key)}
+
+
+def test_no_law_parameter_is_named_outside_its_declaration():
+    """A law's parameter names (and file and record keys) appear as a string literal only in its
+    declaration (model/ligaments.py, model/contact.py): a place that spelt one out would not
+    follow a parameter added, renamed or removed there."""
+    literal = re.compile(r"""["']([A-Za-z_]+)["']""")
+    names = _law_parameter_names()
+    hits = []
+    for rel in DECLARATION_READERS:
+        for n, line in enumerate((SRC / rel).read_text().splitlines(), 1):
+            code = line.split("#", 1)[0]
+            hits += [f"{rel}:{n}: {w!r}" for w in literal.findall(code) if w in names]
+    assert not hits, "read the law's declaration (LigamentLaw.parameters, ContactLaw.parameters):\n" + "\n".join(hits)
+
+
+def test_the_literal_scan_finds_a_parameter_name():
+    assert "transition_strain" in _law_parameter_names() and "dissipation_s_per_m" in _law_parameter_names()
+    assert re.findall(r"""["']([A-Za-z_]+)["']""", 'kw = {"damping": 0.0}') == ["damping"]

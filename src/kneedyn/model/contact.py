@@ -25,6 +25,7 @@ A new law is a member of :class:`ContactLaw` and a branch in
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from enum import IntEnum
@@ -33,6 +34,7 @@ import numpy as np
 
 from .._jit import jit, jit_inner, jit_inner_py, jit_ir
 from ..errors import InputError, check_number
+from .params import Param, by_name, from_record, record, row
 from .profiles import PolynomialProfile, poly_eval
 
 
@@ -77,6 +79,11 @@ class ContactLaw(IntEnum):
         """The contact can dissipate energy (a damped law, or impacts)."""
         return self.rate_dependent or self == ContactLaw.RIGID_UNILATERAL
 
+    @property
+    def parameters(self) -> tuple[Param, ...]:
+        """The law's parameters, as :data:`LAW_PARAMETERS` declares them."""
+        return LAW_PARAMETERS[self]
+
     @classmethod
     def from_key(cls, key: str) -> "ContactLaw":
         try:
@@ -93,6 +100,50 @@ PAR_RESTITUTION = 0
 #: the elastic foundations (c0 = w M [N/m], the thickness h [m], the relative radius R [m])
 PAR_C0, PAR_THICKNESS, PAR_RADIUS = 0, 1, 2
 N_CONTACT_PARAMS = 4
+
+# ---------------------------------------------------------------- the declaration, once per law
+_STIFFNESS = Param("stiffness", "N/m^exponent", slot=PAR_STIFFNESS, lower=0.0, lower_open=True, symbol="K",
+                   note_unit="unit", doc="K of N = K delta^e")
+_EXPONENT = Param("exponent", "1", slot=PAR_EXPONENT, lower=1.0, default=1.5, quantity=False, doc="e of N = K delta^e (1.5: Hertz)")
+#: the restitution laws' e: through chi (:func:`restitution_chi`) into ``PAR_CHI``
+_IMPACT_E = Param("restitution", "1", lower=0.0, upper=1.0, lower_open=True, symbol="e",
+                  doc="the coefficient of restitution of the impacts")
+_LAYER = (
+    Param("modulus", "Pa", lower=0.0, lower_open=True, record="modulus_Pa", symbol="E",
+          doc="E of the cartilage layer (with poisson and width, c0 = w M at PAR_C0)"),
+    Param("poisson", "1", lower=0.0, upper=0.5, upper_open=True, symbol="nu", doc="the layer's Poisson's ratio"),
+    Param("thickness", "m", slot=PAR_THICKNESS, lower=0.0, lower_open=True, record="thickness_m", symbol="h",
+          doc="the layer's thickness"),
+    Param("width", "m", lower=0.0, lower_open=True, record="width_m", symbol="w", doc="the contact's out-of-plane width"),
+)
+#: every contact law's parameters: name, unit, bounds, default, slot in ``System.ct_par``, record
+#: key. The checks, :meth:`TibiofemoralContact.params`, the model file's ``[contact]`` keys, the
+#: result record and the sweep paths follow from it.
+LAW_PARAMETERS: dict[ContactLaw, tuple[Param, ...]] = {
+    ContactLaw.RIGID: (),
+    ContactLaw.RIGID_UNILATERAL: (
+        Param("restitution", "1", slot=PAR_RESTITUTION, lower=0.0, upper=1.0, symbol="e",
+              doc="Newton's coefficient of restitution (0: plastic impacts, 1: elastic)"),),
+    ContactLaw.HERTZ: (_STIFFNESS, _EXPONENT),
+    ContactLaw.HUNT_CROSSLEY: (
+        _STIFFNESS, _EXPONENT,
+        Param("dissipation", "s/m", slot=PAR_DISSIPATION, lower=0.0, default=0.0, symbol="c", record="dissipation_s_per_m",
+              doc="c of N = K delta^e (1 + 3/2 c delta') (OpenSim's HuntCrossleyForce convention)"),
+        dataclasses.replace(_IMPACT_E, optional=True, doc="instead of the dissipation: c from e")),
+    ContactLaw.LANKARANI_NIKRAVESH: (_STIFFNESS, _EXPONENT, _IMPACT_E),
+    ContactLaw.FLORES: (_STIFFNESS, _EXPONENT, _IMPACT_E),
+    ContactLaw.ELASTIC_FOUNDATION: _LAYER,
+    ContactLaw.ELASTIC_FOUNDATION_LOG: _LAYER,
+}
+
+
+def every_parameter() -> dict[str, Param]:
+    """Each parameter name any contact law declares (its first declaration)."""
+    out: dict[str, Param] = {}
+    for law in ContactLaw:
+        for p in law.parameters:
+            out.setdefault(p.name, p)
+    return out
 
 
 # The law families, by explicit membership (never by the order of the enum's values: a law added
@@ -434,22 +485,17 @@ class TibiofemoralContact:
     thickness: float | None = None  #: its thickness h [m]
     width: float | None = None  #: the contact's out-of-plane width w [m]
 
-    FOUNDATION = ("modulus", "poisson", "thickness", "width")
-    #: the parameters each law takes; any other one given is refused (it would be ignored)
-    PARAMETERS = {
-        ContactLaw.RIGID: (),
-        ContactLaw.RIGID_UNILATERAL: ("restitution",),
-        ContactLaw.HERTZ: ("stiffness", "exponent"),
-        ContactLaw.HUNT_CROSSLEY: ("stiffness", "exponent", "dissipation", "restitution"),
-        ContactLaw.LANKARANI_NIKRAVESH: ("stiffness", "exponent", "restitution"),
-        ContactLaw.FLORES: ("stiffness", "exponent", "restitution"),
-        ContactLaw.ELASTIC_FOUNDATION: FOUNDATION,
-        ContactLaw.ELASTIC_FOUNDATION_LOG: FOUNDATION,
-    }
+    #: the parameters each law takes (names; the declaration is :data:`LAW_PARAMETERS`); any other
+    #: one given is refused (it would be ignored)
+    PARAMETERS = {law: tuple(p.name for p in ps) for law, ps in LAW_PARAMETERS.items()}
 
     @property
     def foundation(self) -> bool:
         return self.law in (ContactLaw.ELASTIC_FOUNDATION, ContactLaw.ELASTIC_FOUNDATION_LOG)
+
+    def values(self) -> dict[str, float | None]:
+        """name -> value of the law's declared parameters."""
+        return {p.name: getattr(self, p.name) for p in self.law.parameters}
 
     def __post_init__(self) -> None:
         law = self.law
@@ -457,80 +503,32 @@ class TibiofemoralContact:
             law = ContactLaw.from_key(law)
         elif isinstance(law, bool) or not isinstance(law, (int, ContactLaw)) or law not in set(ContactLaw):
             raise InputError("contact.law", f"expected a contact law ({', '.join(m.key for m in ContactLaw)}), got {law!r}.")
-        object.__setattr__(self, "law", ContactLaw(law))
-        fields = ("stiffness", "exponent", "dissipation", "restitution", *self.FOUNDATION)
-        for k in fields:
+        law = ContactLaw(law)
+        object.__setattr__(self, "law", law)
+        every = every_parameter()
+        for k, p in every.items():
             check_number(getattr(self, k), f"contact.{k}", optional=True)
-        given = [k for k in fields if getattr(self, k) is not None and not (k == "dissipation" and self.dissipation == 0.0)]
-        takes = self.PARAMETERS[self.law]
-        for k in given:
-            if k not in takes:
-                raise InputError(f"contact.{k}", f"a {self.law.key} contact has no {k} (it would be ignored); its "
-                                 f"parameters are {', '.join(takes) if takes else 'none'}.")
-        if self.exponent is None and "exponent" in takes:  # (None for the laws without one: replace() keeps it so)
-            object.__setattr__(self, "exponent", 1.5)
-        given = [k for k in self.FOUNDATION if getattr(self, k) is not None]
-        if given and not self.foundation:
-            raise InputError(f"contact.{given[0]}", f"a {self.law.key} contact has no {given[0]}; it belongs to "
-                             "law = \"elastic-foundation\" or \"elastic-foundation-log\".")
-        if self.foundation:
-            self._check_foundation()
-            return
-        if self.law == ContactLaw.RIGID_UNILATERAL:
-            self._check_unilateral()
-            return
-        if self.law == ContactLaw.RIGID:
-            if self.stiffness is not None:
-                raise InputError("contact.stiffness", "the rigid contact has no stiffness; give law = \"hertz\" or drop it.")
-            return
-        k = self.stiffness
-        if k is None or not (isinstance(k, (int, float)) and math.isfinite(k) and k > 0.0):
-            raise InputError("contact.stiffness", f"a {self.law.key} contact needs a stiffness > 0 (N/m^exponent), got {k}.")
-        e = self.exponent
-        if not (isinstance(e, (int, float)) and math.isfinite(e) and e >= 1.0):
-            raise InputError("contact.exponent", f"the exponent must be a number >= 1 (1.5: Hertz), got {e}.")
-        object.__setattr__(self, "stiffness", float(k))
-        object.__setattr__(self, "exponent", float(e))
-        d = self.dissipation
-        if not (isinstance(d, (int, float)) and math.isfinite(d) and d >= 0.0):
-            raise InputError("contact.dissipation", f"the dissipation must be a number >= 0 s/m, got {d}.")
-        if d != 0.0 and self.law != ContactLaw.HUNT_CROSSLEY:
-            raise InputError("contact.dissipation", f"a {self.law.key} contact has no dissipation; use law = \"hunt-crossley\".")
-        object.__setattr__(self, "dissipation", float(d))
-        r = self.restitution
-        needs_e = self.law in (ContactLaw.LANKARANI_NIKRAVESH, ContactLaw.FLORES)
-        if r is None and needs_e:
-            raise InputError("contact.restitution", f"a {self.law.key} contact needs a restitution 0 < e <= 1.")
-        if r is not None:
-            if not self.law.rate_dependent:
-                raise InputError("contact.restitution", f"a {self.law.key} contact has no restitution.")
-            if d != 0.0:
-                raise InputError("contact.restitution", "give hunt-crossley a dissipation or a restitution, not both.")
-            if not (isinstance(r, (int, float)) and math.isfinite(r) and 0.0 < r <= 1.0):
-                raise InputError("contact.restitution", f"the coefficient of restitution must be in (0, 1], got {r}.")
-            object.__setattr__(self, "restitution", float(r))
-
-    def _check_unilateral(self) -> None:
-        if self.stiffness is not None or self.dissipation != 0.0:
-            raise InputError("contact.stiffness", "a rigid-unilateral contact is rigid: give no stiffness or dissipation, "
-                             "only its restitution.")
-        r = self.restitution
-        if r is None or not (isinstance(r, (int, float)) and math.isfinite(r) and 0.0 <= r <= 1.0):
-            raise InputError("contact.restitution", f"a rigid-unilateral contact needs a restitution 0 <= e <= 1 "
-                             f"(0: plastic impacts, 1: elastic), got {r}.")
-        object.__setattr__(self, "restitution", float(r))
-
-    def _check_foundation(self) -> None:
-        if self.stiffness is not None or self.dissipation != 0.0 or self.restitution is not None:
-            raise InputError("contact.stiffness", f"a {self.law.key} contact takes its stiffness from the layer (modulus, "
-                             "poisson, thickness, width): give no stiffness, dissipation or restitution.")
-        checks = {"modulus": (lambda v: v > 0.0, "a modulus > 0 Pa"), "poisson": (lambda v: 0.0 <= v < 0.5, "0 <= nu < 0.5"),
-                  "thickness": (lambda v: v > 0.0, "a thickness > 0 m"), "width": (lambda v: v > 0.0, "a width > 0 m")}
-        for k, (ok, what) in checks.items():
+        takes = by_name(law.parameters)
+        for k, p in every.items():  # a value given to a law without that parameter (a zero dissipation is the default)
             v = getattr(self, k)
-            if v is None or not (isinstance(v, (int, float)) and math.isfinite(v) and ok(float(v))):
-                raise InputError(f"contact.{k}", f"a {self.law.key} contact needs {what}, got {v}.")
-            object.__setattr__(self, k, float(v))
+            if v is not None and k not in takes and not (v == 0.0 and p.default == 0.0):
+                raise InputError(f"contact.{k}", f"a {law.key} contact has no {k} (it would be ignored); its "
+                                 f"parameters are {', '.join(takes) if takes else 'none'}.")
+        for p in law.parameters:  # (a law without an exponent keeps None: replace() keeps it so)
+            v = getattr(self, p.name)
+            if v is None and p.default is not None:
+                v = p.default
+            if v is None and not p.required:
+                continue
+            object.__setattr__(self, p.name, p.check(v, f"contact.{p.name}", f"{law.key} contact", self.values()))
+        if law == ContactLaw.HUNT_CROSSLEY and self.dissipation != 0.0 and self.restitution is not None:
+            raise InputError("contact.restitution", "give hunt-crossley a dissipation or a restitution, not both.")
+
+    @classmethod
+    def from_record(cls, d: dict) -> "TibiofemoralContact":
+        """The contact of a result file's record (the inverse of :meth:`describe`)."""
+        law = ContactLaw.from_key(d["law"])
+        return cls(law, **from_record(law.parameters, d))
 
     @property
     def layer_modulus(self) -> float:
@@ -539,32 +537,22 @@ class TibiofemoralContact:
         return self.modulus * (1.0 - nu) / ((1.0 + nu) * (1.0 - 2.0 * nu))
 
     def params(self, radius: float | None = None) -> tuple[float, ...]:
-        """The law's parameter row; an elastic foundation needs the pair's relative radius [m]
-        (:func:`relative_radius` of its profiles at the starting contact)."""
+        """The law's parameter row: each declared parameter at its slot, and the values derived
+        from them (a foundation's c0 and the pair's relative radius R [m], :func:`relative_radius`
+        of its profiles at the starting contact; a restitution law's chi)."""
         if self.law == ContactLaw.RIGID:
             return ()
-        if self.law == ContactLaw.RIGID_UNILATERAL:
-            return (self.restitution, 0.0, 0.0, 0.0)
+        out = row(self.law.parameters, self.values(), N_CONTACT_PARAMS)
         if self.foundation:
             if radius is None or not (math.isfinite(radius) and radius > 0.0):
                 raise InputError("contact", f"an elastic foundation needs profiles that are convex toward each other at "
                                  f"the start (relative radius > 0), got {radius}.")
-            return (self.width * self.layer_modulus, self.thickness, float(radius), 0.0)
-        chi = 0.0 if self.restitution is None else restitution_chi(self.law, self.restitution)
-        return (self.stiffness, self.exponent, self.dissipation, chi)
+            out[PAR_C0] = self.width * self.layer_modulus
+            out[PAR_RADIUS] = float(radius)
+        elif self.law.rate_dependent:
+            out[PAR_CHI] = 0.0 if self.restitution is None else restitution_chi(self.law, self.restitution)
+        return tuple(out)
 
     def describe(self) -> dict:
-        if self.law == ContactLaw.RIGID:
-            return {"law": self.law.key}
-        if self.law == ContactLaw.RIGID_UNILATERAL:
-            return {"law": self.law.key, "restitution": self.restitution}
-        if self.foundation:
-            return {"law": self.law.key, "modulus_Pa": self.modulus, "poisson": self.poisson, "thickness_m": self.thickness,
-                    "width_m": self.width}
-        out = {"law": self.law.key, "stiffness": self.stiffness, "stiffness_unit": f"N/m^{self.exponent:g}",
-               "exponent": self.exponent}
-        if self.restitution is not None:
-            out["restitution"] = self.restitution
-        elif self.law == ContactLaw.HUNT_CROSSLEY:
-            out["dissipation_s_per_m"] = self.dissipation
-        return out
+        """The record of a result file: the law and its parameters (keys from the declaration)."""
+        return {"law": self.law.key, **record(self.law.parameters, self.values())}

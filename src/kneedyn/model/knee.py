@@ -24,7 +24,7 @@ import numpy as np
 from ..errors import InputError
 from .assembly import AttachedProfile, Body, ContactPair, Elements, ForceElement, GROUND, System, build_system
 from .contact import ContactLaw, TibiofemoralContact, contact_pose, relative_radius
-from .ligaments import Ligament, LigamentLaw, two_point_geometry
+from .ligaments import Ligament, two_point_geometry
 from .loads import BodyLoad, Load
 from .patella import PATELLA, Patella
 from .profiles import PolynomialProfile
@@ -236,14 +236,7 @@ class KneeModel:
         """The model recorded in a result file's metadata (the inverse of :meth:`to_dict`)."""
 
         try:
-            ligs = tuple(
-                Ligament(name=n, stiffness=v.get("stiffness", v.get("stiffness_N_per_m2")), tibia=tuple(v["tibia_m"]),
-                         femur=tuple(v["femur_m"]), prestrain=v["prestrain"], law=LigamentLaw.from_key(v["law"]),
-                         transition_strain=v.get("transition_strain", 0.06), damping=v.get("damping_N_s", 0.0),
-                         reference_force=v.get("reference_force_N"), slack_length=v.get("slack_length_m"),
-                         bundle=v.get("bundle"))
-                for n, v in d["ligaments"].items()
-            )
+            ligs = tuple(Ligament.from_record(n, v) for n, v in d["ligaments"].items())
             return cls(
                 name=d["name"],
                 tibia=Tibia(d["tibia"]["mass_kg"], d["tibia"]["inertia_kg_m2"]),
@@ -284,16 +277,7 @@ class KneeModel:
             "tibia": {"mass_kg": self.tibia.mass, "inertia_kg_m2": self.tibia.inertia},
             "femur_profile": {"coefficients": list(self.femur_profile.coefficients), "domain_m": list(self.femur_profile.domain)},
             "tibia_profile": {"coefficients": list(self.tibia_profile.coefficients), "domain_m": list(self.tibia_profile.domain)},
-            "ligaments": {
-                l.name: {"law": l.law.key, **({"stiffness_N_per_m2": l.stiffness} if l.law == LigamentLaw.QUADRATIC else
-                                              {"stiffness": l.stiffness, "stiffness_unit": "N per unit strain",
-                                               "transition_strain": l.transition_strain, "damping_N_s": l.damping}),
-                         "tibia_m": list(l.tibia), "femur_m": list(l.femur), "prestrain": l.prestrain,
-                         **({"reference_force_N": l.reference_force} if l.reference_force is not None else {}),
-                         **({"slack_length_m": l.slack_length} if l.slack_length is not None else {}),
-                         **({"bundle": l.bundle} if l.bundle else {})}
-                for l in self.ligaments
-            },
+            "ligaments": {l.name: l.record() for l in self.ligaments},
             "start": {"femur_x_m": self.start.femur_x, "tibia_x_m": self.start.tibia_x},
             "gravity_m_per_s2": list(self.gravity),
             "loads": {ld.name: ld.describe() for ld in self.loads},
@@ -307,13 +291,5 @@ class KneeModel:
 
 
 def _contact_from(d: dict[str, Any]) -> TibiofemoralContact:
-    law = ContactLaw.from_key(d["law"])
-    if law == ContactLaw.RIGID:
-        return TibiofemoralContact()
-    if law == ContactLaw.RIGID_UNILATERAL:
-        return TibiofemoralContact(law, restitution=d["restitution"])
-    if law in (ContactLaw.ELASTIC_FOUNDATION, ContactLaw.ELASTIC_FOUNDATION_LOG):
-        return TibiofemoralContact(law, modulus=d["modulus_Pa"], poisson=d["poisson"], thickness=d["thickness_m"],
-                                   width=d["width_m"])
-    return TibiofemoralContact(law, d["stiffness"], d.get("exponent"), d.get("dissipation_s_per_m", 0.0),
-                               d.get("restitution"))
+    """The contact of a result file's record (the inverse of :meth:`TibiofemoralContact.describe`)."""
+    return TibiofemoralContact.from_record(d)

@@ -7,8 +7,10 @@ which case l0 = L_start / (1 + e0).
 **Registry.** :class:`LigamentLaw` is the one list of laws: its member name, lower-cased, is the
 law's name everywhere (model files, result metadata, reports); the compiled kernel switches on
 the member itself. A law's parameters travel as one row of ``N_LAW_PARAMS`` floats. A new law
-is a member, a branch in :func:`law_force` and :func:`law_energy`, and its parameter row in
-:meth:`Ligament.law_parameters`; nothing outside this file changes.
+is a member, a branch in :func:`law_force` and :func:`law_energy`, and its parameters declared
+once in :data:`LAW_PARAMETERS` (name, unit, bounds, default, slot in the row: :class:`~.params.Param`).
+The element's checks and row, the model file's keys and units, the result record, ``describe``,
+the OpenSim mapping and the sweep paths follow from that declaration.
 
 **Element.** :func:`add_two_point` is a tension element between a point of body ``a`` and a
 point of body ``b`` (either may be the ground, body -1): its generalized forces on both bodies
@@ -26,6 +28,7 @@ import numpy as np
 from .._jit import jit, jit_inner, jit_ir
 
 from ..errors import InputError
+from .params import Param, by_name, from_record, record, row
 
 
 class LigamentLaw(IntEnum):
@@ -44,6 +47,16 @@ class LigamentLaw(IntEnum):
         """The law's force depends on the lengthening rate (damping)."""
         return self == LigamentLaw.BLANKEVOORT1991
 
+    @property
+    def parameters(self) -> tuple[Param, ...]:
+        """The law's parameters (its row), as :data:`LAW_PARAMETERS` declares them."""
+        return LAW_PARAMETERS[self]
+
+    @property
+    def references(self) -> tuple[Param, ...]:
+        """How an element of this law gives its slack length (:data:`REFERENCES`, its file keys)."""
+        return REFERENCES[self]
+
     @classmethod
     def from_key(cls, key: str) -> "LigamentLaw":
         try:
@@ -53,6 +66,53 @@ class LigamentLaw(IntEnum):
 
 
 N_LAW_PARAMS = 4
+
+# ---------------------------------------------------------------- the declaration, once per law
+#: a law's parameters: each one's name, unit, bounds, default, slot in the row (``par[m, slot]``
+#: in :func:`law_force`), record key and OpenSim property. Nothing else lists them.
+LAW_PARAMETERS: dict[LigamentLaw, tuple[Param, ...]] = {
+    LigamentLaw.QUADRATIC: (
+        Param("stiffness", "N/m^2", slot=0, lower=0.0, lower_open=True, symbol="K", record="stiffness_N_per_m2",
+              doc="K of F = K (L - l0)^2 (the paper: 15 N/mm^2 = 15e6 N/m^2)"),
+    ),
+    LigamentLaw.BLANKEVOORT1991: (
+        Param("stiffness", "N", slot=0, lower=0.0, lower_open=True, symbol="k", note_unit="N per unit strain",
+              osim="linear_stiffness", doc="k [N per unit strain], the slope of the linear part"),
+        Param("transition_strain", "1", slot=1, lower=0.0, lower_open=True, default=0.06, symbol="e_t",
+              osim="transition_strain", doc="e_t, the end of the toe region"),
+        Param("damping", "N s", slot=2, lower=0.0, default=0.0, symbol="c", record="damping_N_s",
+              osim="damping_coefficient", doc="c [N s per unit strain] (0: none)"),
+    ),
+}
+
+
+def _references(strain_key: str) -> tuple[Param, ...]:
+    return (
+        Param("prestrain", "1", lower=-1.0, lower_open=True, default=0.0, symbol="e_r", key=strain_key,
+              doc="the reference strain at the start: l0 = L_start / (1 + e_r)"),
+        Param("reference_force", "N", lower=0.0, optional=True, record="reference_force_N",
+              doc="the tension at the start (l0 from the inverse of the force-length curve)"),
+        Param("slack_length", "m", lower=0.0, lower_open=True, optional=True, record="slack_length_m", doc="l0 itself"),
+    )
+
+
+#: how an element gives its slack length, per law (at most one of them; the strain's file key
+#: is ``prestrain`` for the paper's law and ``reference_strain`` for Blankevoort's)
+REFERENCES: dict[LigamentLaw, tuple[Param, ...]] = {
+    LigamentLaw.QUADRATIC: _references("prestrain"),
+    LigamentLaw.BLANKEVOORT1991: _references("reference_strain"),
+}
+#: the patellar tendon's references: its table names the strain ``reference_strain`` whatever its law
+TENDON_REFERENCES: tuple[Param, ...] = _references("reference_strain")
+
+
+def every_parameter() -> dict[str, Param]:
+    """Each parameter name any law declares (its first declaration), then the references."""
+    out: dict[str, Param] = {}
+    for law in LigamentLaw:
+        for p in (*law.parameters, *law.references):
+            out.setdefault(p.name, p)
+    return out
 #: strain [-] over which the damping of ``blankevoort1991`` is phased in (OpenSim's
 #: Blankevoort1991Ligament uses the same 0.01 and the same quintic smooth step)
 DAMPING_PHASE_IN = 0.01
@@ -303,8 +363,8 @@ class Ligament:
     femur: tuple[float, float]
     prestrain: float = 0.0
     law: LigamentLaw = LigamentLaw.QUADRATIC
-    transition_strain: float = 0.06
-    damping: float = 0.0
+    transition_strain: float = every_parameter()["transition_strain"].default  # type: ignore[assignment]
+    damping: float = every_parameter()["damping"].default  # type: ignore[assignment]
     reference_force: float | None = None
     slack_length: float | None = None
     bundle: str | None = None
@@ -312,48 +372,41 @@ class Ligament:
     def __post_init__(self) -> None:
         object.__setattr__(self, "tibia", (float(self.tibia[0]), float(self.tibia[1])))
         object.__setattr__(self, "femur", (float(self.femur[0]), float(self.femur[1])))
-        for name in ("stiffness", "prestrain", "transition_strain", "damping"):
-            object.__setattr__(self, name, float(getattr(self, name)))
+        for name in every_parameter():
+            if getattr(self, name) is not None:
+                object.__setattr__(self, name, float(getattr(self, name)))
         object.__setattr__(self, "law", LigamentLaw(self.law))
         field = f"ligaments.{self.name}"
         if not self.name or not self.name.replace("_", "").isalnum():
             raise InputError("ligaments", f"ligament name {self.name!r} must be letters, digits or '_'.")
         if self.name == "ext":  # F_ext is the external force column
             raise InputError("ligaments.ext", "the name 'ext' is reserved for the external load columns; rename the ligament.")
-        unit = "N/m^2" if self.law == LigamentLaw.QUADRATIC else "N (per unit strain)"
-        if not (math.isfinite(self.stiffness) and self.stiffness > 0.0):
-            raise InputError(f"{field}.stiffness", f"stiffness must be a positive number of {unit}, got {self.stiffness}.")
         if not all(math.isfinite(v) for v in (*self.tibia, *self.femur)):
             raise InputError(f"{field}", "attachment coordinates must be finite numbers of metres.")
-        if not (math.isfinite(self.prestrain) and self.prestrain > -1.0):
-            raise InputError(f"{field}.prestrain", f"the reference strain must be a number > -1, got {self.prestrain}.")
-        if not (math.isfinite(self.transition_strain) and self.transition_strain > 0.0):
-            raise InputError(f"{field}.transition_strain", f"must be a positive strain, got {self.transition_strain}.")
-        if not (math.isfinite(self.damping) and self.damping >= 0.0):
-            raise InputError(f"{field}.damping", f"must be >= 0 N s per unit strain, got {self.damping}.")
-        if self.damping > 0.0 and not self.law.rate_dependent:
-            raise InputError(f"{field}.damping", f"the {self.law.key} law has no damping.")
-        given = [k for k in ("reference_force", "slack_length") if getattr(self, k) is not None]
+        check_law_values(self, field, self.law)
+        given = [p.name for p in self.law.references if p.optional and getattr(self, p.name) is not None]
         if len(given) > 1 or (given and self.prestrain != 0.0):
             raise InputError(field, "give one of reference_strain (prestrain), reference_force and slack_length.")
-        if self.reference_force is not None:
-            object.__setattr__(self, "reference_force", float(self.reference_force))
-            if not (math.isfinite(self.reference_force) and self.reference_force >= 0.0):
-                raise InputError(f"{field}.reference_force", f"must be a tension >= 0 N, got {self.reference_force}.")
-        if self.slack_length is not None:
-            object.__setattr__(self, "slack_length", float(self.slack_length))
-            if not (math.isfinite(self.slack_length) and self.slack_length > 0.0):
-                raise InputError(f"{field}.slack_length", f"must be a length > 0 m, got {self.slack_length}.")
         if self.bundle is not None and (not self.bundle or not self.bundle.replace("_", "").isalnum()):
             raise InputError(f"{field}.bundle", f"bundle name {self.bundle!r} must be letters, digits or '_'.")
 
     def law_parameters(self) -> np.ndarray:
-        par = np.zeros(N_LAW_PARAMS)
-        par[0] = self.stiffness
-        if self.law == LigamentLaw.BLANKEVOORT1991:
-            par[1] = self.transition_strain
-            par[2] = self.damping
-        return par
+        """The law's row for the compiled code: each declared parameter at its slot."""
+        return np.array(row(self.law.parameters, law_values(self, self.law), N_LAW_PARAMS))
+
+    def record(self) -> dict:
+        """What a result file records of the ligament (SI; keys from the declaration)."""
+        return {"law": self.law.key, **record(self.law.parameters, law_values(self, self.law)),
+                "tibia_m": list(self.tibia), "femur_m": list(self.femur),
+                **record(self.law.references, law_values(self, self.law, references=True)),
+                **({"bundle": self.bundle} if self.bundle else {})}
+
+    @classmethod
+    def from_record(cls, name: str, d: dict) -> "Ligament":
+        """The inverse of :meth:`record`."""
+        law = LigamentLaw.from_key(d["law"])
+        return cls(name=name, tibia=tuple(d["tibia_m"]), femur=tuple(d["femur_m"]), law=law, bundle=d.get("bundle"),
+                   **from_record((*law.parameters, *law.references), d))
 
     def slack_from_start(self, start_length: float) -> float:
         """l0 [m] from the length at the starting configuration and the given reference."""
@@ -375,3 +428,25 @@ class Ligament:
     def energy(self, length: float, l0: float) -> float:
         """Strain energy [J] at ``length`` [m] for slack length ``l0`` [m]."""
         return law_energy.py_func(self.law, self.law_parameters()[None, :], 0, float(length), float(l0))
+
+
+def law_values(element, law: LigamentLaw, references: bool = False) -> dict:
+    """name -> value of ``element``'s parameters of ``law`` (or of its slack-length references)."""
+    return {p.name: getattr(element, p.name) for p in (law.references if references else law.parameters)}
+
+
+def check_law_values(element, field: str, law: LigamentLaw) -> None:
+    """Check (and make floats of) ``element``'s law parameters and references against the
+    declaration: each of the law's own within its bounds; a parameter of another law left at its
+    default (else: "the LAW law has no NAME")."""
+    own = by_name((*law.parameters, *law.references))
+    for name, p in every_parameter().items():
+        v = getattr(element, name)
+        if name not in own:
+            if v != p.default:
+                raise InputError(f"{field}.{name}", f"the {law.key} law has no {name}.")
+            continue
+        q = own[name]
+        if v is None and not q.required:
+            continue
+        object.__setattr__(element, name, q.check(v, f"{field}.{name}", f"{law.key} ligament"))

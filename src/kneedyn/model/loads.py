@@ -54,6 +54,20 @@ class BodyLoadKind(IntEnum):
     MOMENT = 1  #: magnitude x sign (-1: positive extends, the paper's convention)
     LINE = 2  #: magnitude pulling a body point toward a femur-fixed point (a tendon or muscle line)
 
+    @property
+    def keys(self) -> tuple[str, ...]:
+        """The geometry keys a load of this kind takes in model files (each a pair [m] or a unit
+        direction; a line's body point is ``tibia`` on the tibia, ``point`` on the patella)."""
+        return GEOMETRY_KEYS[self]
+
+
+#: the geometry each load kind declares (its keys in model files), once
+GEOMETRY_KEYS: dict[BodyLoadKind, tuple[str, ...]] = {
+    BodyLoadKind.FORCE: ("direction", "point"),
+    BodyLoadKind.MOMENT: (),
+    BodyLoadKind.LINE: ("tibia", "point", "femur"),
+}
+
 
 #: geometry row of a body load: (direction x', direction y', point x', point y') for a force,
 #: (sign, 0, 0, 0) for a moment, (body point x', y', femur point x, y) for a line

@@ -27,7 +27,7 @@ import numpy as np
 
 from ..errors import InputError
 from .contact import ContactLaw, TibiofemoralContact, contact_pose
-from .ligaments import Ligament, LigamentLaw
+from .ligaments import Ligament, LigamentLaw, every_parameter
 from .loads import BodyLoad, BodyLoadKind, Load
 from .profiles import PolynomialProfile
 
@@ -55,8 +55,8 @@ class Tendon:
     tibia: tuple[float, float]
     law: LigamentLaw = LigamentLaw.BLANKEVOORT1991
     prestrain: float = 0.0
-    transition_strain: float = 0.06
-    damping: float = 0.0
+    transition_strain: float = Ligament.transition_strain  # (the ligament's defaults, from the declaration)
+    damping: float = Ligament.damping
     reference_force: float | None = None
     slack_length: float | None = None
 
@@ -69,26 +69,22 @@ class Tendon:
     def ligament(self) -> Ligament:
         """The tendon as a two-point element of the ligament laws (name ``PT``)."""
         try:
-            return Ligament("PT", self.stiffness, self.tibia, self.patella, self.prestrain, self.law, self.transition_strain,
-                            self.damping, self.reference_force, self.slack_length)
+            return Ligament("PT", tibia=self.tibia, femur=self.patella, law=self.law,
+                            **{name: getattr(self, name) for name in every_parameter()})
         except InputError as exc:
             raise InputError(exc.field.replace("ligaments.PT", "patella.tendon"), str(exc).split(": ", 1)[1]) from None
 
     def describe(self) -> dict:
-        lig = self.ligament()
-        return {"law": self.law.key, "stiffness": self.stiffness,
-                "stiffness_unit": "N/m^2" if self.law == LigamentLaw.QUADRATIC else "N per unit strain",
-                "patella_m": list(self.patella), "tibia_m": list(self.tibia), "prestrain": lig.prestrain,
-                **({"transition_strain": lig.transition_strain, "damping_N_s": lig.damping}
-                   if self.law != LigamentLaw.QUADRATIC else {}),
-                **({"reference_force_N": lig.reference_force} if lig.reference_force is not None else {}),
-                **({"slack_length_m": lig.slack_length} if lig.slack_length is not None else {})}
+        """The record of a result file: the ligament's record (:meth:`Ligament.record`) with the
+        tendon's two points."""
+        rec = self.ligament().record()
+        del rec["tibia_m"], rec["femur_m"]
+        return {**rec, "patella_m": list(self.patella), "tibia_m": list(self.tibia)}
 
     @classmethod
     def from_dict(cls, d: dict) -> "Tendon":
-        return cls(d["stiffness"], tuple(d["patella_m"]), tuple(d["tibia_m"]), LigamentLaw.from_key(d["law"]),
-                   d.get("prestrain", 0.0), d.get("transition_strain", 0.06), d.get("damping_N_s", 0.0),
-                   d.get("reference_force_N"), d.get("slack_length_m"))
+        lig = Ligament.from_record("PT", {**d, "femur_m": d["patella_m"]})
+        return cls(patella=lig.femur, tibia=lig.tibia, law=lig.law, **{name: getattr(lig, name) for name in every_parameter()})
 
 
 @dataclass(frozen=True)

@@ -19,13 +19,14 @@ from importlib import resources
 from pathlib import Path
 from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, ValidationError, conlist, model_validator
+from pydantic import BaseModel, ConfigDict, ValidationError, conlist, create_model, model_validator
 
 from ..errors import InputError, input_error_from
 from ..tables import read_toml
-from ..model.contact import ContactLaw, TibiofemoralContact
+from ..model.contact import ContactLaw, TibiofemoralContact, every_parameter as contact_parameters
 from ..model.knee import KneeModel, StartContact, Tibia
-from ..model.ligaments import Ligament, LigamentLaw
+from ..model.ligaments import TENDON_REFERENCES, Ligament, LigamentLaw
+from ..model.params import Param
 from ..model.patella import PATELLA, Patella, Tendon
 from ..model.loads import SHAPES, BodyLoad, BodyLoadKind, LoadShape, TabulatedLoad, pulse
 from ..model.profiles import PolynomialProfile
@@ -101,34 +102,45 @@ class StartSpec(_Section):
     tibia_x: QFloat
 
 
-#: the keys a ligament table may hold, per law (validated per law, the field named in the error)
-LAW_KEYS: dict[str, tuple[str, ...]] = {
-    LigamentLaw.QUADRATIC.key: ("stiffness", "tibia", "femur", "prestrain", "reference_force", "slack_length", "bundle"),
-    LigamentLaw.BLANKEVOORT1991.key: ("stiffness", "tibia", "femur", "reference_strain", "reference_force", "slack_length",
-                                      "transition_strain", "damping", "bundle"),
-}
+def _law_keys(law: LigamentLaw) -> dict[str, Param]:
+    """file key -> parameter of a ``law`` ligament (its law's parameters and its slack-length references)."""
+    return {p.file_key: p for p in (*law.parameters, *law.references)}
 
 
-class LigamentSpec(_Section):
+def _optional_floats(keys, bare: tuple[str, ...] = ()) -> dict[str, Any]:
+    return {k: ((float if k in bare else QFloat) | None, None) for k in keys}
+
+
+#: the keys a ligament table may hold, per law (from the laws' declarations; validated per law,
+#: the field named in the error)
+LAW_KEYS: dict[str, tuple[str, ...]] = {law.key: ("tibia", "femur", *_law_keys(law), "bundle") for law in LigamentLaw}
+#: every law's parameter keys (the schema; which of them a law takes is checked per law)
+_LIGAMENT_KEYS = tuple(dict.fromkeys(k for law in LigamentLaw for k in _law_keys(law)))
+def _tendon_keys(law: LigamentLaw) -> dict[str, Param]:
+    """file key -> parameter of a ``law`` tendon (its table names the strain as TENDON_REFERENCES do)."""
+    return {p.file_key: p for p in (*law.parameters, *TENDON_REFERENCES)}
+
+
+_TENDON_KEYS = tuple(dict.fromkeys(k for law in LigamentLaw for k in _tendon_keys(law)))
+#: a key every law needs (its value has no default) is a required field of the schema
+_REQUIRED = tuple(k for k in _LIGAMENT_KEYS if all(k in _law_keys(law) and _law_keys(law)[k].required for law in LigamentLaw))
+
+
+class LigamentSpec(create_model("_LigamentKeys", __base__=_Section, **{k: (QFloat, ...) for k in _REQUIRED},  # type: ignore[misc]
+                                **_optional_floats(k for k in _LIGAMENT_KEYS if k not in _REQUIRED))):
     law: Literal[tuple(LAW_KEYS)] = LigamentLaw.QUADRATIC.key  # type: ignore[valid-type]
-    stiffness: QFloat
     tibia: QPair
     femur: QPair
-    prestrain: QFloat | None = None
-    reference_strain: QFloat | None = None
-    reference_force: QFloat | None = None
-    slack_length: QFloat | None = None
-    transition_strain: QFloat | None = None
-    damping: QFloat | None = None
     bundle: str | None = None
 
     @model_validator(mode="after")
     def _keys_of_the_law(self) -> "LigamentSpec":
         allowed = LAW_KEYS[self.law]
-        for key in ("prestrain", "reference_strain", "reference_force", "slack_length", "transition_strain", "damping", "bundle"):
+        for key in (*_LIGAMENT_KEYS, "bundle"):
             if getattr(self, key) is not None and key not in allowed:
                 raise ValueError(f"{key} is not a key of the {self.law} law (its keys: {', '.join(allowed)})")
-        given = [k for k in ("prestrain", "reference_strain", "reference_force", "slack_length") if getattr(self, k) is not None]
+        refs = LigamentLaw.from_key(self.law).references
+        given = [p.file_key for p in refs if getattr(self, p.file_key) is not None]
         if len(given) > 1:
             raise ValueError(f"give one of {', '.join(given)}: each sets the slack length")
         return self
@@ -138,18 +150,13 @@ class GravitySpec(_Section):
     acceleration: QPair
 
 
-class ContactSpec(_Section):
-    """``[contact]``: the tibiofemoral contact law (``rigid``, the paper's, by default)."""
+class ContactSpec(create_model("_ContactKeys", __base__=_Section,  # type: ignore[misc]
+                               **_optional_floats((p.file_key for p in contact_parameters().values()),
+                                                  tuple(p.file_key for p in contact_parameters().values() if not p.quantity)))):
+    """``[contact]``: the tibiofemoral contact law (``rigid``, the paper's, by default) and the
+    parameters its declaration (:data:`kneedyn.model.contact.LAW_PARAMETERS`) names."""
 
     law: Literal[tuple(m.key for m in ContactLaw)] = ContactLaw.RIGID.key  # type: ignore[valid-type]
-    stiffness: QFloat | None = None
-    exponent: float | None = None
-    dissipation: QFloat | None = None
-    restitution: QFloat | None = None
-    modulus: QFloat | None = None
-    poisson: QFloat | None = None
-    thickness: QFloat | None = None
-    width: QFloat | None = None
 
 
 class TrochleaSpec(ProfileSpec):
@@ -165,16 +172,11 @@ class PatellaStartSpec(_Section):
     patella_x: QFloat
 
 
-class TendonSpec(_Section):
+class TendonSpec(create_model("_TendonKeys", __base__=_Section, **{k: (QFloat, ...) for k in _REQUIRED},  # type: ignore[misc]
+                              **_optional_floats(k for k in _TENDON_KEYS if k not in _REQUIRED))):
     law: Literal[tuple(LAW_KEYS)] = LigamentLaw.BLANKEVOORT1991.key  # type: ignore[valid-type]
-    stiffness: QFloat
     patella: QPair
     tibia: QPair
-    reference_strain: QFloat | None = None
-    reference_force: QFloat | None = None
-    slack_length: QFloat | None = None
-    transition_strain: QFloat | None = None
-    damping: QFloat | None = None
 
 
 class QuadricepsSpec(_Section):
@@ -223,8 +225,8 @@ class LoadSpec(_Section):
 
     @model_validator(mode="after")
     def _keys_of_the_kind(self) -> "LoadSpec":
-        allowed = {"force": ("direction", "point"), "moment": (), "line": ("tibia", "point", "femur")}[self.kind]
-        for key in ("direction", "point", "tibia", "femur"):
+        allowed = BodyLoadKind[self.kind.upper()].keys
+        for key in dict.fromkeys(k for kind in BodyLoadKind for k in kind.keys):
             if getattr(self, key) is not None and key not in allowed:
                 raise ValueError(f"{key} is not a key of a {self.kind} load")
         if self.kind == "line" and ((self.tibia is None) == (self.point is None) or self.femur is None):
@@ -258,17 +260,14 @@ class LoadsFileSpec(_Section):
     loads: list[LoadSpec]
 
 
-#: the SI unit each quantity must be given in
+#: the SI unit each quantity must be given in (a law's parameters: the unit of its declaration)
 UNITS: dict[str, str | None] = {
     "tibia.mass": "kg", "tibia.inertia": "kg m^2",
     "femur_profile.coefficients": "m^(1-k)", "femur_profile.domain": "m", "femur_profile.points": None,
     "tibia_profile.coefficients": "m^(1-k)", "tibia_profile.domain": "m", "tibia_profile.points": None,
     "start.femur_x": "m", "start.tibia_x": "m", "gravity.acceleration": "m/s^2",
-    "stiffness": "N/m^2", "stiffness.blankevoort1991": "N", "tibia": "m", "femur": "m", "prestrain": "1",
-    "reference_strain": "1", "reference_force": "N", "slack_length": "m", "transition_strain": "1", "damping": "N s",
+    "tibia": "m", "femur": "m",
     "load.amplitude.force": "N", "load.amplitude.line": "N", "load.amplitude.moment": "N m", "load.duration": "s",
-    "contact.dissipation": "s/m", "contact.restitution": "1", "contact.modulus": "Pa", "contact.poisson": "1",
-    "contact.thickness": "m", "contact.width": "m",
     "patella.mass": "kg", "patella.inertia": "kg m^2", "patella": "m",
     "patella.profile.coefficients": "m^(1-k)", "patella.profile.domain": "m", "patella.profile.points": None,
     "patella.trochlea.coefficients": "m^(1-k)", "patella.trochlea.domain": "m", "patella.trochlea.points": None,
@@ -350,19 +349,9 @@ def model_from_dict(data: dict[str, Any], source: str = "") -> KneeModel:
     for name, ls in spec.ligaments.items():
         base = f"ligaments.{name}"
         law = LigamentLaw.from_key(ls.law)
-        stiff_key = "stiffness" if law == LigamentLaw.QUADRATIC else f"stiffness.{law.key}"
-        opt = {}
-        for key, attr in (("prestrain", "prestrain"), ("reference_strain", "prestrain"), ("reference_force", "reference_force"),
-                          ("slack_length", "slack_length"), ("transition_strain", "transition_strain"), ("damping", "damping")):
-            if getattr(ls, key) is not None:
-                opt[attr] = take(f"{base}.{key}", key, getattr(ls, key))
-        ligs.append(Ligament(
-            name=name,
-            stiffness=take(f"{base}.stiffness", stiff_key, ls.stiffness),
-            tibia=take(f"{base}.tibia", "tibia", ls.tibia),
-            femur=take(f"{base}.femur", "femur", ls.femur),
-            law=law, bundle=ls.bundle, **opt,
-        ))
+        opt = _law_values(base, ls, _law_keys(law), take)
+        ligs.append(Ligament(name=name, tibia=take(f"{base}.tibia", "tibia", ls.tibia),
+                             femur=take(f"{base}.femur", "femur", ls.femur), law=law, bundle=ls.bundle, **opt))
     gravity = (0.0, 0.0)
     if spec.gravity is not None:
         gravity = tuple(take("gravity.acceleration", "gravity.acceleration", spec.gravity.acceleration))
@@ -370,14 +359,13 @@ def model_from_dict(data: dict[str, Any], source: str = "") -> KneeModel:
     def contact_law(base: str, cs: ContactSpec | None) -> TibiofemoralContact:
         if cs is None:
             return TibiofemoralContact()
-        stiffness = None if cs.stiffness is None else take(f"{base}.stiffness", "contact.stiffness", cs.stiffness,
-                                                            f"N/m^{1.5 if cs.exponent is None else cs.exponent:g}")
-        dissipation = 0.0 if cs.dissipation is None else take(f"{base}.dissipation", "contact.dissipation", cs.dissipation)
-        restitution = None if cs.restitution is None else take(f"{base}.restitution", "contact.restitution", cs.restitution)
-        layer = {k: take(f"{base}.{k}", f"contact.{k}", getattr(cs, k)) for k in TibiofemoralContact.FOUNDATION
-                 if getattr(cs, k) is not None}
+        given = {p.file_key: p for p in contact_parameters().values() if getattr(cs, p.file_key) is not None}
+        bare = {p.name: getattr(cs, k) for k, p in given.items() if not p.quantity}  # (a bare number: no provenance)
+        known = {p.name: p.default for p in contact_parameters().values() if not p.quantity} | bare
+        kw = {p.name: take(f"{base}.{k}", f"contact.{k}", getattr(cs, k), p.unit_for(known))
+              for k, p in given.items() if p.quantity} | bare
         try:
-            return TibiofemoralContact(ContactLaw.from_key(cs.law), stiffness, cs.exponent, dissipation, restitution, **layer)
+            return TibiofemoralContact(ContactLaw.from_key(cs.law), **kw)
         except InputError as exc:
             raise InputError(f"{base}.{exc.field.split('.')[-1]}", str(exc).split(": ", 1)[1]) from None
 
@@ -387,6 +375,12 @@ def model_from_dict(data: dict[str, Any], source: str = "") -> KneeModel:
                      ligaments=tuple(ligs), start=start, gravity=gravity, loads=loads, contact=contact, patella=patella,
                      **_solver_defaults(spec.solver, take),
                      provenance=prov, citation=spec.meta.citation)
+
+
+def _law_values(base: str, spec, keys: dict[str, Param], take) -> dict[str, Any]:
+    """attribute -> value of the law parameters a ligament or tendon table gives (``keys``: file
+    key -> declared parameter), each checked against the declaration's unit."""
+    return {p.name: take(f"{base}.{k}", k, getattr(spec, k), p.unit) for k, p in keys.items() if getattr(spec, k) is not None}
 
 
 def _solver_defaults(sv: SolverSpec | None, take) -> dict[str, Any]:
@@ -406,17 +400,13 @@ def _patella(ps: PatellaSpec, take, profile, contact_law) -> Patella:
     b = "patella"
     t = ps.tendon
     law = LigamentLaw.from_key(t.law)
-    opt = {}
-    for key, attr in (("reference_strain", "prestrain"), ("reference_force", "reference_force"),
-                      ("slack_length", "slack_length"), ("transition_strain", "transition_strain"), ("damping", "damping")):
-        if getattr(t, key) is not None:
-            opt[attr] = take(f"{b}.tendon.{key}", key, getattr(t, key))
-    if law == LigamentLaw.QUADRATIC and ("transition_strain" in opt or "damping" in opt):
-        raise InputError(f"{b}.tendon", "the quadratic law has no transition_strain or damping.")
-    tendon = Tendon(take(f"{b}.tendon.stiffness", "stiffness" if law == LigamentLaw.QUADRATIC else f"stiffness.{law.key}",
-                         t.stiffness),
-                    tuple(take(f"{b}.tendon.patella", "patella", t.patella)), tuple(take(f"{b}.tendon.tibia", "tibia", t.tibia)),
-                    law, **opt)
+    keys = _tendon_keys(law)
+    for key in _TENDON_KEYS:
+        if getattr(t, key) is not None and key not in keys:
+            raise InputError(f"{b}.tendon.{key}", f"the {law.key} law has no {key}.")
+    tendon = Tendon(patella=tuple(take(f"{b}.tendon.patella", "patella", t.patella)),
+                    tibia=tuple(take(f"{b}.tendon.tibia", "tibia", t.tibia)), law=law,
+                    **_law_values(f"{b}.tendon", t, keys, take))
     tr = ps.trochlea
     origin = take(f"{b}.trochlea.frame_origin", f"{b}.trochlea.frame_origin", tr.frame_origin)
     angle = math.radians(take(f"{b}.trochlea.frame_angle", f"{b}.trochlea.frame_angle", tr.frame_angle))

@@ -12,6 +12,7 @@ import pandas as pd
 
 from .._version import __version__
 from ..model.knee import KneeModel
+from .parameters import law_paths
 from ..atomic import write_text
 from ..solve.result import write_csv
 from .paper import paper_cases, run_cases, statements, tally
@@ -36,9 +37,13 @@ def parameter_rows(model: KneeModel) -> list[dict]:
     for key, label, unit, get in _PARAM_ROWS:
         p = model.provenance.get(key, {})
         rows.append({"parameter": label, "value": get(model), "unit": unit, "status": p.get("status", "user"), "source": p.get("source", "")})
-    for lig in model.ligaments:
-        for fld, label, unit, val in (("stiffness", "K", "N/m²", lig.stiffness), ("tibia", "tibial attachment (x', y')", "m", list(lig.tibia)),
-                                      ("femur", "femoral attachment (x, y)", "m", list(lig.femur)), ("prestrain", "prestrain", "1", lig.prestrain)):
+    for lig in model.ligaments:  # its law's parameters and the reference it is given (the laws' declarations)
+        refs = law_paths(lig, lig.law)
+        for fld, label, unit, val in (*((q.file_key, q.symbol or q.name, q.unit, getattr(lig, q.name)) for q in lig.law.parameters),
+                                      ("tibia", "tibial attachment (x', y')", "m", list(lig.tibia)),
+                                      ("femur", "femoral attachment (x, y)", "m", list(lig.femur)),
+                                      *((q.file_key, q.name, q.unit, getattr(lig, q.name)) for q in lig.law.references
+                                        if q.name in refs)):
             p = model.provenance.get(f"ligaments.{lig.name}.{fld}", {})
             rows.append({"parameter": f"{lig.name} {label}", "value": val, "unit": unit, "status": p.get("status", "user"), "source": p.get("source", "")})
     return rows

@@ -220,7 +220,7 @@ def _prepare_dir(study: Study, out: Path, resume: bool) -> None:
             "n_runs": study.n_runs, "parameters": study.names,
             "problem": study.problem() if study.bounds else None,
             "base_model": study.model.to_dict() if study.model is not None else None,
-            "units": {**{p: parameter_unit(p) for p in study.names},
+            "units": {**{p: parameter_unit(p, study.model) for p in study.names},
                       **({o: output_unit(o) for o in study.spec.outputs.summaries} if study.model is not None else {"y": "1"}),
                       "run_id": "1", "status": "text", "ok": "bool", "error": "text"}}
     study.design_frame().to_parquet(out / "design.parquet", index=False)
