@@ -204,3 +204,29 @@ def test_a_model_file_unchanged_by_the_declaration_loads_as_before():
     with pytest.raises(InputError, match=r"patella\.tendon\.damping: the quadratic law has no damping"):
         model_from_dict(d)
     assert knee.patella.tendon.law == LigamentLaw.BLANKEVOORT1991
+
+
+def test_a_parameter_added_to_a_contact_declaration_appears_in_the_record_and_the_sweep_paths(monkeypatch):
+    """Give Hertz's law a dissipation (Hunt-Crossley's, slot PAR_DISSIPATION): the checks, the
+    row, the record and the sweep paths follow from the declaration alone."""
+    extra = contact_mod.LAW_PARAMETERS[ContactLaw.HUNT_CROSSLEY][2]
+    monkeypatch.setitem(contact_mod.LAW_PARAMETERS, ContactLaw.HERTZ, contact_mod.LAW_PARAMETERS[ContactLaw.HERTZ] + (extra,))
+    c = TibiofemoralContact(ContactLaw.HERTZ, 1e10, dissipation=0.5)
+    assert c.params()[extra.slot] == 0.5 and c.describe()[extra.record_key] == 0.5
+    with pytest.raises(InputError, match=r"contact\.dissipation: a hertz contact needs a dissipation c >= 0 s/m"):
+        TibiofemoralContact(ContactLaw.HERTZ, 1e10, dissipation=-1.0)
+    model = kneedyn.load_preset("moeinzadeh1983").replace(contact=c)
+    assert parameter_paths(model)["contact.dissipation"] == "s/m" and base_value(model, {}, "contact.dissipation") == 0.5
+
+
+def test_the_ligament_kernel_reads_the_declared_slots():
+    """``law_force`` and ``law_energy`` read ``par[m, k]`` at literal slots (compiled code, left as
+    it is): each one a slot the declaration gives, and each declared slot read."""
+    import inspect
+    import re
+
+    read = set()
+    for f in (lig_mod.law_force, lig_mod.law_energy):
+        read.update(int(k) for k in re.findall(r"par\[m, (\d+)\]", inspect.getsource(f.py_func)))
+    declared = {p.slot for law in LigamentLaw for p in law.parameters if p.slot is not None}
+    assert read == declared

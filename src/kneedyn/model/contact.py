@@ -473,7 +473,10 @@ class TibiofemoralContact:
     """The knee's contact law and its parameters: ``rigid`` (the paper's), ``rigid-unilateral``
     (rigid while it pushes, with impacts of ``restitution`` e), ``hertz`` with
     ``stiffness`` K [N/m^e] and ``exponent`` e (>= 1; 1.5 by default, Hertz's point contact), or
-    ``hunt-crossley``, Hertz with ``dissipation`` c [s/m]."""
+    ``hunt-crossley``, Hertz with ``dissipation`` c [s/m]; the restitution laws and the elastic
+    foundations. Which parameters a law takes, their units, bounds, defaults and row slots are
+    declared once, in :data:`LAW_PARAMETERS`; the checks, :meth:`params`, :meth:`describe` and
+    :meth:`from_record` read that declaration."""
 
     law: ContactLaw = ContactLaw.RIGID
     stiffness: float | None = None
@@ -514,13 +517,12 @@ class TibiofemoralContact:
             if v is not None and k not in takes and not (v == 0.0 and p.default == 0.0):
                 raise InputError(f"contact.{k}", f"a {law.key} contact has no {k} (it would be ignored); its "
                                  f"parameters are {', '.join(takes) if takes else 'none'}.")
+        known = {p.name: p.default if getattr(self, p.name) is None else getattr(self, p.name) for p in law.parameters}
         for p in law.parameters:  # (a law without an exponent keeps None: replace() keeps it so)
-            v = getattr(self, p.name)
-            if v is None and p.default is not None:
-                v = p.default
+            v = known[p.name]
             if v is None and not p.required:
                 continue
-            object.__setattr__(self, p.name, p.check(v, f"contact.{p.name}", f"{law.key} contact", self.values()))
+            object.__setattr__(self, p.name, p.check(v, f"contact.{p.name}", f"{law.key} contact", known))
         if law == ContactLaw.HUNT_CROSSLEY and self.dissipation != 0.0 and self.restitution is not None:
             raise InputError("contact.restitution", "give hunt-crossley a dissipation or a restitution, not both.")
 
