@@ -41,6 +41,8 @@ from .errors import InputError
 #: the Blankevoort1991Ligament class defaults (OpenSim 4.x, Blankevoort1991Ligament.h)
 DEFAULT_TRANSITION_STRAIN = 0.06
 DEFAULT_DAMPING = 0.003  #: N s per unit strain
+#: the same, by OpenSim's property names (a property the file leaves out takes its class default)
+OSIM_DEFAULTS = {"transition_strain": DEFAULT_TRANSITION_STRAIN, "damping_coefficient": DEFAULT_DAMPING}
 
 #: ligament groups by the bundle name's prefix (lenhart2015's names)
 GROUPS = (("ACL", ("ACL",)), ("PCL", ("PCL",)), ("MCL", ("MCL",)), ("LCL", ("LCL",)), ("PT", ("PT",)))
@@ -144,22 +146,24 @@ def read_osim(path: str | Path, bodies: Bodies = Bodies()) -> OsimKnee:
             raise InputError(f"BodySet.{getattr(bodies, part)}", f"the model has no body {getattr(bodies, part)!r} (the {part}); "
                              "name it with the importer's body options.")
     frames = _default_frames(model, bodies, path)
+    from .model.ligaments import LigamentLaw
+
+    # OpenSim's property -> kneedyn's parameter, from the law's declaration (``Param.osim``)
+    mapped = {p.osim: p.name for p in LigamentLaw.BLANKEVOORT1991.parameters if p.osim}
     bundles = []
     for lig in model.iter("Blankevoort1991Ligament"):
         name = lig.get("name")
         pts = _path_points(lig, f"ForceSet.{name}")
         ends = tuple(_part(f, bodies) for f, _ in (pts[0], pts[-1]))
-        got = {k: lig.findtext(k) for k in ("linear_stiffness", "slack_length", "transition_strain", "damping_coefficient")}
-        for k in ("linear_stiffness", "slack_length"):
-            if got[k] is None:
+        got = {k: lig.findtext(k) for k in (*mapped, "slack_length")}
+        for k, v in got.items():
+            if v is None and k not in OSIM_DEFAULTS:
                 raise InputError(f"ForceSet.{name}.{k}", "this Blankevoort1991Ligament property is missing.")
         wraps = tuple(w.findtext("wrap_object") for w in lig.iter("PathWrap"))
         bundles.append(Bundle(
             name=name, group=group_of(name), ends=ends, points=pts,
-            stiffness=float(got["linear_stiffness"]), slack_length=float(got["slack_length"]),
-            transition_strain=float(got["transition_strain"] or DEFAULT_TRANSITION_STRAIN),
-            damping=float(got["damping_coefficient"] or DEFAULT_DAMPING),
-            defaults=tuple(k for k in ("transition_strain", "damping_coefficient") if got[k] is None), wraps=wraps))
+            **{mapped.get(k, k): float(v or OSIM_DEFAULTS[k]) if k in OSIM_DEFAULTS else float(v) for k, v in got.items()},
+            defaults=tuple(k for k in OSIM_DEFAULTS if got[k] is None), wraps=wraps))
     if not bundles:
         raise InputError(f"{path}: ForceSet", "the model has no Blankevoort1991Ligament; a kneedyn knee needs its ligaments.")
     muscles = []

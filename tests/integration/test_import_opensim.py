@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import math
+import re
 import subprocess
 import sys
 import xml.etree.ElementTree as ET
 from importlib import resources
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -229,3 +231,24 @@ def test_an_output_of_the_wrong_kind_is_refused_before_anything_is_written(tmp_p
     r = CliRunner().invoke(app, args)
     assert r.exit_code == 2 and "--out" in r.output, r.output
     assert not (tmp_path / out).exists()
+
+
+def test_a_bundle_reads_its_properties_by_the_declarations_opensim_names(tmp_path):
+    """The reader takes each Blankevoort1991Ligament property by the name ``Param.osim`` gives;
+    a left-out transition strain or damping takes OpenSim's class default, a left-out stiffness is
+    refused with a sentence."""
+    from kneedyn.osim_import import DEFAULT_DAMPING
+
+    text = Path(OSIM).read_text()
+    first = text.index("<Blankevoort1991Ligament")
+    end = text.index("</Blankevoort1991Ligament>", first)
+    block = re.sub(r"\s*<damping_coefficient>[^<]*</damping_coefficient>", "", text[first:end])
+    name = re.search(r'name="([^"]+)"', block).group(1)
+    damped = tmp_path / "no-damping.osim"
+    damped.write_text(text[:first] + block + text[end:])
+    bd = next(b for b in read_osim(damped).bundles if b.name == name)
+    assert bd.damping == DEFAULT_DAMPING and "damping_coefficient" in bd.defaults
+    stiff = tmp_path / "no-stiffness.osim"
+    stiff.write_text(text[:first] + re.sub(r"\s*<linear_stiffness>[^<]*</linear_stiffness>", "", block) + text[end:])
+    with pytest.raises(InputError, match=rf"ForceSet\.{name}\.linear_stiffness: this Blankevoort1991Ligament property is missing"):
+        read_osim(stiff)
