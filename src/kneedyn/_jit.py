@@ -27,7 +27,6 @@ import hashlib
 import os
 import re
 import sys
-import threading
 from functools import lru_cache
 from pathlib import Path
 
@@ -170,61 +169,3 @@ jit_ir = _guarded_njit(inline="always")
 
 #: :data:`jit_inner` with a CPython wrapper, for the few helpers tests and studies also call
 jit_inner_py = _guarded_njit(forceinline=True)
-
-
-def needs_compile(dispatcher) -> bool:
-    """True when calling ``dispatcher`` will compile it: it has no machine code in this process
-    and no index in its cache directory (deleted by the guard, or never written)."""
-    if dispatcher.overloads:
-        return False
-    cache = getattr(dispatcher, "_cache", None)
-    index = getattr(getattr(cache, "_cache_file", None), "_index_path", None)
-    return index is None or not os.path.isfile(index)
-
-
-#: the environment variable that turns the compile announcement on: the ``kneedyn`` command sets
-#: it (the Python API stays quiet unless it is set)
-ANNOUNCE_ENV = "KNEEDYN_COMPILE_NOTICE"
-
-#: the first compile of each kernel from an empty cache on a 2-core machine like the project's
-#: (`make bench`, docs/performance.md "The first compile, recomposed": the fixed stepper 55-73 s,
-#: the adaptive one about 40 s more, the events' steppers about 130 s more; the generalized-alpha kernels as
-#: their paper's-rule twins from an empty cache, 16-25 s when those are cached), for the announcement [s]
-COMPILE_ESTIMATE_S = {"fixed": 65, "fixed, with contact events": 135, "adaptive": 100,
-                      "adaptive, with contact events": 190, "batch": 75, "batch, with contact events": 145,
-                      "fixed, generalized-alpha": 65, "fixed, with contact events, generalized-alpha": 135}
-
-
-_announced: set[str] = set()
-
-
-class compile_notice:
-    """Around a kernel's first call: when :data:`ANNOUNCE_ENV` is "1" and the call will compile
-    (:func:`needs_compile`), one line on stderr with the expected time, and a spinner while it
-    runs (on a terminal). Nothing when the cache is warm."""
-
-    def __init__(self, dispatcher, kind: str):
-        self.active = (os.environ.get(ANNOUNCE_ENV) == "1" and kind not in _announced and needs_compile(dispatcher))
-        if self.active:  # once per kernel and process (a sweep's worker threads compile one kernel)
-            _announced.add(kind)
-        self.kind = kind
-        self.status = None
-
-    def __enter__(self):
-        if not self.active:
-            return self
-        from rich.console import Console
-
-        console = Console(stderr=True, highlight=False, soft_wrap=True)
-        seconds = COMPILE_ESTIMATE_S.get(self.kind, 60)
-        console.print(f"compiling the {self.kind} solver for this machine, once: about {seconds} s "
-                      f"(later runs load it from the cache)")
-        if console.is_terminal and threading.current_thread() is threading.main_thread():
-            self.status = console.status("compiling ...", spinner="dots")
-            self.status.__enter__()
-        return self
-
-    def __exit__(self, *exc):
-        if self.status is not None:
-            self.status.__exit__(*exc)
-        return False

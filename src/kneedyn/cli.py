@@ -46,7 +46,7 @@ def _root(
     import signal
     import threading
 
-    os.environ.setdefault("KNEEDYN_COMPILE_NOTICE", "1")  # a first compile is announced (kneedyn._jit.compile_notice)
+    os.environ.setdefault("KNEEDYN_COMPILE_NOTICE", "1")  # a first compile is announced (kneedyn._notice.compile_notice)
     if debug:
         os.environ["KNEEDYN_DEBUG"] = "1"
     if threading.current_thread() is threading.main_thread():

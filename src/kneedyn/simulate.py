@@ -9,7 +9,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from ._jit import compile_notice
+from ._notice import compile_notice
 from ._version import __version__
 from .errors import InputError, check_flag, check_number
 from .model.assembly import (Elements, RunState, System, Unknown, assemble, build_system, contact_memory_history,

@@ -156,3 +156,21 @@ def test_no_law_parameter_is_named_outside_its_declaration():
 def test_the_literal_scan_finds_a_parameter_name():
     assert "transition_strain" in _law_parameter_names() and "dissipation_s_per_m" in _law_parameter_names()
     assert re.findall(r"""["']([A-Za-z_]+)["']""", 'kw = {"damping": 0.0}') == ["damping"]
+
+
+def test_the_model_modules_import_each_other_one_way():
+    """No cycle among the model's modules (model/knee.py and model/patella.py once imported each
+    other), lazy imports included: each layer can be read, and changed, without the one above it."""
+    from kneedyn._jit import _imports
+
+    modules = [f"kneedyn.model.{f.stem}" for f in (SRC / "model").glob("*.py") if f.stem != "__init__"]
+
+    def reach(m, seen):
+        for d in _imports(m):
+            if d.startswith("kneedyn.model.") and d not in seen:
+                seen.add(d)
+                reach(d, seen)
+        return seen
+
+    cycles = [m for m in modules if m in reach(m, set())]
+    assert not cycles, f"model modules that import themselves through others: {cycles}"

@@ -245,7 +245,7 @@ class KneeModel:
                 ligaments=ligs,
                 start=StartContact(d["start"]["femur_x_m"], d["start"]["tibia_x_m"]),
                 gravity=tuple(d.get("gravity_m_per_s2", (0.0, 0.0))),
-                contact=_contact_from(d.get("contact", {"law": "rigid"})),
+                contact=TibiofemoralContact.from_record(d.get("contact", {"law": "rigid"})),
                 patella=Patella.from_dict(d["patella"]) if "patella" in d else None,
                 recommended_dt=d.get("recommended_dt_s"),
                 recommended_integrator=d.get("recommended_integrator"),
@@ -279,8 +279,3 @@ class KneeModel:
             **({"recommended_rho_inf": self.recommended_rho_inf} if self.recommended_rho_inf is not None else {}),
             "provenance": self.provenance,
         }
-
-
-def _contact_from(d: dict[str, Any]) -> TibiofemoralContact:
-    """The contact of a result file's record (the inverse of :meth:`TibiofemoralContact.describe`)."""
-    return TibiofemoralContact.from_record(d)

@@ -171,8 +171,6 @@ class Patella:
 
     @classmethod
     def from_dict(cls, d: dict) -> "Patella":
-        from .knee import _contact_from
-
         fr = d["trochlea"]["frame"]
         return cls(
             d["mass_kg"], d["inertia_kg_m2"],
@@ -182,7 +180,7 @@ class Patella:
             (d["start"]["trochlea_u_m"], d["start"]["patella_x_m"]),
             Tendon.from_dict(d["tendon"]),
             tuple(d["quadriceps"]["patella_m"]), tuple(d["quadriceps"]["femur_m"]),
-            _contact_from(d.get("contact", {"law": "rigid"})),
+            TibiofemoralContact.from_record(d.get("contact", {"law": "rigid"})),
         )
 
 
