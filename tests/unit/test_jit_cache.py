@@ -46,13 +46,13 @@ def _compiled_modules() -> list[str]:
     return out
 
 
-def test_no_compiled_module_depends_on_the_cli_studies_plots_or_presets():
+def test_no_compiled_module_depends_on_the_cli_studies_plots_presets_or_the_notice():
     modules = _compiled_modules()
     assert "kneedyn.solve.newmark" in modules and "kneedyn.model.ligaments" in modules
     for m in modules:
         deps = {p.relative_to(PKG).as_posix() for p in _jit.dependencies(m)}
         assert m.split(".")[-1] + ".py" in {Path(d).name for d in deps}
-        bad = {d for d in deps if d == "cli.py" or d.split("/")[0] in ("studies", "plots", "presets")}
+        bad = {d for d in deps if d in ("cli.py", "_notice.py") or d.split("/")[0] in ("studies", "plots", "presets")}
         assert not bad, f"{m} would be recompiled after an edit to {sorted(bad)}"
     stepper = {p.relative_to(PKG).as_posix() for p in _jit.dependencies("kneedyn.solve.newmark")}
     assert {"model/ligaments.py", "model/contact.py", "model/assembly.py", "solve/status.py"} <= stepper
