@@ -87,3 +87,29 @@ def test_a_cli_edit_keeps_the_cache_and_a_law_edit_is_picked_up(tmp_path):
     third = _run_child(root, cache)
     assert third["misses"] >= 1
     assert third["u"] == 2.0 * first["u"]  # the edited law ran: a stale kernel would return first["u"]
+
+
+def test_a_first_compile_is_announced_once_and_a_warm_call_is_not(capsys, monkeypatch):
+    """The user is told (issue 26): with the announcement on (the ``kneedyn`` command sets
+    KNEEDYN_COMPILE_NOTICE=1), a call that will compile prints one line with the time to expect;
+    a compiled function, or the API without the variable, prints nothing."""
+    import numba
+
+    from kneedyn import _notice
+
+    f = numba.njit(lambda x: x + 1.0)  # no cache: compiling is certain
+    monkeypatch.delenv(_notice.ANNOUNCE_ENV, raising=False)
+    with _notice.compile_notice(f, "quiet kind"):
+        pass
+    assert capsys.readouterr().err == ""
+    monkeypatch.setenv(_notice.ANNOUNCE_ENV, "1")
+    monkeypatch.setitem(_notice.COMPILE_ESTIMATE_S, "test kind", 42)
+    assert _notice.needs_compile(f)
+    with _notice.compile_notice(f, "test kind"):
+        f(1.0)
+    err = capsys.readouterr().err
+    assert "compiling the test kind solver for this machine, once: about 42 s" in err and err.count("\n") == 1
+    assert not _notice.needs_compile(f)
+    with _notice.compile_notice(f, "another kind"):  # compiled now: nothing to say
+        f(2.0)
+    assert capsys.readouterr().err == ""
