@@ -102,8 +102,9 @@ def _refuse(model: KneeModel, path: str) -> None:
     raise InputError(path, "not a parameter path kneedyn can vary (see the sweep documentation for the list).")
 
 
-def base_value(model: KneeModel, load: dict[str, Any], path: str) -> float:
-    """The current value at ``path`` (SI)."""
+def base_value(model: KneeModel, load: dict[str, Any], path: str, known: dict[str, str] | None = None) -> float:
+    """The current value at ``path`` (SI). ``known``: :func:`parameter_paths` of ``model``, if the
+    caller has it (a sweep's run checks several paths against one model)."""
     head, *rest = path.split(".")
     if head == "load" and len(rest) == 1 and rest[0] in LOAD_FIELDS:
         return float(load.get(rest[0], 4.73 if rest[0] == "decay" else 0.0))
@@ -113,7 +114,7 @@ def base_value(model: KneeModel, load: dict[str, Any], path: str) -> float:
         return coeffs[k] if k < len(coeffs) else 0.0
     if head == "ligaments" and len(rest) == 2:
         model.ligament(rest[0])  # (an unknown ligament: its own sentence)
-    if path not in parameter_paths(model):
+    if path not in (parameter_paths(model) if known is None else known):
         _refuse(model, path)
     if head in ("tibia", "start"):
         return getattr(getattr(model, head), rest[0])
@@ -144,7 +145,8 @@ def _element_value(element, fld: str, points: tuple[str, str]) -> float:
 
 def _element_changes(element, f: dict[str, float], points: tuple[str, str]) -> dict[str, Any]:
     """The keywords of :func:`dataclasses.replace` for field changes ``f`` of a ligament or tendon."""
-    kw = {k: v for k, v in f.items() if k not in {f"{pt}{c}" for pt in points for c in _POINT_FIELDS}}
+    point_fields = {f"{pt}{c}" for pt in points for c in _POINT_FIELDS}  # once, not once per field
+    kw = {k: v for k, v in f.items() if k not in point_fields}
     for which in points:
         x, y = getattr(element, which)
         if f"{which}_x" in f or f"{which}_y" in f:
@@ -186,8 +188,9 @@ def with_values(model: KneeModel, load: dict[str, Any], paths, values) -> tuple[
     coeffs: dict[str, list[float]] = {}
     ligs: dict[str, dict[str, Any]] = {}
     patella: dict[str, float] = {}
+    known = parameter_paths(model)  # once per run, not once per path (0.3 ms of a 3 ms run otherwise)
     for path, value in zip(paths, values):
-        base_value(model, load, path)  # validates the path
+        base_value(model, load, path, known)  # validates the path
         value = float(value)
         head, *rest = path.split(".")
         if head == "patella":
