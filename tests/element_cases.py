@@ -83,6 +83,14 @@ def hunt_crossley_contact(model):
     return paper_elements(m)
 
 
+def kelvin_voigt_contact(model):
+    """A linear spring-dashpot penalty (K = 1e7 N/m, c = 200 N s/m): N = K delta + c delta', never
+    pulling; about 0.1 mm of penetration under the pulse, a damping ratio near 0.02."""
+    from kneedyn.model.contact import TibiofemoralContact
+
+    return paper_elements(model.replace(contact=TibiofemoralContact(ContactLaw.KELVIN_VOIGT, 1e7, damping=200.0)))
+
+
 def restitution_contact(law):
     """A restitution law (e = 0.7): its damping starts at the first impact after a lift-off."""
     from kneedyn.model.contact import TibiofemoralContact
@@ -159,4 +167,6 @@ CASES.update({f"contact-{law.key}": foundation_contact(law)
               for law in (ContactLaw.ELASTIC_FOUNDATION, ContactLaw.ELASTIC_FOUNDATION_LOG)})
 ORDER_WINDOW.update({f"contact-{law.key}": 0.032 for law in (ContactLaw.ELASTIC_FOUNDATION, ContactLaw.ELASTIC_FOUNDATION_LOG)})
 CASES["contact-rigid-unilateral"] = unilateral_contact
+CASES["contact-kelvin-voigt"] = kelvin_voigt_contact
+ORDER_WINDOW["contact-kelvin-voigt"] = 0.032
 ORDER_WINDOW["contact-rigid-unilateral"] = 0.032

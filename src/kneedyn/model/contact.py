@@ -11,7 +11,7 @@ A compliant law (``hertz``, ``hunt-crossley``) keeps the same unknowns with othe
 closest points of the two profiles (tangents parallel, and the separation d = r_j(x'_c) -
 r_i(x_c) along the normal: d . (1, f1'(x_c)) = 0), the gap is g = d . n (> 0 apart, < 0
 overlapping), and N is the law's force of the penetration delta = -g (and, for
-``hunt-crossley``, of its rate), written as the row N - F(delta, delta') = 0. N acts along n as in the rigid law (at the converged state d is parallel to n,
+``hunt-crossley`` and ``kelvin-voigt``, of its rate), written as the row N - F(delta, delta') = 0. N acts along n as in the rigid law (at the converged state d is parallel to n,
 so applying N at either contact point gives the same moment). The rows are the rigid law's,
 recombined (:func:`add_compliant_contact`).
 
@@ -19,8 +19,10 @@ The ``rigid-unilateral`` law is the rigid one while it pushes and, apart, the co
 no force; the stepper locates its lift-offs and impacts in time and applies
 :func:`impact_impulse` (:mod:`kneedyn.solve.newmark`).
 
-A new law is a member of :class:`ContactLaw` and a branch in
-:func:`kneedyn.model.assembly.add_pair` that calls its function here.
+A new compliant law is a member of :class:`ContactLaw` in one family (:func:`is_elastic` or
+:func:`is_damped`), its force function here (chosen by :func:`elastic_force` or
+:func:`damped_force`), its energy in :func:`elastic_energy` and its parameters in
+:data:`LAW_PARAMETERS` (docs/extending.md, recipe (b)).
 """
 
 from __future__ import annotations
@@ -49,6 +51,7 @@ class ContactLaw(IntEnum):
     ELASTIC_FOUNDATION = 5  #: a cartilage layer, p = M d / h, over the overlap of the osculating circles
     ELASTIC_FOUNDATION_LOG = 6  #: the same layer with p = -M ln(1 - d / h)
     RIGID_UNILATERAL = 7  #: the rigid constraint while it pushes (N >= 0); apart no force; impacts by Newton's law, restitution e
+    KELVIN_VOIGT = 8  #: a linear spring-dashpot penalty: N = max(0, K delta + c delta') for delta > 0, else 0
 
     @property
     def key(self) -> str:
@@ -62,7 +65,7 @@ class ContactLaw(IntEnum):
     @property
     def rate_dependent(self) -> bool:
         """The force depends on the rate of penetration (the Newton matrix needs dR/dq')."""
-        return self in (ContactLaw.HUNT_CROSSLEY, ContactLaw.LANKARANI_NIKRAVESH, ContactLaw.FLORES)
+        return self in (ContactLaw.HUNT_CROSSLEY, ContactLaw.LANKARANI_NIKRAVESH, ContactLaw.FLORES, ContactLaw.KELVIN_VOIGT)
 
     @property
     def compliant(self) -> bool:
@@ -95,6 +98,8 @@ class ContactLaw(IntEnum):
 #: the slots of a pair's parameter row (``System.ct_par``, :meth:`TibiofemoralContact.params`), by law:
 #: ``hertz`` and the damped laws (K [N/m^e], e, c [s/m], chi)
 PAR_STIFFNESS, PAR_EXPONENT, PAR_DISSIPATION, PAR_CHI = 0, 1, 2, 3
+#: ``kelvin-voigt``: K [N/m] at ``PAR_STIFFNESS``, its dashpot c [N s/m] here (and e = 1 at ``PAR_EXPONENT``, derived)
+PAR_DAMPING = 2
 #: ``rigid-unilateral`` (the restitution e)
 PAR_RESTITUTION = 0
 #: the elastic foundations (c0 = w M [N/m], the thickness h [m], the relative radius R [m])
@@ -134,6 +139,12 @@ LAW_PARAMETERS: dict[ContactLaw, tuple[Param, ...]] = {
     ContactLaw.FLORES: (_STIFFNESS, _EXPONENT, _IMPACT_E),
     ContactLaw.ELASTIC_FOUNDATION: _LAYER,
     ContactLaw.ELASTIC_FOUNDATION_LOG: _LAYER,
+    ContactLaw.KELVIN_VOIGT: (
+        Param("stiffness", "N/m", slot=PAR_STIFFNESS, lower=0.0, lower_open=True, symbol="K", note_unit="unit",
+              doc="K of N = K delta + c delta'"),
+        Param("damping", "N s/m", slot=PAR_DAMPING, lower=0.0, symbol="c", record="damping_N_s_per_m",
+              doc="c of N = K delta + c delta' (the dashpot)"),
+    ),
 }
 
 
@@ -162,8 +173,10 @@ def is_elastic(law):
 
 @jit_ir
 def is_damped(law):
-    """A compliant law with damping: Hunt-Crossley and the restitution laws (:func:`damped_hertz_force`)."""
-    return law == ContactLaw.HUNT_CROSSLEY or law == ContactLaw.LANKARANI_NIKRAVESH or law == ContactLaw.FLORES
+    """A compliant law with damping: Hunt-Crossley and the restitution laws (:func:`damped_hertz_force`),
+    Kelvin-Voigt (:func:`kelvin_voigt_force`); :func:`damped_force` chooses."""
+    return (law == ContactLaw.HUNT_CROSSLEY or law == ContactLaw.LANKARANI_NIKRAVESH or law == ContactLaw.FLORES
+            or law == ContactLaw.KELVIN_VOIGT)
 
 
 @jit
@@ -311,6 +324,8 @@ def elastic_energy(law, p0, p1, p2, delta):
     u = sqrt(delta'/delta), where N(delta u^2) is smooth."""
     if delta <= 0.0:
         return 0.0
+    if law == ContactLaw.KELVIN_VOIGT:  # its linear spring
+        return 0.5 * p0 * delta * delta
     if not is_foundation(law):  # hertz, or a damped law's spring
         return hertz_energy(p0, p1, delta)
     if law == ContactLaw.ELASTIC_FOUNDATION:
@@ -338,6 +353,28 @@ def damped_hertz_force(k, e, beta, delta, rate):
     if g <= 0.0:
         return 0.0, 0.0, 0.0
     return fe * g, e * fe / delta * g, beta * fe
+
+
+@jit_ir
+def kelvin_voigt_force(k, c, delta, rate):
+    """N = K delta + c delta' for a penetration delta > 0 [m] at penetration rate ``rate`` [m/s],
+    clipped at 0 (a contact never pulls), else 0; and dN/d delta, dN/d rate. K [N/m], c [N s/m]."""
+    if delta <= 0.0:
+        return 0.0, 0.0, 0.0
+    f = k * delta + c * rate
+    if f <= 0.0:
+        return 0.0, 0.0, 0.0
+    return f, k, c
+
+
+@jit_inner
+def damped_force(law, k, e, c_h, chi, v_in, delta, rate):
+    """N, dN/d delta and dN/d rate of a damped law (:func:`is_damped`), from its row's slots:
+    ``kelvin-voigt`` (k = K, c_h = its c [N s/m]) or a damped Hertz law (k, e, c_h, chi and the
+    impact memory v_in: :func:`restitution_beta`, :func:`damped_hertz_force`)."""
+    if law == ContactLaw.KELVIN_VOIGT:
+        return kelvin_voigt_force(k, c_h, delta, rate)
+    return damped_hertz_force(k, e, restitution_beta(c_h, chi, v_in), delta, rate)
 
 
 def restitution_chi(law: "ContactLaw", e: float) -> float:
@@ -403,8 +440,7 @@ def add_compliant_contact(c, pf, nf, pt, nt, bj, iz, z, v, cs, Q, R, K, C, law, 
         f, df = elastic_force(law, k_h, e_h, c_h, delta)
         dfv = 0.0
     else:
-        beta = restitution_beta(c_h, chi, v_in)
-        f, df, dfv = damped_hertz_force(k_h, e_h, beta, delta, rate)
+        f, df, dfv = damped_force(law, k_h, e_h, c_h, chi, v_in, delta, rate)
     R[iz] = dx + s1 * dy
     R[iz + 1] = z[iz] - f
     if not with_tangent:
@@ -487,6 +523,7 @@ class TibiofemoralContact:
     poisson: float | None = None  #: its Poisson's ratio nu [1], 0 <= nu < 0.5
     thickness: float | None = None  #: its thickness h [m]
     width: float | None = None  #: the contact's out-of-plane width w [m]
+    damping: float | None = None  #: c [N s/m] of ``kelvin-voigt``'s dashpot
 
     #: the parameters each law takes (names; the declaration is :data:`LAW_PARAMETERS`); any other
     #: one given is refused (it would be ignored)
@@ -551,6 +588,8 @@ class TibiofemoralContact:
                                  f"the start (relative radius > 0), got {radius}.")
             out[PAR_C0] = self.width * self.layer_modulus
             out[PAR_RADIUS] = float(radius)
+        elif self.law == ContactLaw.KELVIN_VOIGT:
+            out[PAR_EXPONENT] = 1.0  # its spring is K delta^1 (the stored energy and the damping power read it)
         elif self.law.rate_dependent:
             out[PAR_CHI] = 0.0 if self.restitution is None else restitution_chi(self.law, self.restitution)
         return tuple(out)

@@ -359,7 +359,8 @@ def model_from_dict(data: dict[str, Any], source: str = "") -> KneeModel:
     def contact_law(base: str, cs: ContactSpec | None) -> TibiofemoralContact:
         if cs is None:
             return TibiofemoralContact()
-        given = {p.file_key: p for p in contact_parameters().values() if getattr(cs, p.file_key) is not None}
+        own = {p.file_key: p for p in ContactLaw.from_key(cs.law).parameters}  # a key's unit is its own law's
+        given = {p.file_key: own.get(p.file_key, p) for p in contact_parameters().values() if getattr(cs, p.file_key) is not None}
         bare = {p.name: getattr(cs, k) for k, p in given.items() if not p.quantity}  # (a bare number: no provenance)
         known = {p.name: p.default for p in contact_parameters().values() if not p.quantity} | bare
         kw = {p.name: take(f"{base}.{k}", f"contact.{k}", getattr(cs, k), p.unit_for(known))

@@ -29,8 +29,8 @@ from ..errors import InputError, KneedynError
 from ..model.assembly import (applied_forces, element_state, load_forces, load_magnitudes, pose_in_frame,
                               vector_in_frame)
 from ..model.contact import (PAR_CHI, PAR_DISSIPATION, PAR_EXPONENT, PAR_RESTITUTION, PAR_STIFFNESS, SETTLE_SPEED,
-                             ContactLaw, is_elastic, contact_pose, damped_hertz_force, elastic_force, femoral_normal,
-                             impact_impulse, restitution_beta)
+                             ContactLaw, is_elastic, contact_pose, damped_force, elastic_force, femoral_normal,
+                             impact_impulse)
 from ..model.knee import KneeModel
 from ..model.loads import Load, ZeroLoad, paper_force, paper_moment
 from ..model.profiles import poly_eval
@@ -198,9 +198,9 @@ def reference_rhs(t, y, S, pair, minimal, off, guess, v_in, mags, Q, cs, force, 
             elif is_elastic(S.ct_law[k]):  # undamped (a foundation's c0, h, R in the same slots)
                 nforce = elastic_force(S.ct_law[k], S.ct_par[k, PAR_STIFFNESS], S.ct_par[k, PAR_EXPONENT],
                                        S.ct_par[k, PAR_DISSIPATION], delta)[0]
-            else:
-                beta = restitution_beta(S.ct_par[k, PAR_DISSIPATION], S.ct_par[k, PAR_CHI], v_in[k])
-                nforce = damped_hertz_force(S.ct_par[k, PAR_STIFFNESS], S.ct_par[k, PAR_EXPONENT], beta, delta, rate_n)[0]
+            else:  # damped (the law's own function, as the assembly's)
+                nforce = damped_force(S.ct_law[k], S.ct_par[k, PAR_STIFFNESS], S.ct_par[k, PAR_EXPONENT],
+                                      S.ct_par[k, PAR_DISSIPATION], S.ct_par[k, PAR_CHI], v_in[k], delta, rate_n)[0]
             out[k, 0] = nforce
             out[k, 1] = xc
             out[k, 2] = xpc
