@@ -89,6 +89,51 @@ def test_tangent_matches_central_differences(paper_model, rng, case, dalpha):
     np.testing.assert_allclose(Cm, fdv, atol=1e-6 * max(1.0, np.abs(fdv).max()))
 
 
+COMPLIANT = sorted(c for c in CASES if c.startswith("contact-") and c != "contact-rigid-unilateral")
+
+
+@pytest.mark.parametrize("case", COMPLIANT)
+def test_a_pressing_compliant_contact_has_the_tangent_of_its_law(paper_model, case):
+    """The perturbed states above part a compliant pair's profiles (its force row is N - 0 there,
+    and its law's dN/d delta and dN/d delta' go untested): here dR/dz and dR/dq' at the row of the
+    case's own run where the pair presses hardest (a penetration, N > 0), against central
+    differences. A law with a rate term (and no restitution memory, which a fresh run state
+    lacks) must show it in C."""
+    from kneedyn.simulate import SolverSettings, integrate_elements
+
+    el = CASES[case](paper_model)
+    raw = integrate_elements(el, settings=SolverSettings(t_end=0.035, dt=1e-4, stop_flexion_deg=None))
+    S = raw.system
+    iz = S.ct_z[0]
+    k = int(np.argmax(raw.Z[:, iz]))
+    z, v, mags = raw.Z[k].copy(), raw.V[k].copy(), raw.LD[k].copy()
+    acc = np.zeros(S.nq)
+    R, K, C, _ = _residual(S, z, v, acc, mags, el)
+    assert z[iz] > 10.0  # it presses
+    scale = np.where(S.kind == Unknown.FORCE, 10.0, 1e-3)
+    fd = np.zeros_like(K)
+    for j in range(z.size):
+        h = 1e-6 * scale[j]
+        zp, zm = z.copy(), z.copy()
+        zp[j] += h
+        zm[j] -= h
+        fd[:, j] = (_residual(S, zp, v, acc, mags, el)[0] - _residual(S, zm, v, acc, mags, el)[0]) / (2 * h)
+    row = np.abs(fd).max(axis=1, keepdims=True)
+    np.testing.assert_allclose(K / row, fd / row, atol=1e-6)
+    assert np.abs(fd[iz + 1, :S.nq]).max() > 1e3  # the force row depends on the penetration
+    fdv = np.zeros((z.size, S.nq))
+    for j in range(S.nq):
+        vp, vm = v.copy(), v.copy()
+        vp[j] += 1e-6
+        vm[j] -= 1e-6
+        fdv[:, j] = (_residual(S, z, vp, acc, mags, el)[0] - _residual(S, z, vm, acc, mags, el)[0]) / 2e-6
+    Cm = C if S.has_rate else np.zeros_like(C)
+    np.testing.assert_allclose(Cm, fdv, atol=1e-6 * max(1.0, np.abs(fdv).max()))
+    law = el.contacts[0].law
+    if law.rate_dependent and S.ct_par[0, 3] == 0.0:  # PAR_CHI: no restitution memory needed
+        assert np.abs(fdv[iz + 1]).max() > 1.0
+
+
 @pytest.mark.parametrize("case", sorted(CASES))
 def test_newton_matrix_is_the_derivative_of_the_newmark_residual(paper_model, rng, case):
     """The stepper's J = K + 2/h C + 4/h^2 M against central differences of its residual."""
