@@ -566,8 +566,14 @@ class TibiofemoralContact:
 
     @classmethod
     def from_record(cls, d: dict) -> "TibiofemoralContact":
-        """The contact of a result file's record (the inverse of :meth:`describe`)."""
+        """The contact of a result file's record (the inverse of :meth:`describe`); a key its law
+        does not declare is refused (it would be dropped silently)."""
         law = ContactLaw.from_key(d["law"])
+        known = {"law", *(k for p in law.parameters for k in (p.record_key, p.name, f"{p.name}_unit"))}
+        for k in d:
+            if k not in known:
+                raise InputError(f"contact.{k}", f"a {law.key} contact's record has no {k!r}; its keys are "
+                                 f"{', '.join(sorted(known))}.")
         return cls(law, **from_record(law.parameters, d))
 
     @property
