@@ -93,7 +93,8 @@ def test_contact_parameters_can_be_varied(paper_model):
     from kneedyn.studies.parameters import base_value, parameter_unit, with_values
 
     m = hertz(paper_model, 1e10)
-    assert base_value(m, {}, "contact.stiffness") == 1e10 and parameter_unit("contact.stiffness") == "N/m^exponent"
+    assert base_value(m, {}, "contact.stiffness") == 1e10 and parameter_unit("contact.stiffness", m) == "N/m^exponent"
+    assert parameter_unit("contact.stiffness").endswith("or N/m (kelvin-voigt)")  # without a model: every law's unit
     m2, _ = with_values(m, {}, ("contact.stiffness", "contact.exponent"), (2e10, 1.2))
     assert m2.contact == TibiofemoralContact(ContactLaw.HERTZ, 2e10, 1.2) and m.contact.stiffness == 1e10
     with pytest.raises(InputError, match="rigid"):
