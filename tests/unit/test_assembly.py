@@ -69,24 +69,31 @@ def test_tangent_matches_central_differences(paper_model, rng, case, dalpha):
     S, z, v, acc, mags = _state(el, rng, dalpha)
     R, K, C, force = _residual(S, z, v, acc, mags, el)
     assert (force > 0).sum() >= 2, "the perturbed state must exercise taut elements"
+    fd, fdv = _central_differences(S, z, v, acc, mags, el)
+    row = np.abs(fd).max(axis=1, keepdims=True)  # rows mix N and m units
+    np.testing.assert_allclose(K / row, fd / row, atol=1e-7)
+    Cm = C if S.has_rate else np.zeros_like(C)
+    np.testing.assert_allclose(Cm, fdv, atol=1e-6 * max(1.0, np.abs(fdv).max()))
+
+
+def _central_differences(S, z, v, acc, mags, el):
+    """dR/dz (h = 1e-6 of each unknown's scale) and dR/dq' (every row: a compliant contact's
+    force row depends on q' too) of the assembly's residual, by central differences."""
     scale = np.where(S.kind == Unknown.FORCE, 10.0, 1e-3)
-    fd = np.zeros_like(K)
+    fd = np.zeros((z.size, z.size))
     for j in range(z.size):
         h = 1e-6 * scale[j]
         zp, zm = z.copy(), z.copy()
         zp[j] += h
         zm[j] -= h
         fd[:, j] = (_residual(S, zp, v, acc, mags, el)[0] - _residual(S, zm, v, acc, mags, el)[0]) / (2 * h)
-    row = np.abs(fd).max(axis=1, keepdims=True)  # rows mix N and m units
-    np.testing.assert_allclose(K / row, fd / row, atol=1e-7)
-    fdv = np.zeros((z.size, S.nq))  # every row: a compliant contact's force row depends on q' too
+    fdv = np.zeros((z.size, S.nq))
     for j in range(S.nq):
         vp, vm = v.copy(), v.copy()
         vp[j] += 1e-6
         vm[j] -= 1e-6
         fdv[:, j] = (_residual(S, z, vp, acc, mags, el)[0] - _residual(S, z, vm, acc, mags, el)[0]) / 2e-6
-    Cm = C if S.has_rate else np.zeros_like(C)
-    np.testing.assert_allclose(Cm, fdv, atol=1e-6 * max(1.0, np.abs(fdv).max()))
+    return fd, fdv
 
 
 COMPLIANT = sorted(c for c in CASES if c.startswith("contact-") and c != "contact-rigid-unilateral")
@@ -110,23 +117,10 @@ def test_a_pressing_compliant_contact_has_the_tangent_of_its_law(paper_model, ca
     acc = np.zeros(S.nq)
     R, K, C, _ = _residual(S, z, v, acc, mags, el)
     assert z[iz] > 10.0  # it presses
-    scale = np.where(S.kind == Unknown.FORCE, 10.0, 1e-3)
-    fd = np.zeros_like(K)
-    for j in range(z.size):
-        h = 1e-6 * scale[j]
-        zp, zm = z.copy(), z.copy()
-        zp[j] += h
-        zm[j] -= h
-        fd[:, j] = (_residual(S, zp, v, acc, mags, el)[0] - _residual(S, zm, v, acc, mags, el)[0]) / (2 * h)
+    fd, fdv = _central_differences(S, z, v, acc, mags, el)
     row = np.abs(fd).max(axis=1, keepdims=True)
     np.testing.assert_allclose(K / row, fd / row, atol=1e-6)
     assert np.abs(fd[iz + 1, :S.nq]).max() > 1e3  # the force row depends on the penetration
-    fdv = np.zeros((z.size, S.nq))
-    for j in range(S.nq):
-        vp, vm = v.copy(), v.copy()
-        vp[j] += 1e-6
-        vm[j] -= 1e-6
-        fdv[:, j] = (_residual(S, z, vp, acc, mags, el)[0] - _residual(S, z, vm, acc, mags, el)[0]) / 2e-6
     Cm = C if S.has_rate else np.zeros_like(C)
     np.testing.assert_allclose(Cm, fdv, atol=1e-6 * max(1.0, np.abs(fdv).max()))
     law = el.contacts[0].law
