@@ -24,6 +24,7 @@ from hypothesis import strategies as st
 from typer.testing import CliRunner
 
 from kneedyn.cli import app
+from kneedyn.model.contact import ContactLaw
 from kneedyn.presets import preset_path
 
 EXAMPLES = int(os.environ.get("KNEEDYN_FUZZ_EXAMPLES", "40"))
@@ -219,22 +220,21 @@ def test_mutated_loads_files(tmp_path_factory, entries, preset):
 
 CONTACT_KEYS = {"stiffness": st.floats(-1e12, 1e30), "exponent": st.floats(-2, 3), "dissipation": st.floats(-1, 10),
                 "restitution": st.floats(-0.5, 1.5), "modulus": st.floats(-1e6, 1e8), "poisson": st.floats(-0.1, 0.6),
-                "thickness": st.floats(-0.01, 0.01), "width": st.floats(-0.01, 0.05)}
+                "thickness": st.floats(-0.01, 0.01), "width": st.floats(-0.01, 0.05), "damping": st.floats(-10, 1e4)}
 
 
 @SETTINGS
-@given(law=st.sampled_from(["rigid", "rigid-unilateral", "hertz", "hunt-crossley", "lankarani-nikravesh", "flores",
-                            "elastic-foundation", "elastic-foundation-log", "glue"]),
+@given(law=st.sampled_from([m.key for m in ContactLaw] + ["glue"]),  # every registered law, and one that is not
        keys=st.dictionaries(st.sampled_from(sorted(CONTACT_KEYS)), st.just(None), max_size=4), data=st.data())
 def test_contact_keys_per_law(tmp_path_factory, law, keys, data):
     """Every law with any subset of the contact keys: a key the law ignores is an error, never silent."""
-    from kneedyn.model.contact import ContactLaw, TibiofemoralContact
+    from kneedyn.model.contact import TibiofemoralContact
 
     d = copy.deepcopy(PAPER)
     section = {"law": law}
     for k in keys:
         v = data.draw(CONTACT_KEYS[k])
-        section[k] = v if k == "exponent" else {"value": v, "unit": _unit(k), "status": "assumed", "source": "fuzz"}
+        section[k] = v if k == "exponent" else {"value": v, "unit": _unit(k, law), "status": "assumed", "source": "fuzz"}
     d["contact"] = section
     tmp = tmp_path_factory.mktemp("fuzz")
     f = tmp / "model.toml"
@@ -248,9 +248,11 @@ def test_contact_keys_per_law(tmp_path_factory, law, keys, data):
         assert set(keys) <= set(takes), (law, keys, r.output)
 
 
-def _unit(key: str) -> str:
+def _unit(key: str, law: str) -> str:
+    if law == "kelvin-voigt" and key == "stiffness":
+        return "N/m"
     return {"stiffness": "N/m^1.5", "dissipation": "s/m", "restitution": "1", "modulus": "Pa", "poisson": "1",
-            "thickness": "m", "width": "m"}[key]
+            "thickness": "m", "width": "m", "damping": "N s/m"}[key]
 
 
 @SETTINGS
