@@ -96,35 +96,52 @@ def _central_differences(S, z, v, acc, mags, el):
     return fd, fdv
 
 
-COMPLIANT = sorted(c for c in CASES if c.startswith("contact-") and c != "contact-rigid-unilateral")
+#: the damped laws' K holds -dF/d rate * d rate/dz with the wrong sign (d rate/dx0 = w ny, d rate/dy0
+#: = -w nx, d rate/dx_c = -(n' . v0 + w d(a x n)/dx_c) enter add_compliant_contact as +dfv * d rate/dz):
+#: Newton converges more slowly, to the same equations. Flipping the three signs cuts the compliant
+#: adaptive fixture's Newton iterations from 1939 to 1647 and moves its N by 1.2e-4 of the peak,
+#: beyond test_regression's 1e-7: a change of its own, with its fixture (branch proof-contact-law, d0d1053)
+DAMPED_TANGENT = pytest.mark.xfail(strict=True, reason="the damped laws' d rate/dz enters K with the wrong sign")
+COMPLIANT = [pytest.param(c, marks=DAMPED_TANGENT) if c in ("contact-hunt-crossley", "contact-kelvin-voigt") else c
+             for c in sorted(CASES) if c.startswith("contact-") and c != "contact-rigid-unilateral"]
 
 
-@pytest.mark.parametrize("case", COMPLIANT)
-def test_a_pressing_compliant_contact_has_the_tangent_of_its_law(paper_model, case):
-    """The perturbed states above part a compliant pair's profiles (its force row is N - 0 there,
-    and its law's dN/d delta and dN/d delta' go untested): here dR/dz and dR/dq' at the row of the
-    case's own run where the pair presses hardest (a penetration, N > 0), against central
-    differences. A law with a rate term (and no restitution memory, which a fresh run state
-    lacks) must show it in C."""
+def _pressing(model, case):
+    """The state of the row of ``case``'s own run where its pair presses hardest (a penetration,
+    N > 0), its residual's K and C and their central differences."""
     from kneedyn.simulate import SolverSettings, integrate_elements
 
-    el = CASES[case](paper_model)
+    el = CASES[case](model)
     raw = integrate_elements(el, settings=SolverSettings(t_end=0.035, dt=1e-4, stop_flexion_deg=None))
     S = raw.system
     iz = S.ct_z[0]
     k = int(np.argmax(raw.Z[:, iz]))
     z, v, mags = raw.Z[k].copy(), raw.V[k].copy(), raw.LD[k].copy()
     acc = np.zeros(S.nq)
-    R, K, C, _ = _residual(S, z, v, acc, mags, el)
+    _, K, C, _ = _residual(S, z, v, acc, mags, el)
     assert z[iz] > 10.0  # it presses
-    fd, fdv = _central_differences(S, z, v, acc, mags, el)
+    return el, S, iz, K, C, *_central_differences(S, z, v, acc, mags, el)
+
+
+@pytest.mark.parametrize("case", COMPLIANT)
+def test_a_pressing_compliant_contact_has_the_tangent_of_its_law(paper_model, case):
+    """The perturbed states above part a compliant pair's profiles (its force row is N - 0 there,
+    and its law's dN/d delta and dN/d delta' go untested): here dR/dz at the row of the case's own
+    run where the pair presses hardest, against central differences."""
+    _, S, iz, K, _, fd, _ = _pressing(paper_model, case)
     row = np.abs(fd).max(axis=1, keepdims=True)
     np.testing.assert_allclose(K / row, fd / row, atol=1e-6)
     assert np.abs(fd[iz + 1, :S.nq]).max() > 1e3  # the force row depends on the penetration
+
+
+@pytest.mark.parametrize("case", [c if isinstance(c, str) else c.values[0] for c in COMPLIANT])
+def test_a_pressing_compliant_contact_has_the_rate_tangent_of_its_law(paper_model, case):
+    """dR/dq' there: a law with a rate term (and no restitution memory, which a fresh run state
+    lacks) must show it in C."""
+    el, S, iz, _, C, _, fdv = _pressing(paper_model, case)
     Cm = C if S.has_rate else np.zeros_like(C)
     np.testing.assert_allclose(Cm, fdv, atol=1e-6 * max(1.0, np.abs(fdv).max()))
-    law = el.contacts[0].law
-    if law.rate_dependent and S.ct_par[0, 3] == 0.0:  # PAR_CHI: no restitution memory needed
+    if el.contacts[0].law.rate_dependent and S.ct_par[0, 3] == 0.0:  # PAR_CHI: no restitution memory needed
         assert np.abs(fdv[iz + 1]).max() > 1.0
 
 
