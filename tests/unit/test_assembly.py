@@ -96,14 +96,10 @@ def _central_differences(S, z, v, acc, mags, el):
     return fd, fdv
 
 
-#: the damped laws' K holds -dF/d rate * d rate/dz with the wrong sign (d rate/dx0 = w ny, d rate/dy0
-#: = -w nx, d rate/dx_c = -(n' . v0 + w d(a x n)/dx_c) enter add_compliant_contact as +dfv * d rate/dz):
-#: Newton converges more slowly, to the same equations. Flipping the three signs cuts the compliant
-#: adaptive fixture's Newton iterations from 1939 to 1647 and moves its N by 1.2e-4 of the peak,
-#: beyond test_regression's 1e-7: a change of its own, with its fixture (branch proof-contact-law, d0d1053)
-DAMPED_TANGENT = pytest.mark.xfail(strict=True, reason="the damped laws' d rate/dz enters K with the wrong sign")
-COMPLIANT = [pytest.param(c, marks=DAMPED_TANGENT) if c in ("contact-hunt-crossley", "contact-kelvin-voigt") else c
-             for c in sorted(CASES) if c.startswith("contact-") and c != "contact-rigid-unilateral"]
+#: the compliant laws' cases. These tests found the damped laws' -dF/d rate * d rate/dz entering K
+#: with the wrong sign (d rate/dx0 = w ny, d rate/dy0 = -w nx, d rate/dx_c = -(n' . v0 + w d(a x n)/dx_c));
+#: fixed with a new compliant adaptive fixture (its Newton iterations 1939 -> 1647)
+COMPLIANT = [c for c in sorted(CASES) if c.startswith("contact-") and c != "contact-rigid-unilateral"]
 
 
 def _pressing(model, case):

@@ -454,12 +454,13 @@ def add_compliant_contact(c, pf, nf, pt, nt, bj, iz, z, v, cs, Q, R, K, C, law, 
     K[iz + 1, iz + 1] += df * (dx * dnx + dy * dny)
     K[iz + 1, iz] += 1.0
     if dfv != 0.0:
-        # -dF/d rate * d rate/dz: through a = r_c - r0 (x0, y0) and n, a (x_c)
+        # -dF/d rate * d rate/dz: through a = r_c - r0 (x0, y0) and n, a (x_c); d rate/dx0 = w ny,
+        # d rate/dy0 = -w nx, d rate/dx_c = -(n' . v0 + w d(a x n)/dx_c)
         w = v[b + 2]
         darm = math.sqrt(1.0 + s1 * s1) + ax * dny - ay * dnx
-        K[iz + 1, b] += dfv * (w * ny)
-        K[iz + 1, b + 1] += dfv * (-w * nx)
-        K[iz + 1, iz + 1] += dfv * (-(dnx * v[b] + dny * v[b + 1] + w * darm))
+        K[iz + 1, b] -= dfv * (w * ny)
+        K[iz + 1, b + 1] -= dfv * (-w * nx)
+        K[iz + 1, iz + 1] -= dfv * (-(dnx * v[b] + dny * v[b + 1] + w * darm))
         # dR/dq' = -dF/d rate * d rate/dq' = dfv (n, a x n)
         C[iz + 1, b] += dfv * nx
         C[iz + 1, b + 1] += dfv * ny
