@@ -25,13 +25,14 @@ def needs_compile(dispatcher) -> bool:
 #: it (the Python API stays quiet unless it is set)
 ANNOUNCE_ENV = "KNEEDYN_COMPILE_NOTICE"
 
-#: the first compile of each kernel from an empty cache on a 2-core machine like the project's
-#: (`make bench`, docs/performance.md "The first compile, recomposed": the fixed stepper 55-73 s,
-#: the adaptive one about 40 s more, the events' steppers about 130 s more; the generalized-alpha kernels as
-#: their paper's-rule twins from an empty cache, 16-25 s when those are cached), for the announcement [s]
-COMPILE_ESTIMATE_S = {"fixed": 65, "fixed, with contact events": 135, "adaptive": 100,
-                      "adaptive, with contact events": 190, "batch": 75, "batch, with contact events": 145,
-                      "fixed, generalized-alpha": 65, "fixed, with contact events, generalized-alpha": 135}
+#: the first compile of each kernel from an empty cache on a 2-core machine like the project's, for
+#: the announcement [s]. From ``make bench`` (session 13, docs/performance.md): the fixed stepper
+#: 41.5 s; then the adaptive kernels 29 s more, the contact events' kernels 76 s more (fixed and
+#: adaptive together), the batch kernel 7 s more, each reusing what the ones before had compiled;
+#: a kernel that is the first of its process compiles those shared pieces itself (about 35 s)
+COMPILE_ESTIMATE_S = {"fixed": 45, "fixed, with contact events": 90, "adaptive": 70,
+                      "adaptive, with contact events": 120, "batch": 50, "batch, with contact events": 95,
+                      "fixed, generalized-alpha": 55, "fixed, with contact events, generalized-alpha": 100}
 
 
 _announced: set[str] = set()
