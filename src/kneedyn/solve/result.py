@@ -91,9 +91,9 @@ def column_units(el: Elements) -> dict[str, str]:
 
 
 def build_table(el: Elements, S: System, time: np.ndarray, Z, V, LF, LL, LR, IT, LD, W, events=None) -> pd.DataFrame:
+    """The result table of :func:`table_columns`."""
     import pandas as pd
 
-    """The result table of :func:`table_columns`."""
     return pd.DataFrame(table_columns(el, S, time, Z, V, LF, LL, LR, IT, LD, W, events))
 
 
