@@ -475,6 +475,7 @@ def simulate_reference(
                    "rtol": rtol, "atol": atol, "nfev": int(nfev), "pieces": len(pieces)},
         **({"contact_events": event_records(el, events_arr)} if unilateral else {}),
         "model": model.to_dict(),
+        "elements": el.describe(),  # the force elements and derived outputs Result.summary reads, as a run's
         "status": "END_TIME",
         "message": f"reference integration to t = {t_end:.4f} s",
     }
