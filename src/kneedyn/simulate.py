@@ -21,7 +21,7 @@ from .solve.adaptive import CONTROL, DEFAULT_TOL, FULL, STAT_FIELDS, adaptive_st
 from .solve.newmark import EVENT_FIELDS, NewtonSettings, fixed_stepper, generalized_alpha, new_work
 from .solve.result import (EVENT_KINDS, Result, SimulationFailed, check_columns, table_columns, column_units, energy_accounted, energy_audit,
                            event_records, output_peaks, separation_summary, summarize, unilateral_contact)
-from .solve.integrators import GENERALIZED_ALPHA, INTEGRATORS, NEWMARK, check_integrator
+from .solve.integrators import GENERALIZED_ALPHA, NEWMARK, check_integrator
 from .solve.status import DESCRIPTION, Status
 
 
@@ -93,8 +93,6 @@ class SolverSettings:
                              f"would need about {self.steps * 200 / 2**30:.0f} GB); use a larger dt or a shorter t_end.")
 
     def _check_integrator(self) -> None:
-        if self.integrator is None:
-            raise InputError("integrator", f"the integrator must be one of {', '.join(map(repr, INTEGRATORS))}, got None.")
         object.__setattr__(self, "rho_inf", check_integrator(self.integrator, self.rho_inf))
         if self.integrator == NEWMARK:
             return

@@ -258,7 +258,7 @@ class KneeModel:
     def _check_integrator(self) -> None:
         from ..solve.integrators import check_integrator
 
-        rho = check_integrator(self.recommended_integrator, self.recommended_rho_inf, prefix="solver.", fill_default=False)
+        rho = check_integrator(self.recommended_integrator, self.recommended_rho_inf, prefix="solver.", recommendation=True)
         object.__setattr__(self, "recommended_rho_inf", rho)
 
     def to_dict(self) -> dict[str, Any]:

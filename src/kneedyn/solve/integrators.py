@@ -19,13 +19,14 @@ DEFAULT_RHO_INF = 0.9  #: generalized-alpha's spectral radius at infinite freque
 
 
 def check_integrator(integrator: str | None, rho_inf: float | None, *, prefix: str = "",
-                     fill_default: bool = True) -> float | None:
-    """Refuse an integrator that is none of :data:`INTEGRATORS` (None: the default, the paper's),
-    a ``rho_inf`` given without generalized-alpha, and a ``rho_inf`` that is not a number in
-    [0, 1]; the InputError names ``prefix + "integrator"`` or ``prefix + "rho_inf"``. Returns
-    ``rho_inf`` as a float: :data:`DEFAULT_RHO_INF` when generalized-alpha has none and
-    ``fill_default``, None for the paper's rule."""
-    if integrator is not None and integrator not in INTEGRATORS:
+                     recommendation: bool = False) -> float | None:
+    """Refuse an integrator that is none of :data:`INTEGRATORS`, a ``rho_inf`` given without
+    generalized-alpha, and a ``rho_inf`` that is not a number in [0, 1]; the InputError names
+    ``prefix + "integrator"`` or ``prefix + "rho_inf"``. A run's settings must name their
+    integrator, and generalized-alpha without a ``rho_inf`` takes :data:`DEFAULT_RHO_INF`; a
+    model's ``recommendation`` may name none (None: the paper's rule) and keeps a missing
+    ``rho_inf`` missing. Returns ``rho_inf`` as a float, or None."""
+    if (integrator is None and not recommendation) or (integrator is not None and integrator not in INTEGRATORS):
         raise InputError(prefix + "integrator", f"the integrator must be one of {', '.join(map(repr, INTEGRATORS))}, "
                          f"got {integrator!r}.")
     if integrator != GENERALIZED_ALPHA:
@@ -34,7 +35,7 @@ def check_integrator(integrator: str | None, rho_inf: float | None, *, prefix: s
                              f"integrator = \"{GENERALIZED_ALPHA}\", or leave rho_inf out.")
         return None
     if rho_inf is None:
-        return DEFAULT_RHO_INF if fill_default else None
+        return None if recommendation else DEFAULT_RHO_INF
     if isinstance(rho_inf, bool) or not (isinstance(rho_inf, (int, float)) and math.isfinite(rho_inf)
                                          and 0.0 <= rho_inf <= 1.0):
         raise InputError(prefix + "rho_inf", f"the spectral radius at infinite frequency must be a number with "
