@@ -9,7 +9,10 @@ the threads of one process (a threaded Dask worker) as well as on worker process
 How the compiled code is composed (docs/performance.md, "The first compile"): the kernels that
 Python calls (:data:`jit`) call the physics compiled as functions of their own, which LLVM
 inlines (:data:`jit_inner`, ``forceinline``); only the smallest helpers are inlined by Numba
-itself (:data:`jit_ir`), since Numba copies an inlined function's IR afresh at every call site.
+itself (:data:`jit_ir`), since Numba copies an inlined function's IR afresh at every call site;
+a cold path's big operation is called, not inlined (:data:`jit_cold`), so that a kernel's
+library holds it once. Every kneedyn function compiles without LLVM's loop vectorizer
+(:class:`_Compiler`).
 
 **The cache guard.** Numba checks a cached function against its own source file only, while a
 kernel's machine code holds the functions it calls from other files: after an edit to, say, the
@@ -31,6 +34,8 @@ from functools import lru_cache
 from pathlib import Path
 
 from numba import njit
+from numba.core import config as numba_config
+from numba.core.compiler import Compiler
 
 _PKG = Path(__file__).resolve().parent
 _NAME = __name__.rpartition(".")[0]  # "kneedyn"
@@ -139,8 +144,28 @@ def _guard(module: str, dispatcher) -> None:
         pass
 
 
+class _Compiler(Compiler):
+    """Numba's compiler with LLVM's loop vectorizer off while it compiles kneedyn's functions.
+
+    The physics works on arrays of a few elements (a 6 x 6 Newton matrix, four ligaments), where
+    vectorized loops buy nothing: without them the first compile is 14 % shorter, the kernel no
+    slower, and every result the same bit for bit (the vectorizer only runs loops of the same
+    operations side by side; without fastmath LLVM reorders no floating-point arithmetic).
+    Numba reads the setting from its configuration at each optimization, so it is set for the
+    duration of a compile and restored after it: other Numba code in the process keeps its own.
+    Compiles hold Numba's compiler lock, so no other thread compiles meanwhile."""
+
+    def _compile_core(self):
+        saved = numba_config.LOOP_VECTORIZE
+        numba_config.LOOP_VECTORIZE = 0
+        try:
+            return super()._compile_core()
+        finally:
+            numba_config.LOOP_VECTORIZE = saved
+
+
 def _guarded_njit(**options):
-    decorate = njit(cache=True, error_model="numpy", nogil=True, **options)
+    decorate = njit(cache=True, error_model="numpy", nogil=True, pipeline_class=_Compiler, **options)
 
     def wrap(func):
         dispatcher = decorate(func)
@@ -169,3 +194,10 @@ jit_ir = _guarded_njit(inline="always")
 
 #: :data:`jit_inner` with a CPython wrapper, for the few helpers tests and studies also call
 jit_inner_py = _guarded_njit(forceinline=True)
+
+#: for a cold path's big operation (a consistent state, a trial step): compiled once, with no
+#: wrapper, and called, not inlined (LLVM inlines nothing this big without ``forceinline``). A
+#: library holds each function it calls once, however many call sites it has, while an inlined
+#: function is copied at every site; so the code a kernel's cold paths share is optimized and
+#: emitted once in the kernel's library rather than once per site (docs/performance.md)
+jit_cold = _guarded_njit(no_cpython_wrapper=True, no_cfunc_wrapper=True)

@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .._jit import jit, jit_inner, jit_ir
+from .._jit import jit, jit_cold, jit_inner, jit_ir
 from ..model.assembly import (borrowed, borrowed_array, element_state, load_forces, load_magnitude_limits, load_magnitudes,
                               next_load_jump, pair_constrained, pair_gap_rate, update_contact_memory)
 from ..model.contact import impact_impulse
@@ -146,7 +146,7 @@ def restart(S, W, zp, vp, h_old, h_new):
     consistent_state(S, W.state, z, vn, W.mags, W.an, W.dz, W.v, W.acc, W.Q, W.C, W.cs, W.force, W.length, W.rate)
 
 
-@jit
+@jit_cold
 def _land_on_angle(S, W, zs, t0, h, target, i_angle, rtol, floors, max_iter):
     """The step length s in (0, h] from t0 whose solution has z[i_angle] = target, by the
     Illinois variant of regula falsi (W.z at h has crossed it). Returns (code, s, iterations, info),

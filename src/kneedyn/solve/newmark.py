@@ -21,7 +21,7 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
-from .._jit import jit, jit_inner, jit_ir
+from .._jit import jit, jit_cold, jit_ir
 
 from ..model.assembly import (RunState, Unknown, assemble, borrowed, borrowed_array, borrowed_state, check_contacts,
                               contact_rows, element_state, load_forces, load_magnitude_limits, load_magnitudes,
@@ -146,7 +146,7 @@ def initial_state(S, X, z, mags, acc, zdd, v, a0, Q, C, cs, force, length, rate)
 _CURVATURE_STEP = 1e-5
 
 
-@jit_inner
+@jit_ir
 def _constraint_curvature(S, X, z, vel, K, R0, rhs, Q, C, cs):
     """rhs <- -(the constraints' second time derivative at zero accelerations) in the rows of every
     pair that holds its profiles together, for the motion with body velocities ``vel``: the
@@ -206,7 +206,7 @@ def _constraint_curvature(S, X, z, vel, K, R0, rhs, Q, C, cs):
             rhs[iz + r] = -(rpm[0, iz + r] - 2.0 * R0[iz + r] + rpm[1, iz + r]) / (eps * eps)
 
 
-@jit
+@jit_cold
 def consistent_state(S, X, z, vel, mags, acc, zdd, v, a0, Q, C, cs, force, length, rate):
     """Multipliers and accelerations consistent with the equations of motion at the positions z
     and body velocities ``vel``.
@@ -285,14 +285,16 @@ def _newton_increment(z, res, jac, dz, rtol, atol):
     return (0 if done else _GO_ON), 0.0
 
 
-@jit_inner
+@jit_ir
 def newton_solve(S, X, z, xn, vn, an, h, mags, rtol, atol, max_iter, res, jac, dz, v, acc, Q, C, cs, force, length, rate):
     """Newton-Raphson on the step of length ``h`` [s] from (xn, vn, an); z holds the predictor
     and receives the solution. Returns (code, iterations, info): code 0 when converged, else a
     failure status (info: the largest residual for Newton, inf for non-finite values). The
     discrete equations are those of :func:`newmark_system`, written out here around the one call
     site of the assembly (LLVM inlines it; a second site, for the failure's residual, would
-    double this function's code)."""
+    double this function's code). Inlined by Numba at its call sites, so it compiles no library
+    of its own: a kernel gives it one site (the steppers' pieces at load jumps share the step's),
+    and the cold paths call it through :func:`trial_step`."""
     c0 = 4.0 / (h * h)
     c1 = 4.0 / h
     n = z.shape[0]
@@ -369,7 +371,7 @@ def _ga_advance(S, W, h):
         W.xn[i] = W.z[i]
 
 
-@jit_inner
+@jit_ir
 def newton_solve_ga(S, W, h, mags, rtol, atol, max_iter):
     """:func:`newton_solve` for the generalized-alpha step of ``h`` [s] from (W.xn, W.vn, W.an,
     W.pa): the same residual (the model's assembly: the equations of motion at t_n+1 and the
@@ -428,48 +430,6 @@ def step_work(S, qs, qe, mags, x_start, z, cs):
 
 
 
-@jit
-def _substeps(S, X, z, xn, vn, an, row, mags0, jump, t_cur, t, eps, rtol, atol, max_iter,
-              res, jac, dz, v, acc, Q, C, cs, force, length, rate, qs, qe, qj, left, right):
-    """The sub-steps of a step (t_cur, t) that holds load jumps, out of the hot loop's way.
-
-    Each ends on a jump with the loads' left limits; then the accelerations take the jump of the
-    external load (M da = dQ_ext), so that the trapezoidal impulse on both sides is exact.
-    Returns (code, info, t_cur, iterations, next jump, external work of the sub-steps).
-    """
-    S = borrowed(S)  # the caller holds S and X: their tables read without reference counts
-    X = borrowed_state(X)
-    nq = S.nq
-    n = z.shape[0]
-    load_forces(S, xn, mags0, qs, cs)
-    for i in range(nq, n):
-        z[i] = row[i]
-    its = 0
-    work = 0.0
-    while jump < t - eps:
-        h = jump - t_cur
-        for i in range(nq):
-            z[i] = xn[i] + h * vn[i] + 0.5 * h * h * an[i]
-        load_magnitude_limits(S, jump, left, right)
-        code, it, info = newton_solve(S, X, z, xn, vn, an, h, left, rtol, atol, max_iter, res, jac, dz,
-                                      v, acc, Q, C, cs, force, length, rate)
-        its += it
-        if code != 0:
-            return code, info, t_cur, its, jump, work
-        work += step_work(S, qs, qe, left, xn, z, cs)
-        _advance(S, z, xn, vn, an, h)
-        update_contact_memory(S, X, z, vn)
-        for k in range(left.shape[0]):
-            right[k] -= left[k]
-        load_forces(S, z, right, qj, cs)
-        for i in range(nq):
-            an[i] += qj[i] / S.mass[i]
-            qs[i] += qj[i]
-        t_cur = jump
-        jump = next_load_jump(S, jump, eps)
-    return 0, 0.0, t_cur, its, jump, work
-
-
 #: the fields of a row of a run's contact events (``RawRun.events``; the result's metadata)
 EVENT_FIELDS = ("time_s", "kind", "pair", "gap_m", "approach_m_per_s", "impulse_N_s", "dissipated_J")
 LIFT_OFF = 0  #: event kind: a rigid-unilateral pair parts (its N reached 0)
@@ -487,7 +447,7 @@ def _event_value(S, X, k, z):
     return pair_gap_rate(S, k, z, z)[0]
 
 
-@jit
+@jit_cold
 def _event_value_now(S, W, k, consistent):
     """:func:`_event_value` at the trial solution W.z; with ``consistent``, N of a closed pair is
     the multiplier consistent with W.z and its velocities W.v (:func:`consistent_state`) rather
@@ -510,7 +470,7 @@ def _event_value_now(S, W, k, consistent):
 _SHORT = 1e-3
 
 
-@jit
+@jit_cold
 def trial_step(S, W, zs, t0, s, rtol, atol, max_iter, dt):
     """The Newmark step of length ``s`` from the step start (W.xn, W.vn, W.an; the algebraic
     unknowns ``zs``) at time t0, into W.z (a Taylor step below ``_SHORT`` dt). The multipliers'
@@ -582,7 +542,7 @@ def illinois_update(lo, flo, hi, fhi, side, s, f):
     return lo, flo, hi, fhi, side
 
 
-@jit
+@jit_cold
 def _locate(S, W, k, zs, t0, h, f0, f1, rtol, atol, max_iter, dt, consistent):
     """The time s in (0, h] after t0 where pair ``k``'s event value (:func:`_event_value`) crosses
     zero, by the Illinois variant of regula falsi on the step length: f0 >= 0 at the start, f1 < 0
@@ -646,7 +606,7 @@ def _record(EV, nev, t, kind, k, g, approach, impulse, loss):
     return nev + 1
 
 
-@jit
+@jit_cold
 def _restart(S, W, t, EV, nev):
     """Consistent accelerations and multipliers after an event at t (:func:`consistent_state`); a
     pair that would have to pull there parts at once (its lift-off recorded). The loads take their
@@ -667,7 +627,7 @@ def _restart(S, W, t, EV, nev):
     return nev
 
 
-@jit
+@jit_cold
 def first_event(S, W, zs, t0, h, rtol, atol, max_iter, dt, consistent):
     """The earliest crossing within the step of length ``h`` from t0, whose solution W.z has just
     converged from (W.xn, W.vn, W.an; algebraic unknowns ``zs``), of the rigid-unilateral pairs'
@@ -718,7 +678,7 @@ def add_normal_impulse(S, k, vel, p, nx, ny, arm):
     vel[b + 2] += p * arm / S.mass[b + 2]
 
 
-@jit
+@jit_cold
 def apply_event(S, W, k, t, EV, nev):
     """Pair ``k``'s event at time t, the state (W.z, W.xn, W.vn) on its surface: a lift-off opens
     the pair (N = 0 from then on); an impact applies Newton's impact law along the common normal
@@ -746,7 +706,7 @@ def apply_event(S, W, k, t, EV, nev):
     return _restart(S, W, t, EV, nev)
 
 
-@jit
+@jit_cold
 def _contact_events(S, W, zs, t0, t1, fresh, rtol, atol, max_iter, dt, EV, nev, consistent):
     """The lift-offs and impacts of the rigid-unilateral pairs within the step (t0, t1), whose
     solution W.z has just converged from the start (W.xn, W.vn, W.an; algebraic unknowns ``zs``).
@@ -911,7 +871,7 @@ def _make_run(events: bool, genalpha: bool = False):
     Generalized-alpha (``genalpha``; its parameters in W.ga, :func:`generalized_alpha`): every
     step of the grid is the generalized-alpha step (:func:`newton_solve_ga`), its variable a
     carried in W.pa and started at the consistent acceleration. The pieces of a step split by a
-    load jump inside it (:func:`_substeps`) up to the jump, and every piece of a step split by
+    load jump inside it up to the jump, and every piece of a step split by
     contact events (:func:`_contact_events`), are the trapezoidal rule's; after a jump a restarts
     at the acceleration after it, after an event at the acceleration consistent with the
     equations of motion at the step's end. The events are found and located on the multiplier
@@ -1002,58 +962,87 @@ def _make_run(events: bool, genalpha: bool = False):
                 vn[i] = V[step, i]
                 an[i] = A[step, i]
             # A load jump inside the step (a pulse whose ends are not on the time grid) is stepped
-            # onto exactly (:func:`_substeps`), which keeps the scheme second order. A jump on a
-            # grid point needs none of this: there the load takes the mean of its limits.
+            # onto exactly, which keeps the scheme second order: the step's pieces up to each jump end
+            # on the loads' left limits, and then the accelerations take the jump of the external
+            # load (M da = dQ_ext), so that the trapezoidal impulse on both sides is exact. A jump
+            # on a grid point needs none of this: there the load takes the mean of its limits. The
+            # pieces are solved at the step's own Newton site: the kernel holds one inlined copy of
+            # the iteration and the assembly (a second, for the pieces, cost its compile seconds).
             h = dt
             c0 = c0_dt
             c1 = c1_dt
             its = 0
             substep = False
             work = 0.0
+            t_cur = step * dt
             if jump < t - eps:
-                code, info, t_cur, its, jump, work = _substeps(
-                    S, X, z, xn, vn, an, Z[step], LD[step], jump, step * dt, t, eps, rtol, atol, max_iter,
-                    res, jac, dz, wv, wacc, wQ, wC, cs, force, length, rate, qs, qe, qj, left, right)
+                load_forces(S, xn, LD[step], qs, cs)
+                for i in range(nq, n):
+                    z[i] = Z[step, i]
+            while True:
+                piece = jump < t - eps  # a piece that ends on a load jump inside the step
+                if piece:
+                    h = jump - t_cur
+                    for i in range(nq):
+                        z[i] = xn[i] + h * vn[i] + 0.5 * h * h * an[i]
+                    load_magnitude_limits(S, jump, left, right)
+                    piece_mags = left
+                else:
+                    if substep:  # the step's last piece, from the last jump
+                        if GENALPHA:  # a restarts at the acceleration after the jump
+                            for i in range(nq):
+                                W.pa[i] = an[i]
+                        for i in range(n):
+                            W.zs[i] = z[i]
+                        h = t - t_cur
+                        c0 = 4.0 / (h * h)
+                        c1 = 4.0 / h
+                    if jump <= t + eps:  # on this grid point: handled by the mean of the limits
+                        jump = next_load_jump(S, t, eps)
+                    for i in range(nq):
+                        z[i] = xn[i] + h * vn[i] + 0.5 * h * h * an[i]
+                    # algebraic unknowns: quadratic extrapolation (the contact points rock fast); the
+                    # multipliers from every other station, because the trapezoidal rule leaves a
+                    # period-2-dt ripple on them that extrapolating neighbours would amplify. A good
+                    # predictor saves the second Newton iteration in most steps.
+                    # After pieces, the last one's solution is the predictor.
+                    if not substep:
+                        for i in range(nq, n):
+                            if S.kind[i] == MULTIPLIER:
+                                if step >= 5:
+                                    z[i] = 3.0 * Z[step - 1, i] - 3.0 * Z[step - 3, i] + Z[step - 5, i]
+                                else:
+                                    z[i] = Z[step, i]
+                            elif step >= 2:
+                                z[i] = 3.0 * Z[step, i] - 3.0 * Z[step - 1, i] + Z[step - 2, i]
+                            else:
+                                z[i] = Z[step, i]
+                    piece_mags = mags
+                # the Newton iteration with the assembly inlined: the hot loop (same speed as the
+                # iteration written out here before, measured: docs/performance.md)
+                if GENALPHA and not piece:  # a closure constant: the paper's rule never compiles the generalized-alpha step
+                    code, it, info = newton_solve_ga(S, W, h, mags, rtol, atol, max_iter)
+                else:
+                    code, it, info = newton_solve(S, X, z, xn, vn, an, h, piece_mags, rtol, atol, max_iter, res, jac, dz, wv,
+                                                  wacc, wQ, wC, cs, force, length, rate)
                 if code != 0:
                     return code, step, step + 1, info, turn_row, nev
+                if not piece:
+                    break
+                # the piece ends on the jump: its work, the state there, then the jump of the loads
+                its += it
+                work += step_work(S, qs, qe, left, xn, z, cs)
+                _advance(S, z, xn, vn, an, h)
+                update_contact_memory(S, X, z, vn)
+                for k in range(left.shape[0]):
+                    right[k] -= left[k]
+                load_forces(S, z, right, qj, cs)
+                for i in range(nq):
+                    an[i] += qj[i] / S.mass[i]
+                    qs[i] += qj[i]
+                t_cur = jump
+                jump = next_load_jump(S, jump, eps)
                 substep = True
-                if GENALPHA:  # a restarts at the acceleration after the jump
-                    for i in range(nq):
-                        W.pa[i] = an[i]
-                for i in range(n):
-                    W.zs[i] = z[i]
-                h = t - t_cur
-                c0 = 4.0 / (h * h)
-                c1 = 4.0 / h
-            if jump <= t + eps:  # on this grid point: handled by the mean of the limits
-                jump = next_load_jump(S, t, eps)
-            for i in range(nq):
-                z[i] = xn[i] + h * vn[i] + 0.5 * h * h * an[i]
-            # algebraic unknowns: quadratic extrapolation (the contact points rock fast); the
-            # multipliers from every other station, because the trapezoidal rule leaves a
-            # period-2-dt ripple on them that extrapolating neighbours would amplify. A good
-            # predictor saves the second Newton iteration in most steps.
-            # After sub-steps, their solution is the predictor.
-            if not substep:
-                for i in range(nq, n):
-                    if S.kind[i] == MULTIPLIER:
-                        if step >= 5:
-                            z[i] = 3.0 * Z[step - 1, i] - 3.0 * Z[step - 3, i] + Z[step - 5, i]
-                        else:
-                            z[i] = Z[step, i]
-                    elif step >= 2:
-                        z[i] = 3.0 * Z[step, i] - 3.0 * Z[step - 1, i] + Z[step - 2, i]
-                    else:
-                        z[i] = Z[step, i]
-            # the Newton iteration with the assembly inlined: the hot loop (same speed as the iteration
-            # written out here before, measured: docs/performance.md)
-            if GENALPHA:  # a closure constant: the paper's rule never compiles the generalized-alpha step
-                code, it, info = newton_solve_ga(S, W, h, mags, rtol, atol, max_iter)
-            else:
-                code, it, info = newton_solve(S, X, z, xn, vn, an, h, mags, rtol, atol, max_iter, res, jac, dz, wv, wacc, wQ,
-                                              wC, cs, force, length, rate)
-            if code != 0:
-                return code, step, step + 1, info, turn_row, nev
             split = False  # the step was split at contact events
             if EVENTS and S.has_unilateral:  # a closure constant: False prunes the events' code before typing
                 if not substep:
