@@ -25,10 +25,11 @@ demo: $(STAMP)
 	$(BIN)/kneedyn run --preset moeinzadeh1983 --pulse rect --amplitude 60 --duration 0.05 --t-end 0.6 --stop-at-turning --out demo-run.csv
 	$(BIN)/kneedyn run --preset moeinzadeh1983 --pulse expsine --amplitude 60 --duration 0.05 --t-end 0.6 --stop-at-turning --out demo-run-expsine.parquet
 
-## test: install with the test extras and run the whole suite
+## test: install with the test extras and run the whole suite, on one worker process per core (at most
+## 4: each holds its own compiled kernels, up to 2 GB), which compile the kernels side by side
 test: $(TSTAMP)
 	$(BIN)/ruff check src tests benchmarks
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n auto --maxprocesses 4
 
 ## fuzz: the fuzz test with a larger profile (300 cases per kind of input, about 10 min)
 fuzz: $(TSTAMP)
