@@ -29,8 +29,10 @@ ANNOUNCE_ENV = "KNEEDYN_COMPILE_NOTICE"
 #: the announcement [s]. From ``make bench`` (session 13, docs/performance.md): the fixed stepper
 #: 41.5 s; then the adaptive kernels 29 s more, the contact events' kernels 76 s more (fixed and
 #: adaptive together), the batch kernel 7 s more, each reusing what the ones before had compiled;
-#: a kernel that is the first of its process compiles those shared pieces itself (about 35 s)
-COMPILE_ESTIMATE_S = {"fixed": 45, "fixed, with contact events": 90, "adaptive": 70,
+#: a kernel that is the first of its process compiles those shared pieces itself (about 35 s).
+#: Session 14 made the fixed stepper's 0.81 of that (57.1 s against 70.5 s on a day the machine
+#: ran 1.6 times slower: about 34 s at session 13's speed) and left the others within the noise
+COMPILE_ESTIMATE_S = {"fixed": 40, "fixed, with contact events": 90, "adaptive": 70,
                       "adaptive, with contact events": 120, "batch": 50, "batch, with contact events": 95,
                       "fixed, generalized-alpha": 55, "fixed, with contact events, generalized-alpha": 100}
 

@@ -113,3 +113,68 @@ def test_a_first_compile_is_announced_once_and_a_warm_call_is_not(capsys, monkey
     with _notice.compile_notice(f, "another kind"):  # compiled now: nothing to say
         f(2.0)
     assert capsys.readouterr().err == ""
+
+
+def test_kneedyn_compiles_without_the_loop_vectorizer_and_gives_the_setting_back():
+    """``_jit._Compiler`` turns LLVM's loop vectorizer off for the length of a kneedyn compile,
+    functions compiled within it included, and restores the process's own setting after it, so
+    other Numba code keeps it (docs/performance.md, "Session 14")."""
+    from numba import njit
+    from numba.core import compiler, config
+
+    seen = []
+
+    class Probe(compiler.Compiler):  # records the setting while a function compiles
+        def _compile_core(self):
+            seen.append(config.LOOP_VECTORIZE)
+            return super()._compile_core()
+
+    @njit(pipeline_class=Probe)
+    def inner(x):
+        return x + 1
+
+    @njit(pipeline_class=_jit._Compiler)
+    def outer(x):
+        return inner(x) * 2
+
+    before = config.LOOP_VECTORIZE
+    try:
+        config.LOOP_VECTORIZE = 1
+        assert outer(1) == 4
+        assert seen == [0]  # inner compiled within outer's compile: no vectorizer
+        assert config.LOOP_VECTORIZE == 1  # given back
+
+        @njit(pipeline_class=Probe)
+        def alone(x):
+            return x - 1
+
+        assert alone(1) == 0 and seen == [0, 1]  # Numba code of the process's own keeps its setting
+    finally:
+        config.LOOP_VECTORIZE = before
+
+
+def test_the_run_tuples_constructors_are_python_for_python_and_compiled_for_compiled_code():
+    """``new_run_state`` and ``new_work`` (``both_ways``): called from Python they are NumPy, so
+    the facade compiles and loads no kernel for them; compiled code inlines the same function and
+    gets the same fields, dtypes and shapes."""
+    import numpy as np
+    from numba import njit
+
+    from kneedyn.model.assembly import build_system, new_run_state
+    from kneedyn.simulate import model_elements
+    from kneedyn.solve.newmark import new_work
+
+    assert not hasattr(new_run_state, "overloads") and not hasattr(new_work, "overloads")  # plain functions
+
+    @njit
+    def compiled(S, z0):
+        return new_work(S, z0, 4, 2)
+
+    el = model_elements(kneedyn.load_preset("moeinzadeh1983-unilateral"))
+    S = build_system(el)
+    z0 = el.start_vector()
+    py, nb = new_work(S, z0, 4, 2), compiled(S, z0)
+    assert type(py) is type(nb) and type(py.state) is type(nb.state)
+    for a, b in zip(py[:-1] + tuple(py.state), nb[:-1] + tuple(nb.state)):
+        assert a.dtype == b.dtype and a.shape == b.shape and np.array_equal(a, b)
+    assert py.z is not z0 and np.array_equal(py.z, z0)
