@@ -199,5 +199,6 @@ jit_inner_py = _guarded_njit(forceinline=True)
 #: wrapper, and called, not inlined (LLVM inlines nothing this big without ``forceinline``). A
 #: library holds each function it calls once, however many call sites it has, while an inlined
 #: function is copied at every site; so the code a kernel's cold paths share is optimized and
-#: emitted once in the kernel's library rather than once per site (docs/performance.md)
+#: emitted once in the kernel's library rather than once per site (docs/performance.md). Like
+#: :data:`jit_inner`, never call one from Python: with no wrapper, that call crashes
 jit_cold = _guarded_njit(no_cpython_wrapper=True, no_cfunc_wrapper=True)
