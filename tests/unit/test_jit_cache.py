@@ -152,29 +152,3 @@ def test_kneedyn_compiles_without_the_loop_vectorizer_and_gives_the_setting_back
     finally:
         config.LOOP_VECTORIZE = before
 
-
-def test_the_run_tuples_constructors_are_python_for_python_and_compiled_for_compiled_code():
-    """``new_run_state`` and ``new_work`` (``both_ways``): called from Python they are NumPy, so
-    the facade compiles and loads no kernel for them; compiled code inlines the same function and
-    gets the same fields, dtypes and shapes."""
-    import numpy as np
-    from numba import njit
-
-    from kneedyn.model.assembly import build_system, new_run_state
-    from kneedyn.simulate import model_elements
-    from kneedyn.solve.newmark import new_work
-
-    assert not hasattr(new_run_state, "overloads") and not hasattr(new_work, "overloads")  # plain functions
-
-    @njit
-    def compiled(S, z0):
-        return new_work(S, z0, 4, 2)
-
-    el = model_elements(kneedyn.load_preset("moeinzadeh1983-unilateral"))
-    S = build_system(el)
-    z0 = el.start_vector()
-    py, nb = new_work(S, z0, 4, 2), compiled(S, z0)
-    assert type(py) is type(nb) and type(py.state) is type(nb.state)
-    for a, b in zip(py[:-1] + tuple(py.state), nb[:-1] + tuple(nb.state)):
-        assert a.dtype == b.dtype and a.shape == b.shape and np.array_equal(a, b)
-    assert py.z is not z0 and np.array_equal(py.z, z0)

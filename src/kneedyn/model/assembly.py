@@ -22,7 +22,6 @@ all a stepper needs to know about them. Energies and outputs come from the same 
 
 from __future__ import annotations
 
-import functools
 import math
 from dataclasses import dataclass
 from enum import IntEnum
@@ -31,7 +30,7 @@ from typing import NamedTuple
 import numpy as np
 
 from numba.core import cgutils, types
-from numba.extending import intrinsic, overload
+from numba.extending import intrinsic
 
 from .._jit import jit, jit_inner, jit_inner_py, jit_ir
 from ..errors import InputError, check_name
@@ -234,26 +233,11 @@ class RunState(NamedTuple):
     ct_mem: np.ndarray  #: (n_contact,) a restitution law's memory: the approach rate [m/s] at the impact's start
 
 
+@jit_ir
 def new_run_state(S):
-    """The state at a run's start: every pair in contact, no impact remembered. Plain Python
-    (NumPy) when Python calls it; compiled code inlines the same function (:func:`both_ways`)."""
+    """The state at a run's start: every pair in contact, no impact remembered."""
     nc = S.ct_law.shape[0]
     return RunState(np.zeros(nc, dtype=np.int64), np.zeros(nc))
-
-
-def both_ways(func):
-    """Make ``func`` callable from compiled code as well, as itself (Numba compiles its source,
-    inlined at each call site), while Python calls stay plain Python: for the constructors of the
-    run's tuples, which the facade builds from Python without compiling or loading a kernel."""
-    @functools.wraps(func)  # Numba checks that the typing function has the signature of the implementation
-    def implementation(*args):
-        return func
-
-    overload(func, inline="always")(implementation)
-    return func
-
-
-both_ways(new_run_state)
 
 
 def run_state(S: System, ct_open=None, ct_mem=None) -> RunState:

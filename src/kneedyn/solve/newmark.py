@@ -23,7 +23,7 @@ from typing import NamedTuple
 import numpy as np
 from .._jit import jit, jit_cold, jit_ir
 
-from ..model.assembly import (RunState, Unknown, assemble, borrowed, borrowed_array, borrowed_state, both_ways, check_contacts,
+from ..model.assembly import (RunState, Unknown, assemble, borrowed, borrowed_array, borrowed_state, check_contacts,
                               contact_rows, element_state, load_forces, load_magnitude_limits, load_magnitudes,
                               new_run_state, next_load_jump, pair_constrained, pair_gap_rate, pair_normal_arm,
                               update_contact_memory)
@@ -837,13 +837,11 @@ def borrowed_work(W):
                 b(W.qe), b(W.qj), b(W.zs), b(W.pa), b(W.bv), b(W.bq), b(W.ga), borrowed_state(W.state))
 
 
-@both_ways
+@jit
 def new_work(S, z0, nf, nl):
     """A run's work space (:class:`Work`), from the state z0, for ``nf`` force elements and ``nl``
     body loads; its :class:`~kneedyn.model.assembly.RunState` at the start (every pair in contact,
-    no impact remembered). ``S`` is only read. Python (NumPy) for the facade, which hands it to a
-    stepper (compiling it took 2 s of the first compile and its cache a load at every run), and
-    inlined into the batch's compiled loop."""
+    no impact remembered). ``S`` is only read."""
     n = z0.shape[0]
     nq = S.nq
     return Work(z0.copy(), np.zeros(n), np.zeros((n, n)), np.zeros(n), np.zeros(nq), np.zeros(nq), np.zeros(nq),
