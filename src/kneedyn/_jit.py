@@ -148,8 +148,9 @@ class _Compiler(Compiler):
     """Numba's compiler with LLVM's loop vectorizer off while it compiles kneedyn's functions.
 
     The physics works on arrays of a few elements (a 6 x 6 Newton matrix, four ligaments), where
-    vectorized loops buy nothing: without them the first compile is 14 % shorter, the kernel no
-    slower, and every result the same bit for bit (the vectorizer only runs loops of the same
+    vectorized loops buy nothing: without them the first fixed compile took 63.6 s against 73.6 s
+    and the kernel 6.84 against 7.43 ms (one measurement each, docs/performance.md "Session 14"),
+    and every result is the same bit for bit (the vectorizer only runs loops of the same
     operations side by side; without fastmath LLVM reorders no floating-point arithmetic).
     Numba reads the setting from its configuration at each optimization, so it is set for the
     duration of a compile and restored after it: other Numba code in the process keeps its own.
