@@ -21,7 +21,7 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
-from .._jit import jit, jit_cold, jit_ir
+from .._jit import jit, jit_cold, jit_inner, jit_ir
 
 from ..model.assembly import (RunState, Unknown, assemble, borrowed, borrowed_array, borrowed_state, check_contacts,
                               contact_rows, element_state, load_forces, load_magnitude_limits, load_magnitudes,
@@ -285,16 +285,18 @@ def _newton_increment(z, res, jac, dz, rtol, atol):
     return (0 if done else _GO_ON), 0.0
 
 
-@jit_ir
+@jit_inner
 def newton_solve(S, X, z, xn, vn, an, h, mags, rtol, atol, max_iter, res, jac, dz, v, acc, Q, C, cs, force, length, rate):
     """Newton-Raphson on the step of length ``h`` [s] from (xn, vn, an); z holds the predictor
     and receives the solution. Returns (code, iterations, info): code 0 when converged, else a
     failure status (info: the largest residual for Newton, inf for non-finite values). The
     discrete equations are those of :func:`newmark_system`, written out here around the one call
     site of the assembly (LLVM inlines it; a second site, for the failure's residual, would
-    double this function's code). Inlined by Numba at its call sites, so it compiles no library
-    of its own: a kernel gives it one site (the steppers' pieces at load jumps share the step's),
-    and the cold paths call it through :func:`trial_step`."""
+    double this function's code). A kernel gives it one site (the steppers' pieces at load jumps
+    share the step's), and the cold paths call it through :func:`trial_step`. LLVM inlines it
+    (``jit_inner``): inlined by Numba instead (``jit_ir``), every kernel typed, lowered and
+    optimized its own copy, and the adaptive kernels took 50.3-50.8 s against 35.0-38.9 s
+    (docs/performance.md, "Session 14")."""
     c0 = 4.0 / (h * h)
     c1 = 4.0 / h
     n = z.shape[0]
