@@ -7,7 +7,9 @@ cache is left alone) imports kneedyn and runs, one after the other, each timed o
 - ``then_adaptive_s``: error-controlled runs of the paper and the compliant knee;
 - ``then_events_s``: the rigid-unilateral knee, fixed steps and adaptive (the contact events);
 - ``then_batch_s``: a sweep chunk's batch kernel (``integrate_batch``) on two paper runs;
-- ``every_kernel_s``: their sum.
+- ``every_kernel_s``: their sum;
+- ``compiled_specialisations``: the (function, argument types) pairs of kneedyn's compiled, and
+  ``compiled_more_than_once`` the functions among them with more than one.
 
 Then, with that cache now warm, the commands as a user types them (medians of ``--repeat``
 runs, wall time of the whole process): ``kneedyn --help``, and ``kneedyn run`` of the paper case
@@ -90,10 +92,29 @@ def child(sites: bool) -> dict:
     out["then_batch_s"] = time.perf_counter() - t
     out["every_kernel_s"] = sum(out[k] for k in ("first_fixed_simulate_s", "then_adaptive_s", "then_events_s",
                                                  "then_batch_s"))
+    out.update(_specialisations())
     if sites:
         ranked = sorted(stats.items(), key=lambda kv: -kv[1][1])
         out["inlined"] = [{"function": k, "sites": n, "seconds_incl": round(s, 1)} for k, (n, s) in ranked[:20]]
     return out
+
+
+def _specialisations() -> dict:
+    """How many (function, argument types) pairs of kneedyn's the stages compiled, and the functions
+    compiled for more than one (a literal argument, say, types a callee a second time: each such
+    copy is typed, lowered, optimized and emitted again). Read from the dispatchers, which hold
+    what this process compiled (the cache was empty)."""
+    from numba.core.registry import CPUDispatcher
+
+    counts = {}
+    for name, module in list(sys.modules.items()):
+        if name != "kneedyn" and not name.startswith("kneedyn."):
+            continue
+        for obj in list(vars(module).values()):
+            if isinstance(obj, CPUDispatcher) and obj.py_func.__module__ == name and obj.overloads:
+                counts[f"{name}.{obj.py_func.__qualname__}"] = len(obj.overloads)
+    return {"compiled_specialisations": sum(counts.values()),
+            "compiled_more_than_once": sorted(k for k, n in counts.items() if n > 1)}
 
 
 def _wall(cmd: list[str], env: dict, cwd: str, repeat: int) -> float:
@@ -133,6 +154,7 @@ FIGURES = (("first_fixed_simulate_s", "first fixed-step simulate, empty cache [s
            ("then_events_s", "  then the contact events' kernels [s]"),
            ("then_batch_s", "  then the batch kernel [s]"),
            ("every_kernel_s", "every kernel, empty cache [s]"),
+           ("compiled_specialisations", "  kneedyn functions compiled (each signature)"),
            ("warm_help_s", "warm `kneedyn --help` [s]"),
            ("warm_run_s", "warm `kneedyn run`, paper case [s]"))
 
@@ -144,9 +166,13 @@ def print_side_by_side(a: dict, b: dict, label: str) -> None:
         x, y = a.get(k), b.get(k)
         if x is None:
             continue
-        ys = f"{y:14.2f}" if y is not None else f"{'-':>14s}"
+        fmt = "14d" if isinstance(x, int) else "14.2f"
+        ys = f"{y:{fmt}}" if y is not None else f"{'-':>14s}"
         ratio = f"{x / y:5.2f}" if y else "    -"
-        print(f"  {what:44s} {x:14.2f} {ys}   {ratio}")
+        print(f"  {what:44s} {x:{fmt}} {ys}   {ratio}")
+    for name, out in (("this checkout", a), (label, b)):
+        if out.get("compiled_more_than_once"):
+            print(f"  compiled more than once ({name}): {', '.join(out['compiled_more_than_once'])}")
 
 
 def main() -> None:

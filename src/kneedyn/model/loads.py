@@ -369,9 +369,12 @@ def add_body_load(kind, body, geom, k, mag, q, cs, Q, K, with_tangent):
         return
     if kind == BodyLoadKind.LINE:
         if mag != 0.0:
-            rax, ray, rbx, rby, dx, dy, L, _ = two_point_geometry(q, q, cs, body, geom[k, 0], geom[k, 1], -1, geom[k, 2],
+            # the ground as np.int64, not the literal -1: a literal compiled the geometry and the
+            # tension a second time, for this call alone (one typing, as the ligaments')
+            ground = np.int64(-1)
+            rax, ray, rbx, rby, dx, dy, L, _ = two_point_geometry(q, q, cs, body, geom[k, 0], geom[k, 1], ground, geom[k, 2],
                                                                   geom[k, 3], np.bool_(False))
-            add_tension(mag, 0.0, 0.0, body, -1, rax, ray, rbx, rby, dx, dy, L, q, Q, K, K, with_tangent)
+            add_tension(mag, 0.0, 0.0, body, ground, rax, ray, rbx, rby, dx, dy, L, q, Q, K, K, with_tangent)
         return
     ca = cs[body, 0]
     sa = cs[body, 1]

@@ -226,7 +226,7 @@ def _make_adaptive(events: bool):
         for i in range(nq):
             xn[i] = z[i]
             vn[i] = 0.0
-        _write_row(S, W, 0, 0.0, 0, 0.0, T, Z, V, A, LF, LL, LR, IT, LD, WE)
+        _write_row(S, W, np.int64(0), 0.0, np.int64(0), 0.0, T, Z, V, A, LF, LL, LR, IT, LD, WE)
         load_forces(S, xn, W.mags, W.qs, W.cs)  # the loads' generalized force at the step's start
         floors = atol.copy()
         eps = 1e-9 * h0
@@ -239,8 +239,12 @@ def _make_adaptive(events: bool):
         h = h0
         restarted = True  # the algebraic unknowns' history starts afresh (the start, an event)
         order = 2.0 if per_unit else 3.0  # the estimate's power of h
-        smooth = 1  # rows of smooth motion up to the current one (since the start, an event or a jump)
+        # rows of smooth motion up to the current one (since the start, an event or a jump); the
+        # literals typed as np.int64 (as ``row``, ``nev``): Numba compiles a callee once for each
+        # argument type it meets while typing, a literal's first (docs/performance.md, "Session 15")
+        smooth = np.int64(1)
         zero_events = 0  # events in a row at one time
+        consistent = np.bool_(True)  # not the literal True: the fixed steppers' typing, one compile of the events' code
         while t < t_end - eps:
             if row + 3 >= cap:
                 return FULL, row, 0.0, turn_row, nev
@@ -294,7 +298,7 @@ def _make_adaptive(events: bool):
             if EVENTS and S.has_unilateral:
                 for i in range(n):
                     zs[i] = Z[row, i]
-                code, s_ev, ev = first_event(S, W, zs, t, hs, rtol, floors, max_iter, hs, True)
+                code, s_ev, ev = first_event(S, W, zs, t, hs, rtol, floors, max_iter, hs, consistent)
                 if code != 0:
                     ST[4] = t + hs
                     return code, row, s_ev, turn_row, nev
@@ -351,7 +355,7 @@ def _make_adaptive(events: bool):
                     work = 0.0
                 nev = apply_event(S, W, ev, t, EV, nev)
                 restarted = True
-                smooth = 0
+                smooth = np.int64(0)
                 if nev >= EV.shape[0]:
                     ST[4] = t
                     return CHATTER, row, 0.0, turn_row, nev
@@ -366,7 +370,7 @@ def _make_adaptive(events: bool):
                 restart(S, W, Z[row], V[row], hs, min(h, h_max))
                 jump = next_load_jump(S, jump, eps)
                 restarted = True
-                smooth = 0
+                smooth = np.int64(0)
             code, info = check_stops(S, z, unilateral)
             if code != 0:
                 ST[4] = t
