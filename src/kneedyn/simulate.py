@@ -528,14 +528,14 @@ def integrate_elements(el: Elements, *, settings: SolverSettings = SolverSetting
         return _integrate_adaptive(el, S, z0, atol, settings, force, moment)
     nsteps, dt, newton = settings.steps, settings.dt, settings.newton
     Z, V, A, LF, LL, LR, IT, LD, WE, EV = row_arrays(S, nsteps + 1, len(el.forces), len(el.loads))
-    t_wall = time.perf_counter()
-    W = new_work(S, z0, len(el.forces), len(el.loads))  # the run's work space, held here while the stepper borrows it
     i_angle = el.flexion_index()
     kernel = fixed_stepper(S, settings.genalpha)
-    if settings.genalpha:
-        W.ga[:] = generalized_alpha(settings.rho_inf)
     kind = ("fixed, with contact events" if S.has_unilateral else "fixed") + (", generalized-alpha" if settings.genalpha else "")
-    with compile_notice(kernel, kind):
+    t_wall = time.perf_counter()
+    with compile_notice(kernel, kind):  # announced before the work space's compile, the first of a run
+        W = new_work(S, z0, len(el.forces), len(el.loads))  # the run's work space, held here while the stepper borrows it
+        if settings.genalpha:
+            W.ga[:] = generalized_alpha(settings.rho_inf)
         code, last, fail_step, info, turn_row, nev = kernel(
             S, W, float(dt), nsteps, i_angle, alpha_stop(settings), bool(settings.stop_at_turning_point),
             math.radians(settings.turning_tolerance_deg), bool(settings.unilateral),
@@ -661,9 +661,9 @@ def _integrate_adaptive(el: Elements, S: System, z0: np.ndarray, atol: np.ndarra
         T = np.zeros(rows)
         Z, V, A, LF, LL, LR, IT, LD, WE, EV = row_arrays(S, rows, nf, nl)
         ST = np.zeros(len(STAT_FIELDS))
-        W = new_work(S, z0, nf, nl)  # held here while the stepper borrows it
         kernel = adaptive_stepper(S)
         with compile_notice(kernel, "adaptive, with contact events" if S.has_unilateral else "adaptive"):
+            W = new_work(S, z0, nf, nl)  # held here while the stepper borrows it
             code, last, info, turn_row, nev = kernel(
                 S, W, float(settings.t_end), float(h0), float(settings.min_step), float(h_max), float(settings.tol),
                 np.array(CONTROL, dtype=np.float64), np.ones(nq), i_angle,

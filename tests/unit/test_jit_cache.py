@@ -115,6 +115,39 @@ def test_a_first_compile_is_announced_once_and_a_warm_call_is_not(capsys, monkey
     assert capsys.readouterr().err == ""
 
 
+def test_a_run_builds_its_work_space_inside_the_announcement(monkeypatch):
+    """The work space's kernel (``new_work``) compiles with the stepper's on an empty cache: the
+    fixed and the adaptive run build it inside :class:`~kneedyn._notice.compile_notice`, so the
+    line comes before every compile the run starts (it came after ``new_work``'s, about 2 s)."""
+    import contextlib
+    import importlib
+
+    sim = importlib.import_module("kneedyn.simulate")  # the module (the package's ``simulate`` is its function)
+
+    inside = []
+    calls = []
+    original = sim.new_work
+
+    @contextlib.contextmanager
+    def notice(kernel, kind):
+        inside.append(kind)
+        try:
+            yield
+        finally:
+            inside.pop()
+
+    def recorded(*args):
+        calls.append(tuple(inside))
+        return original(*args)
+
+    monkeypatch.setattr(sim, "compile_notice", notice)
+    monkeypatch.setattr(sim, "new_work", recorded)
+    paper = kneedyn.load_preset("moeinzadeh1983")
+    for settings in (sim.SolverSettings(t_end=0.002), sim.SolverSettings(t_end=0.002, adaptive=True)):
+        sim.integrate(paper, kneedyn.RectangularPulse(60.0, 0.05), settings=settings)
+    assert calls == [("fixed",), ("adaptive",)]
+
+
 def test_kneedyn_compiles_without_the_loop_vectorizer_and_gives_the_setting_back():
     """``_jit._Compiler`` turns LLVM's loop vectorizer off for the length of a kneedyn compile,
     functions compiled within it included, and restores the process's own setting after it, so

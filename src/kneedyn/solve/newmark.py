@@ -985,8 +985,6 @@ def _make_run(events: bool, genalpha: bool = False):
                 piece = jump < t - eps  # a piece that ends on a load jump inside the step
                 if piece:
                     h = jump - t_cur
-                    for i in range(nq):
-                        z[i] = xn[i] + h * vn[i] + 0.5 * h * h * an[i]
                     load_magnitude_limits(S, jump, left, right)
                     piece_mags = left
                 else:
@@ -1001,8 +999,6 @@ def _make_run(events: bool, genalpha: bool = False):
                         c1 = 4.0 / h
                     if jump <= t + eps:  # on this grid point: handled by the mean of the limits
                         jump = next_load_jump(S, t, eps)
-                    for i in range(nq):
-                        z[i] = xn[i] + h * vn[i] + 0.5 * h * h * an[i]
                     # algebraic unknowns: quadratic extrapolation (the contact points rock fast); the
                     # multipliers from every other station, because the trapezoidal rule leaves a
                     # period-2-dt ripple on them that extrapolating neighbours would amplify. A good
@@ -1020,6 +1016,8 @@ def _make_run(events: bool, genalpha: bool = False):
                             else:
                                 z[i] = Z[step, i]
                     piece_mags = mags
+                for i in range(nq):  # the coordinates' predictor, of the piece or of the step
+                    z[i] = xn[i] + h * vn[i] + 0.5 * h * h * an[i]
                 # the Newton iteration with the assembly inlined: the hot loop (same speed as the
                 # iteration written out here before, measured: docs/performance.md)
                 if GENALPHA and not piece:  # a closure constant: the paper's rule never compiles the generalized-alpha step
