@@ -31,10 +31,13 @@ ANNOUNCE_ENV = "KNEEDYN_COMPILE_NOTICE"
 #: adaptive together), the batch kernel 7 s more, each reusing what the ones before had compiled;
 #: a kernel that is the first of its process compiles those shared pieces itself (about 35 s).
 #: Session 14 made the fixed stepper's 0.81 of that (57.1 s against 70.5 s on a day the machine
-#: ran 1.6 times slower: about 34 s at session 13's speed) and left the others within the noise
-COMPILE_ESTIMATE_S = {"fixed": 40, "fixed, with contact events": 90, "adaptive": 70,
-                      "adaptive, with contact events": 120, "batch": 50, "batch, with contact events": 95,
-                      "fixed, generalized-alpha": 55, "fixed, with contact events, generalized-alpha": 100}
+#: ran 1.6 times slower: about 34 s at session 13's speed) and left the others within the noise.
+#: Session 15 compiled each function once (no second typing for a literal argument): the contact
+#: events' kernels 87.1 s against 109.8 s in a profile, 0.63 of the baseline in make bench, so
+#: the estimates with contact events are 0.8 of what they were
+COMPILE_ESTIMATE_S = {"fixed": 40, "fixed, with contact events": 75, "adaptive": 70,
+                      "adaptive, with contact events": 100, "batch": 50, "batch, with contact events": 80,
+                      "fixed, generalized-alpha": 55, "fixed, with contact events, generalized-alpha": 85}
 
 
 _announced: set[str] = set()
