@@ -107,12 +107,15 @@ def _specialisations() -> dict:
     from numba.core.registry import CPUDispatcher
 
     counts = {}
+    seen = set()
     for name, module in list(sys.modules.items()):
         if name != "kneedyn" and not name.startswith("kneedyn."):
             continue
-        for obj in list(vars(module).values()):
-            if isinstance(obj, CPUDispatcher) and obj.py_func.__module__ == name and obj.overloads:
-                counts[f"{name}.{obj.py_func.__qualname__}"] = len(obj.overloads)
+        for attr, obj in list(vars(module).items()):  # by the global's name: one factory makes several steppers
+            if (isinstance(obj, CPUDispatcher) and obj.py_func.__module__ == name and obj.overloads
+                    and id(obj) not in seen):
+                seen.add(id(obj))
+                counts[f"{name}.{attr}"] = len(obj.overloads)
     return {"compiled_specialisations": sum(counts.values()),
             "compiled_more_than_once": sorted(k for k, n in counts.items() if n > 1)}
 
