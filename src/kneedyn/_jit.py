@@ -14,6 +14,14 @@ a cold path's big operation is called, not inlined (:data:`jit_cold`), so that a
 library holds it once. Every kneedyn function compiles without LLVM's loop vectorizer
 (:class:`_Compiler`).
 
+**Borrowed arrays.** A call from one kneedyn function to another compiles the callee for its
+arguments with every literal as its plain type and, for a function only compiled code calls,
+every array as a :class:`BorrowedArray`, whose references Numba does not count
+(:class:`_Dispatcher`): one specialisation of each callee however its callers hold their
+arrays, and no reference-count code for the tables a solver passes down its call tree (it was a
+third of the kernels' unoptimized code and, at run time, two fifths of the stepper's time:
+docs/performance.md, "Session 16").
+
 **The cache guard.** Numba checks a cached function against its own source file only, while a
 kernel's machine code holds the functions it calls from other files: after an edit to, say, the
 ligament law, the stepper's cached code would still hold the old law. So each module with
@@ -33,9 +41,12 @@ import sys
 from functools import lru_cache
 from pathlib import Path
 
-from numba import njit
 from numba.core import config as numba_config
+from numba.core import errors, types
 from numba.core.compiler import Compiler
+from numba.core.datamodel.models import ArrayModel
+from numba.core.registry import CPUDispatcher
+from numba.extending import lower_cast, register_model
 
 _PKG = Path(__file__).resolve().parent
 _NAME = __name__.rpartition(".")[0]  # "kneedyn"
@@ -165,11 +176,125 @@ class _Compiler(Compiler):
             numba_config.LOOP_VECTORIZE = saved
 
 
-def _guarded_njit(**options):
-    decorate = njit(cache=True, error_model="numpy", nogil=True, pipeline_class=_Compiler, **options)
+class BorrowedArray(types.Array):
+    """The type of an array whose owner keeps it alive for the whole call: Numba counts no
+    references of it.
+
+    Its data model is the array's (the same fields and machine layout, so every array operation
+    reads it as any array), except that it shows Numba no memory-info to count: binding,
+    copying or dropping one, or a tuple of them such as the 32-array ``System``, emits no
+    reference-count code at all. With plain array types each copy of the ``System`` into an
+    inlined helper and each deletion of one emitted 32 counts, most of the stepper's unoptimized
+    code and of its compile (docs/performance.md, "Session 16"). The arithmetic is the same.
+
+    Two things make one: :func:`kneedyn.model.assembly.borrowed_array` (a view with a null
+    memory-info), and a call between kneedyn's compiled functions, which passes every array as
+    borrowed (:class:`_Dispatcher`): the caller holds its arrays for the call. A view taken of
+    one, a ``copy()`` and the result of any operation on one are plain arrays (``Array.copy``
+    makes the plain type), counted as usual.
+    """
+
+    def __init__(self, dtype, ndim, layout, readonly=False, aligned=True):
+        plain = types.Array(dtype, ndim, layout, readonly=readonly, aligned=aligned)
+        super().__init__(dtype, ndim, layout, readonly=readonly, aligned=aligned, name="borrowed " + plain.name)
+
+    def __repr__(self):
+        return "Borrowed" + super().__repr__()
+
+
+@register_model(BorrowedArray)
+class _BorrowedArrayModel(ArrayModel):
+    """An array's data model with no member to count references of (:class:`BorrowedArray`)."""
+
+    def traverse(self, builder):
+        return []
+
+    def contains_nrt_meminfo(self):
+        return False
+
+
+@lower_cast(BorrowedArray, types.Array)
+@lower_cast(types.Array, BorrowedArray)
+def _same_fields(context, builder, fromty, toty, val):
+    """Between a borrowed and a plain array: the same fields. A plain array's counts of a
+    borrowed view's null memory-info are no-ops; a borrowed argument's owner holds it."""
+    return val
+
+
+@lower_cast(types.BaseNamedTuple, types.BaseNamedTuple)
+def _named_tuple_items(context, builder, fromty, toty, val):
+    """A named tuple of arrays as its :func:`call_type` (Numba casts no named tuples itself)."""
+    if fromty.instance_class is not toty.instance_class or len(fromty) != len(toty):
+        raise NotImplementedError(f"no cast from {fromty} to {toty}")
+    items = [context.cast(builder, builder.extract_value(val, i), f, t) for i, (f, t) in enumerate(zip(fromty, toty))]
+    return context.make_tuple(builder, toty, items)
+
+
+def call_type(t, borrow: bool):
+    """``t`` as a kneedyn compiled function receives it from another: each literal as its plain
+    type, and each array (at any depth of a tuple) a :class:`BorrowedArray` if ``borrow``, else
+    a plain array (the type a call from Python has)."""
+    t = types.unliteral(t)
+    if isinstance(t, types.Array):
+        if isinstance(t, BorrowedArray) == borrow:
+            return t
+        array = BorrowedArray if borrow else types.Array
+        return array(t.dtype, t.ndim, t.layout, readonly=not t.mutable, aligned=t.aligned)
+    if isinstance(t, types.NamedUniTuple):
+        return types.NamedUniTuple(call_type(t.dtype, borrow), t.count, t.instance_class)
+    if isinstance(t, types.NamedTuple):
+        return types.NamedTuple([call_type(x, borrow) for x in t.types], t.instance_class)
+    if isinstance(t, (types.Tuple, types.UniTuple)):
+        return types.Tuple([call_type(x, borrow) for x in t.types])
+    return t
+
+
+def _has_borrowed(t) -> bool:
+    return isinstance(t, BorrowedArray) or (isinstance(t, types.BaseTuple) and any(map(_has_borrowed, t.types)))
+
+
+class _Dispatcher(CPUDispatcher):
+    """Numba's dispatcher, except that a call from compiled code compiles the callee for
+    :func:`call_type` of its arguments: one specialisation however its callers hold their arrays
+    (owned, borrowed, a view), and never a second copy for a literal argument.
+
+    A function only compiled code calls (``borrows``) receives its arrays borrowed, and so counts
+    no references of them; one that Python calls too receives them plain, the types Python's
+    call has, so both calls share one compiled copy (a borrowed type cannot come from Python:
+    the wrapper's release of the arguments would count nothing). A borrowing function that would
+    return a borrowed argument is refused: the caller's temporary could die under it."""
+
+    borrows = False
+
+    def get_call_template(self, args, kws):
+        pysig, args = self._compiler.fold_argument_types(args, kws)
+        canonical = tuple(call_type(a, self.borrows) for a in args)
+        if self._can_compile and canonical != tuple(args):
+            try:
+                self.compile(canonical)
+            except errors.TypingError:
+                if not any(isinstance(a, types.Literal) for a in args):
+                    raise
+                canonical = tuple(args)  # a function that needs a literal argument: as Numba types it
+        cres = self.overloads.get(canonical)
+        if cres is not None and _has_borrowed(cres.signature.return_type):
+            raise errors.TypingError(f"{self.py_func.__qualname__} returns a borrowed array; return a copy")
+        return super().get_call_template(canonical, {})
+
+
+class _BorrowingDispatcher(_Dispatcher):
+    """:class:`_Dispatcher` of a function only compiled code calls: its arrays come borrowed."""
+
+    borrows = True
+
+
+def _guarded_njit(borrows: bool, **options):
+    targetoptions = dict(nopython=True, boundscheck=None, error_model="numpy", nogil=True, **options)
+    kind = _BorrowingDispatcher if borrows else _Dispatcher
 
     def wrap(func):
-        dispatcher = decorate(func)
+        dispatcher = kind(py_func=func, locals={}, targetoptions=targetoptions, pipeline_class=_Compiler)
+        dispatcher.enable_caching()
         _guard(func.__module__, dispatcher)
         return dispatcher
 
@@ -177,7 +302,7 @@ def _guarded_njit(**options):
 
 
 #: the kernels Python calls (a CPython wrapper; compiled callers call them, LLVM may inline)
-jit = _guarded_njit()
+jit = _guarded_njit(borrows=False)
 
 #: for the functions only compiled code calls: no CPython or C wrapper (a System's wrapper alone
 #: took seconds to compile), and LLVM's ``alwaysinline`` (``forceinline``): LLVM inlines each
@@ -185,16 +310,16 @@ jit = _guarded_njit()
 #: its cost (Numba copied the IR and reran its passes at every call site). Never call one from
 #: Python, not even through another function's ``py_func``: with no wrapper, that call crashes
 #: (use :data:`jit_inner_py` for such a function)
-jit_inner = _guarded_njit(forceinline=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
+jit_inner = _guarded_njit(borrows=True, forceinline=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 
 #: for the smallest helpers (a few lines, or glue that only loops over calls): inlined at Numba's
 #: IR level, so they compile no library of their own (each library costs its LLVM optimization
 #: and machine code, whole subtree included, however small the function). Numba copies the IR at
 #: every call site, so only small functions belong here
-jit_ir = _guarded_njit(inline="always")
+jit_ir = _guarded_njit(borrows=True, inline="always")
 
 #: :data:`jit_inner` with a CPython wrapper, for the few helpers tests and studies also call
-jit_inner_py = _guarded_njit(forceinline=True)
+jit_inner_py = _guarded_njit(borrows=False, forceinline=True)
 
 #: for a cold path's big operation (a consistent state, a trial step): compiled once, with no
 #: wrapper, and called, not inlined (LLVM inlines nothing this big without ``forceinline``). A
@@ -202,4 +327,4 @@ jit_inner_py = _guarded_njit(forceinline=True)
 #: function is copied at every site; so the code a kernel's cold paths share is optimized and
 #: emitted once in the kernel's library rather than once per site (docs/performance.md). Like
 #: :data:`jit_inner`, never call one from Python: with no wrapper, that call crashes
-jit_cold = _guarded_njit(no_cpython_wrapper=True, no_cfunc_wrapper=True)
+jit_cold = _guarded_njit(borrows=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)

@@ -32,7 +32,7 @@ import numpy as np
 from numba.core import cgutils, types
 from numba.extending import intrinsic
 
-from .._jit import jit, jit_inner, jit_inner_py, jit_ir
+from .._jit import BorrowedArray, jit, jit_inner, jit_inner_py, jit_ir
 from ..errors import InputError, check_name
 from .contact import (N_CONTACT_PARAMS, PAR_CHI, PAR_DISSIPATION, PAR_EXPONENT, PAR_STIFFNESS, ContactLaw,
                       add_compliant_contact, add_rigid_contact, contact_gap, contact_rate, elastic_energy, femoral_normal,
@@ -407,9 +407,13 @@ def system_row(B, r):
 @intrinsic
 def borrowed_array(typingctx, arr):
     """A view of ``arr`` without ownership (no reference count): reading a table then costs no
-    atomic reference-count updates. Valid only while the owner keeps ``arr`` alive."""
+    atomic reference-count updates, and Numba emits none (:class:`BorrowedArray`). Valid only
+    while the owner keeps ``arr`` alive."""
+    if isinstance(arr, BorrowedArray):
+        return arr(arr), lambda context, builder, sig, args: args[0]
     if not isinstance(arr, types.Array):
         return None
+    view = BorrowedArray(arr.dtype, arr.ndim, arr.layout, readonly=not arr.mutable, aligned=arr.aligned)
 
     def codegen(context, builder, sig, args):
         src = context.make_array(sig.args[0])(context, builder, value=args[0])
@@ -423,7 +427,7 @@ def borrowed_array(typingctx, arr):
         dst.strides = src.strides
         return dst._getvalue()
 
-    return arr(arr), codegen
+    return view(arr), codegen
 
 
 @jit_ir

@@ -1,0 +1,141 @@
+"""Borrowed arrays between kneedyn's compiled functions (kneedyn._jit.BorrowedArray, _Dispatcher).
+
+A call from compiled code compiles the callee once, for its arguments' borrowed types, however
+the caller holds its arrays; the callee's code counts no references of them; nothing leaks or
+is freed twice over a whole run; and a borrowing function may not return a borrowed argument.
+"""
+
+from __future__ import annotations
+
+import gc
+import math
+import re
+from typing import NamedTuple
+
+import numba
+import numpy as np
+import pytest
+from numba.core import errors
+
+import kneedyn
+from kneedyn._jit import BorrowedArray, jit, jit_inner
+from kneedyn.model.assembly import borrowed_array
+
+
+class _Pair(NamedTuple):
+    n: int
+    a: np.ndarray
+    b: np.ndarray
+
+
+@jit_inner
+def _weighted(p, x, k):
+    """sum_i a_i x_i k + sum(x[1:]) + sum(b): reads, a view and a copy of its arguments."""
+    s = 0.0
+    for i in range(p.a.shape[0]):
+        s += p.a[i] * x[i] * k
+    y = x[1:]
+    return s + y.sum() + p.b.copy().sum()
+
+
+@jit
+def _four_calls(p, x):
+    """_weighted with x owned, a new array, a view, and everything borrowed; a literal k each time."""
+    return (_weighted(p, x, 2) + _weighted(p, np.ones(3), 1) + _weighted(p, x[:], 1)
+            + _weighted(_Pair(p.n, borrowed_array(p.a), borrowed_array(p.b)), borrowed_array(x), 3))
+
+
+def _weighted_py(p, x, k):
+    return float(np.dot(p.a, x) * k + x[1:].sum() + p.b.sum())
+
+
+def _compiled(p, x) -> float:
+    """_four_calls(p, x), compiled in this process (not loaded from the cache), so that the
+    callee's dispatcher holds what the typing of the calls asked of it."""
+    got = _four_calls(p, x)
+    _four_calls.recompile()  # compiles afresh: the callee is typed for each call again
+    assert _four_calls(p, x) == got
+    return got
+
+
+def test_a_callee_compiles_once_however_its_callers_hold_their_arrays():
+    p, x = _Pair(3, np.arange(3.0), np.ones(2)), np.array([0.5, -1.0, 2.0])
+    got = _compiled(p, x)
+    want = _weighted_py(p, x, 2) + _weighted_py(p, np.ones(3), 1) + _weighted_py(p, x, 1) + _weighted_py(p, x, 3)
+    assert math.isclose(got, want, rel_tol=1e-15)
+    assert len(_weighted.overloads) == 1  # an owned, a new, a viewed and a borrowed x; a literal k
+    (sig,) = _weighted.overloads
+    assert isinstance(sig[0].types[1], BorrowedArray) and isinstance(sig[1], BorrowedArray)
+    assert sig[2] == numba.types.int64
+
+
+def _counts(dispatcher, sig) -> int:
+    """NRT reference-count calls in the LLVM IR of ``dispatcher``'s own function for ``sig``."""
+    ir = dispatcher.inspect_llvm(sig)
+    name = dispatcher.overloads[sig].fndesc.mangled_name
+    body = re.search(r'define [^\n]*@"?' + re.escape(name) + r'"?\(.*?\n}\n', ir, re.S).group(0)
+    return len(re.findall(r"call void @NRT_(?:incref|decref)", body))
+
+
+def test_a_borrowing_callee_counts_no_references_where_a_plain_one_does():
+    p, x = _Pair(3, np.arange(3.0), np.ones(2)), np.array([0.5, -1.0, 2.0])
+    _compiled(p, x)
+    _weighted.recompile()  # its code, not the cache's (which Numba does not let one inspect)
+    (sig,) = _weighted.overloads
+    plain = numba.njit(_weighted.py_func)  # the same function, Numba's own dispatcher: plain arrays
+    plain(p, x, 2)
+    (plain_sig,) = plain.overloads
+    assert _counts(plain, plain_sig) > 0  # the control: Numba counts a plain array's references
+    # the borrowed one counts only the view and the copy it makes (plain arrays of its own)
+    assert _counts(_weighted, sig) < _counts(plain, plain_sig)
+    assert "borrowed array" in str(sig[1])
+
+
+@jit_inner
+def _gives_back(x):
+    return x
+
+
+@jit
+def _calls_gives_back(x):
+    return _gives_back(x).sum()
+
+
+def test_a_borrowing_function_may_not_return_a_borrowed_argument():
+    with pytest.raises(errors.TypingError, match="returns a borrowed array"):
+        _calls_gives_back(np.ones(3))
+
+
+def _stats():
+    from numba.core.runtime import rtsys
+
+    s = rtsys.get_allocation_stats()
+    return s.alloc, s.free, s.mi_alloc, s.mi_free
+
+
+def test_a_run_frees_everything_it_allocates_and_nothing_twice():
+    """Numba's allocation statistics over whole runs (fixed steps and error-controlled, the
+    paper knee and the rigid-unilateral one): every allocation and memory-info made is freed once
+    the results are dropped. A borrowed array wrongly counted would show here as a leak (an
+    allocation never freed) or a crash (freed twice)."""
+    from numba.core.runtime import _nrt_python  # statistics on for this process (NUMBA_NRT_STATS at start-up)
+
+    from kneedyn.simulate import SolverSettings, integrate
+
+    paper, unilateral = kneedyn.load_preset("moeinzadeh1983"), kneedyn.load_preset("moeinzadeh1983-unilateral")
+    pulse = kneedyn.RectangularPulse(180.0, 0.05)
+    runs = [(paper, SolverSettings(t_end=0.05)), (paper, SolverSettings(t_end=0.05, adaptive=True)),
+            (unilateral, SolverSettings(t_end=0.05))]
+    for model, settings in runs:  # compiled (or loaded) before the count starts
+        integrate(model, pulse, settings=settings)
+    _nrt_python.memsys_enable_stats()
+    gc.collect()
+    before = _stats()
+    for model, settings in runs:
+        result = integrate(model, pulse, settings=settings)
+        assert result.status is not None
+        del result
+    gc.collect()
+    alloc, free, mi_alloc, mi_free = (b - a for a, b in zip(before, _stats()))
+    assert alloc > 0 and mi_alloc > 0  # the count ran
+    assert (alloc, mi_alloc) == (free, mi_free)
