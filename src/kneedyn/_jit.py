@@ -43,7 +43,7 @@ from pathlib import Path
 
 from numba.core import config as numba_config
 from numba.core import errors, types
-from numba.core.compiler import Compiler
+from numba.core.compiler import Compiler, Flags
 from numba.core.datamodel.models import ArrayModel
 from numba.core.registry import CPUDispatcher
 from numba.extending import lower_cast, register_model
@@ -155,6 +155,25 @@ def _guard(module: str, dispatcher) -> None:
         pass
 
 
+class _Flags(Flags):
+    """Numba's compile flags, with ``values()`` made from a table of the defaults.
+
+    Numba keys its cache of each overloaded function's implementation (every ``x[i]``, ``x[i] = v``
+    resolves through ``operator.getitem`` / ``setitem``'s templates, about 27,000 times in the
+    first fixed-step compile) by the flags of the compile, and each key's hash and comparison
+    rebuilt ``values()`` option by option: 7.7 of the profiled 90 s. The same dictionary, the same
+    hash (of the option names) and the same equality, from one dictionary merge."""
+
+    __slots__ = ()
+    _DEFAULTS = None
+
+    def values(self):
+        defaults = _Flags._DEFAULTS
+        if defaults is None:
+            defaults = _Flags._DEFAULTS = {k: option.default for k, option in self.options.items()}
+        return {**defaults, **self._values}
+
+
 class _Compiler(Compiler):
     """Numba's compiler with LLVM's loop vectorizer off while it compiles kneedyn's functions.
 
@@ -166,6 +185,9 @@ class _Compiler(Compiler):
     Numba reads the setting from its configuration at each optimization, so it is set for the
     duration of a compile and restored after it: other Numba code in the process keeps its own.
     Compiles hold Numba's compiler lock, so no other thread compiles meanwhile."""
+
+    def __init__(self, typingctx, targetctx, library, args, return_type, flags, locals):
+        super().__init__(typingctx, targetctx, library, args, return_type, _Flags(flags), locals)
 
     def _compile_core(self):
         saved = numba_config.LOOP_VECTORIZE

@@ -185,3 +185,40 @@ def test_kneedyn_compiles_without_the_loop_vectorizer_and_gives_the_setting_back
     finally:
         config.LOOP_VECTORIZE = before
 
+
+
+def test_the_quick_compile_flags_are_numbas_flags_to_every_comparison():
+    """``_jit._Flags`` (the flags of a kneedyn compile) builds ``values()`` from a table of the
+    defaults: the same dictionary as Numba's option-by-option one, so the same hash and equality
+    both ways, whether options are set or left at their defaults; and a kneedyn compile runs
+    under them."""
+    from numba import njit
+    from numba.core import compiler
+    from numba.core.targetconfig import ConfigStack
+
+    plain = compiler.Flags()
+    assert _jit._Flags(plain).values() == compiler.Flags.values(plain)
+    plain.nrt = True
+    plain.error_model = "numpy"
+    plain.no_cpython_wrapper = True
+    quick = _jit._Flags(plain)
+    assert quick.values() == compiler.Flags.values(plain) == compiler.Flags.values(quick)
+    assert quick == plain and plain == quick and hash(quick) == hash(plain)
+    other = compiler.Flags(plain)
+    other.error_model = "python"
+    assert quick != other and other != quick
+
+    seen = []
+
+    class Probe(_jit._Compiler):
+        def _compile_core(self):
+            seen.append(type(self.state.flags))
+            return super()._compile_core()
+
+    @njit(pipeline_class=Probe)
+    def f(x):
+        return x
+
+    assert f(2) == 2
+    assert seen[0] is _jit._Flags
+    assert ConfigStack.top_or_none() is None  # nothing left on the stack
