@@ -42,7 +42,7 @@ from functools import lru_cache
 from pathlib import Path
 
 from numba.core import config as numba_config
-from numba.core import errors, types
+from numba.core import errors, types, typing
 from numba.core.compiler import Compiler, Flags
 from numba.core.datamodel.models import ArrayModel
 from numba.core.registry import CPUDispatcher
@@ -210,10 +210,11 @@ class BorrowedArray(types.Array):
     code and of its compile (docs/performance.md, "Session 16"). The arithmetic is the same.
 
     Two things make one: :func:`kneedyn.model.assembly.borrowed_array` (a view with a null
-    memory-info), and a call between kneedyn's compiled functions, which passes every array as
-    borrowed (:class:`_Dispatcher`): the caller holds its arrays for the call. A view taken of
-    one, a ``copy()`` and the result of any operation on one are plain arrays (``Array.copy``
-    makes the plain type), counted as usual.
+    memory-info), and a call from compiled code to a function only compiled code calls, which
+    receives every array borrowed (:class:`_Dispatcher`): the caller holds its arrays until the
+    call returns. A slice and a ``copy()`` of one are plain arrays (``Array.copy`` makes the
+    plain type), counted as usual; the few operations that hand back the array itself
+    (``np.asarray``, a vector's ``.T``, in-place arithmetic) hand back the borrowed one.
     """
 
     def __init__(self, dtype, ndim, layout, readonly=False, aligned=True):
@@ -237,9 +238,12 @@ class _BorrowedArrayModel(ArrayModel):
 
 @lower_cast(BorrowedArray, types.Array)
 @lower_cast(types.Array, BorrowedArray)
+@lower_cast(BorrowedArray, BorrowedArray)
 def _same_fields(context, builder, fromty, toty, val):
-    """Between a borrowed and a plain array: the same fields. A plain array's counts of a
-    borrowed view's null memory-info are no-ops; a borrowed argument's owner holds it."""
+    """Between borrowed and plain arrays (and a layout or a read-only change): the same fields.
+    Where Numba keeps a plain array made from a borrowed one (a binding, an assignment, a
+    return) it increfs it, so a borrowed argument's real memory-info stays balanced, and a
+    borrowed table's null one makes the counts no-ops."""
     return val
 
 
@@ -262,23 +266,25 @@ def call_type(t, borrow: bool):
             return t
         array = BorrowedArray if borrow else types.Array
         return array(t.dtype, t.ndim, t.layout, readonly=not t.mutable, aligned=t.aligned)
-    if isinstance(t, types.NamedUniTuple):
-        return types.NamedUniTuple(call_type(t.dtype, borrow), t.count, t.instance_class)
-    if isinstance(t, types.NamedTuple):
-        return types.NamedTuple([call_type(x, borrow) for x in t.types], t.instance_class)
-    if isinstance(t, (types.Tuple, types.UniTuple)):
-        return types.Tuple([call_type(x, borrow) for x in t.types])
+    if isinstance(t, (types.StarArgTuple, types.StarArgUniTuple)):  # ``*args``: as Numba folds them
+        return t
+    if isinstance(t, (types.BaseNamedTuple, types.Tuple, types.UniTuple)):
+        cls = t.instance_class if isinstance(t, types.BaseNamedTuple) else None
+        return types.BaseTuple.from_types([call_type(x, borrow) for x in t.types], cls)
     return t
 
 
 def _has_borrowed(t) -> bool:
-    return isinstance(t, BorrowedArray) or (isinstance(t, types.BaseTuple) and any(map(_has_borrowed, t.types)))
+    """Whether a borrowed array is in ``t`` at any depth (a tuple, an optional, a container):
+    the type's name says so, as every type's name spells those of its parts."""
+    return "borrowed array(" in str(t)
 
 
 class _Dispatcher(CPUDispatcher):
     """Numba's dispatcher, except that a call from compiled code compiles the callee for
     :func:`call_type` of its arguments: one specialisation however its callers hold their arrays
-    (owned, borrowed, a view), and never a second copy for a literal argument.
+    (owned, borrowed, a contiguous view: a strided one keeps its own layout), and no second copy
+    for a literal argument (unless the function needs the literal to type).
 
     A function only compiled code calls (``borrows``) receives its arrays borrowed, and so counts
     no references of them; one that Python calls too receives them plain, the types Python's
@@ -291,17 +297,23 @@ class _Dispatcher(CPUDispatcher):
     def get_call_template(self, args, kws):
         pysig, args = self._compiler.fold_argument_types(args, kws)
         canonical = tuple(call_type(a, self.borrows) for a in args)
-        if self._can_compile and canonical != tuple(args):
+        if self._can_compile:
             try:
                 self.compile(canonical)
             except errors.TypingError:
-                if not any(isinstance(a, types.Literal) for a in args):
+                if canonical == tuple(args) or not any(isinstance(a, types.Literal) for a in args):
                     raise
-                canonical = tuple(args)  # a function that needs a literal argument: as Numba types it
+                # a function that needs a literal argument: the literals as they came, the rest as above
+                canonical = tuple(a if isinstance(a, types.Literal) else call_type(a, self.borrows) for a in args)
+                self.compile(canonical)
         cres = self.overloads.get(canonical)
         if cres is not None and _has_borrowed(cres.signature.return_type):
             raise errors.TypingError(f"{self.py_func.__qualname__} returns a borrowed array; return a copy")
-        return super().get_call_template(canonical, {})
+        # Numba's own template over the arguments as folded here (folding them again would nest
+        # a ``*args`` tuple one level deeper)
+        name = f"CallTemplate({self.py_func.__name__})"
+        template = typing.make_concrete_template(name, key=self.py_func.__name__, signatures=self.nopython_signatures)
+        return template, pysig, canonical, {}
 
 
 class _BorrowingDispatcher(_Dispatcher):
@@ -315,6 +327,8 @@ def _guarded_njit(borrows: bool, **options):
     kind = _BorrowingDispatcher if borrows else _Dispatcher
 
     def wrap(func):
+        if numba_config.DISABLE_JIT:  # NUMBA_DISABLE_JIT, as njit honours it
+            return func
         dispatcher = kind(py_func=func, locals={}, targetoptions=targetoptions, pipeline_class=_Compiler)
         dispatcher.enable_caching()
         _guard(func.__module__, dispatcher)
@@ -338,7 +352,7 @@ jit_inner = _guarded_njit(borrows=True, forceinline=True, no_cpython_wrapper=Tru
 #: IR level, so they compile no library of their own (each library costs its LLVM optimization
 #: and machine code, whole subtree included, however small the function). Numba copies the IR at
 #: every call site, so only small functions belong here
-jit_ir = _guarded_njit(borrows=True, inline="always")
+jit_ir = _guarded_njit(borrows=False, inline="always")  # inlined before typing: its calls take no call type
 
 #: :data:`jit_inner` with a CPython wrapper, for the few helpers tests and studies also call
 jit_inner_py = _guarded_njit(borrows=False, forceinline=True)

@@ -38,11 +38,21 @@ def _weighted(p, x, k):
     return s + y.sum() + p.b.copy().sum()
 
 
+@jit_inner
+def _reads(p, x):
+    """sum_i a_i x_i: reads its arguments, makes nothing."""
+    s = 0.0
+    for i in range(p.a.shape[0]):
+        s += p.a[i] * x[i]
+    return s
+
+
 @jit
 def _four_calls(p, x):
-    """_weighted with x owned, a new array, a view, and everything borrowed; a literal k each time."""
-    return (_weighted(p, x, 2) + _weighted(p, np.ones(3), 1) + _weighted(p, x[:], 1)
-            + _weighted(_Pair(p.n, borrowed_array(p.a), borrowed_array(p.b)), borrowed_array(x), 3))
+    """_weighted with x owned, a new array, a view, and everything borrowed; a literal k each
+    time, once by keyword; and _reads."""
+    return (_weighted(p, x, 2) + _weighted(p, np.ones(3), 1) + _weighted(p, x[:], k=1)
+            + _weighted(_Pair(p.n, borrowed_array(p.a), borrowed_array(p.b)), borrowed_array(x), 3) + _reads(p, x))
 
 
 def _weighted_py(p, x, k):
@@ -61,7 +71,8 @@ def _compiled(p, x) -> float:
 def test_a_callee_compiles_once_however_its_callers_hold_their_arrays():
     p, x = _Pair(3, np.arange(3.0), np.ones(2)), np.array([0.5, -1.0, 2.0])
     got = _compiled(p, x)
-    want = _weighted_py(p, x, 2) + _weighted_py(p, np.ones(3), 1) + _weighted_py(p, x, 1) + _weighted_py(p, x, 3)
+    want = (_weighted_py(p, x, 2) + _weighted_py(p, np.ones(3), 1) + _weighted_py(p, x, 1) + _weighted_py(p, x, 3)
+            + float(np.dot(p.a, x)))
     assert math.isclose(got, want, rel_tol=1e-15)
     assert len(_weighted.overloads) == 1  # an owned, a new, a viewed and a borrowed x; a literal k
     (sig,) = _weighted.overloads
@@ -89,6 +100,9 @@ def test_a_borrowing_callee_counts_no_references_where_a_plain_one_does():
     # the borrowed one counts only the view and the copy it makes (plain arrays of its own)
     assert _counts(_weighted, sig) < _counts(plain, plain_sig)
     assert "borrowed array" in str(sig[1])
+    _reads.recompile()
+    (reads_sig,) = _reads.overloads
+    assert _counts(_reads, reads_sig) == 0  # it makes no array: nothing to count
 
 
 @jit_inner
@@ -101,9 +115,36 @@ def _calls_gives_back(x):
     return _gives_back(x).sum()
 
 
-def test_a_borrowing_function_may_not_return_a_borrowed_argument():
+@jit_inner
+def _passes_on(x):
+    return _gives_back(x).sum()  # x is borrowed here already: the call's types are the callee's
+
+
+@jit
+def _calls_passes_on(x):
+    return _passes_on(x)
+
+
+@jit_inner
+def _maybe_gives_back(x, c):
+    return x if c else None
+
+
+@jit
+def _calls_maybe_gives_back(x, c):
+    y = _maybe_gives_back(x, c)
+    return 0.0 if y is None else y.sum()
+
+
+@pytest.mark.parametrize("caller", [_calls_gives_back, _calls_passes_on])
+def test_a_borrowing_function_may_not_return_a_borrowed_argument(caller):
     with pytest.raises(errors.TypingError, match="returns a borrowed array"):
-        _calls_gives_back(np.ones(3))
+        caller(np.ones(3))
+
+
+def test_nor_one_that_may_be_none():
+    with pytest.raises(errors.TypingError, match="returns a borrowed array"):
+        _calls_maybe_gives_back(np.ones(3), True)
 
 
 def _stats():
@@ -116,8 +157,9 @@ def _stats():
 def test_a_run_frees_everything_it_allocates_and_nothing_twice():
     """Numba's allocation statistics over whole runs (fixed steps and error-controlled, the
     paper knee and the rigid-unilateral one): every allocation and memory-info made is freed once
-    the results are dropped. A borrowed array wrongly counted would show here as a leak (an
-    allocation never freed) or a crash (freed twice)."""
+    the results are dropped, and a second run of each gives the first's outputs bit for bit. A
+    borrowed array wrongly counted would show as a leak (an allocation never freed) or, freed
+    too early, as memory reused under a run: outputs that differ, or a crash."""
     from numba.core.runtime import _nrt_python  # statistics on for this process (NUMBA_NRT_STATS at start-up)
 
     from kneedyn.simulate import SolverSettings, integrate
@@ -126,14 +168,15 @@ def test_a_run_frees_everything_it_allocates_and_nothing_twice():
     pulse = kneedyn.RectangularPulse(180.0, 0.05)
     runs = [(paper, SolverSettings(t_end=0.05)), (paper, SolverSettings(t_end=0.05, adaptive=True)),
             (unilateral, SolverSettings(t_end=0.05))]
-    for model, settings in runs:  # compiled (or loaded) before the count starts
-        integrate(model, pulse, settings=settings)
+    first = [integrate(model, pulse, settings=settings) for model, settings in runs]  # compiled before the count
     _nrt_python.memsys_enable_stats()
     gc.collect()
     before = _stats()
-    for model, settings in runs:
+    for (model, settings), was in zip(runs, first):
         result = integrate(model, pulse, settings=settings)
-        assert result.status is not None
+        assert result.status == was.status and result.rows == was.rows > 1
+        for name in ("Z", "V", "LF"):
+            assert np.array_equal(getattr(result, name), getattr(was, name))
         del result
     gc.collect()
     alloc, free, mi_alloc, mi_free = (b - a for a, b in zip(before, _stats()))
