@@ -19,8 +19,7 @@ arguments with every literal as its plain type and, for a function only compiled
 every array as a :class:`BorrowedArray`, whose references Numba does not count
 (:class:`_Dispatcher`): one specialisation of each callee however its callers hold their
 arrays, and no reference-count code for the tables a solver passes down its call tree (it was a
-third of the kernels' unoptimized code and, at run time, two fifths of the stepper's time:
-docs/performance.md, "Session 16").
+third of the kernels' unoptimized code: docs/performance.md, "Session 16").
 
 **The cache guard.** Numba checks a cached function against its own source file only, while a
 kernel's machine code holds the functions it calls from other files: after an edit to, say, the
