@@ -205,8 +205,9 @@ class BorrowedArray(types.Array):
     reads it as any array), except that it shows Numba no memory-info to count: binding,
     copying or dropping one, or a tuple of them such as the 32-array ``System``, emits no
     reference-count code at all. With plain array types each copy of the ``System`` into an
-    inlined helper and each deletion of one emitted 32 counts, most of the stepper's unoptimized
-    code and of its compile (docs/performance.md, "Session 16"). The arithmetic is the same.
+    inlined helper and each deletion of one emitted 32 counts: half the stepper's unoptimized
+    code and a third of all the kernels' (docs/performance.md, "Session 16"). The arithmetic is
+    the same.
 
     Two things make one: :func:`kneedyn.model.assembly.borrowed_array` (a view with a null
     memory-info), and a call from compiled code to a function only compiled code calls, which
