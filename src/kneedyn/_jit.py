@@ -164,13 +164,12 @@ class _Flags(Flags):
     hash (of the option names) and the same equality, from one dictionary merge."""
 
     __slots__ = ()
-    _DEFAULTS = None
 
     def values(self):
-        defaults = _Flags._DEFAULTS
-        if defaults is None:
-            defaults = _Flags._DEFAULTS = {k: option.default for k, option in self.options.items()}
-        return {**defaults, **self._values}
+        return {**_FLAG_DEFAULTS, **self._values}
+
+
+_FLAG_DEFAULTS = {k: option.default for k, option in _Flags.options.items()}
 
 
 class _Compiler(Compiler):
@@ -224,6 +223,11 @@ class BorrowedArray(types.Array):
     def __repr__(self):
         return "Borrowed" + super().__repr__()
 
+    @classmethod
+    def of(cls, t: types.Array) -> BorrowedArray:
+        """The borrowed type of array type ``t`` (its dtype, dimensions, layout, mutability)."""
+        return cls(t.dtype, t.ndim, t.layout, readonly=not t.mutable, aligned=t.aligned)
+
 
 @register_model(BorrowedArray)
 class _BorrowedArrayModel(ArrayModel):
@@ -264,8 +268,7 @@ def call_type(t, borrow: bool):
     if isinstance(t, types.Array):
         if isinstance(t, BorrowedArray) == borrow:
             return t
-        array = BorrowedArray if borrow else types.Array
-        return array(t.dtype, t.ndim, t.layout, readonly=not t.mutable, aligned=t.aligned)
+        return BorrowedArray.of(t) if borrow else t.copy()  # Array.copy makes the plain type
     if isinstance(t, (types.StarArgTuple, types.StarArgUniTuple)):  # ``*args``: as Numba folds them
         return t
     if isinstance(t, (types.BaseNamedTuple, types.Tuple, types.UniTuple)):

@@ -413,7 +413,7 @@ def borrowed_array(typingctx, arr):
         return arr(arr), lambda context, builder, sig, args: args[0]
     if not isinstance(arr, types.Array):
         return None
-    view = BorrowedArray(arr.dtype, arr.ndim, arr.layout, readonly=not arr.mutable, aligned=arr.aligned)
+    view = BorrowedArray.of(arr)
 
     def codegen(context, builder, sig, args):
         src = context.make_array(sig.args[0])(context, builder, value=args[0])
