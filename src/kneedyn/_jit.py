@@ -16,10 +16,15 @@ library holds it once. Every kneedyn function compiles without LLVM's loop vecto
 
 **Borrowed arrays.** A call from one kneedyn function to another compiles the callee for its
 arguments with every literal as its plain type and, for a function only compiled code calls,
-every array as a :class:`BorrowedArray`, whose references Numba does not count
-(:class:`_Dispatcher`): one specialisation of each callee however its callers hold their
-arrays, and no reference-count code for the tables a solver passes down its call tree (it was a
-third of the kernels' unoptimized code: docs/performance.md, "Session 16").
+every array as a :class:`BorrowedArray`, whose references Numba does not count, and every named
+tuple of them as a :class:`BorrowedTuple` (:class:`_Dispatcher`): one specialisation of each
+callee however its callers hold their arrays, no reference-count code for the tables a solver
+passes down its call tree (it was a third of the kernels' unoptimized code: docs/performance.md,
+"Session 16"), and each table passed as one pointer rather than field by field (a ``System``
+was 250 arguments: "Session 17").
+
+**Loading is not compiling.** A warm process loads its kernels from the cache without importing
+Numba's lowering registries (:class:`_FunctionCache`): only a compile needs them.
 
 **The cache guard.** Numba checks a cached function against its own source file only, while a
 kernel's machine code holds the functions it calls from other files: after an edit to, say, the
@@ -40,11 +45,14 @@ import sys
 from functools import lru_cache
 from pathlib import Path
 
+from numba.core import cgutils
 from numba.core import config as numba_config
 from numba.core import errors, types, typing
+from numba.core.caching import FunctionCache
 from numba.core.compiler import Compiler, Flags
-from numba.core.datamodel.models import ArrayModel
+from numba.core.datamodel.models import ArrayModel, TupleModel
 from numba.core.registry import CPUDispatcher
+from numba.core.runtime import rtsys
 from numba.extending import lower_cast, register_model
 
 _PKG = Path(__file__).resolve().parent
@@ -229,8 +237,28 @@ class BorrowedArray(types.Array):
         return cls(t.dtype, t.ndim, t.layout, readonly=not t.mutable, aligned=t.aligned)
 
 
+class _PassedByPointer:
+    """A data model whose value a call passes as one pointer to a copy in the caller's frame,
+    where Numba passes a structure as its fields, one argument each: a ``System`` was 250
+    arguments, and each call site and callee spent an instruction per field to take the value
+    apart and put it together again (a borrowed type only, which only kneedyn's compiled
+    functions take: never a Python call's wrapper). Once LLVM has inlined the callee, the
+    copy is gone."""
+
+    def get_argument_type(self):
+        return self.get_value_type().as_pointer()
+
+    def as_argument(self, builder, value):
+        slot = cgutils.alloca_once(builder, value.type)
+        builder.store(value, slot)
+        return slot
+
+    def from_argument(self, builder, value):
+        return builder.load(value)
+
+
 @register_model(BorrowedArray)
-class _BorrowedArrayModel(ArrayModel):
+class _BorrowedArrayModel(_PassedByPointer, ArrayModel):
     """An array's data model with no member to count references of (:class:`BorrowedArray`)."""
 
     def traverse(self, builder):
@@ -238,6 +266,42 @@ class _BorrowedArrayModel(ArrayModel):
 
     def contains_nrt_meminfo(self):
         return False
+
+
+class BorrowedTuple(types.NamedTuple):
+    """The type of a named tuple (a ``System``, a ``Work``, a ``RunState``) whose arrays are
+    borrowed (:class:`BorrowedArray`), as a function only compiled code calls receives it.
+
+    Its data model is the tuple's, except that reference counting visits only the members that
+    have something to count (none, in kneedyn's tables), where Numba's tuple took each of its
+    30 members out of the value at every binding and release, to find nothing; and a call
+    passes it by pointer (:class:`_PassedByPointer`)."""
+
+    def __init__(self, types, cls):
+        super().__init__(types, cls)
+        self.name = "borrowed " + self.name
+
+    @classmethod
+    def of(cls, items, instance_class):
+        """A borrowed named tuple of ``items`` if they are of more than one type, else Numba's
+        named tuple (a homogeneous one is typed as a sequence)."""
+        t = types.BaseTuple.from_types(items, instance_class)
+        return cls(t.types, instance_class) if isinstance(t, types.NamedTuple) else t
+
+
+@register_model(BorrowedTuple)
+class _BorrowedTupleModel(_PassedByPointer, TupleModel):
+    """A named tuple's data model, counting only the members that need it (:class:`BorrowedTuple`)."""
+
+    def _counted(self, t) -> bool:
+        model = self._dmm.lookup(t)
+        return model.has_nrt_meminfo() or model.contains_nrt_meminfo()
+
+    def traverse(self, builder):
+        return [(t, get) for t, get in super().traverse(builder) if self._counted(t)]
+
+    def contains_nrt_meminfo(self):
+        return any(self._counted(t) for t in self._members)
 
 
 @lower_cast(BorrowedArray, types.Array)
@@ -256,6 +320,8 @@ def _named_tuple_items(context, builder, fromty, toty, val):
     """A named tuple of arrays as its :func:`call_type` (Numba casts no named tuples itself)."""
     if fromty.instance_class is not toty.instance_class or len(fromty) != len(toty):
         raise NotImplementedError(f"no cast from {fromty} to {toty}")
+    if context.get_value_type(fromty) == context.get_value_type(toty):
+        return val  # borrowed and plain: the same fields (each item's cast returns it as it is)
     items = [context.cast(builder, builder.extract_value(val, i), f, t) for i, (f, t) in enumerate(zip(fromty, toty))]
     return context.make_tuple(builder, toty, items)
 
@@ -272,8 +338,12 @@ def call_type(t, borrow: bool):
     if isinstance(t, (types.StarArgTuple, types.StarArgUniTuple)):  # ``*args``: as Numba folds them
         return t
     if isinstance(t, (types.BaseNamedTuple, types.Tuple, types.UniTuple)):
-        cls = t.instance_class if isinstance(t, types.BaseNamedTuple) else None
-        return types.BaseTuple.from_types([call_type(x, borrow) for x in t.types], cls)
+        items = [call_type(x, borrow) for x in t.types]
+        if isinstance(t, types.BaseNamedTuple):
+            if borrow:
+                return BorrowedTuple.of(items, t.instance_class)
+            return types.BaseTuple.from_types(items, t.instance_class)
+        return types.BaseTuple.from_types(items)
     return t
 
 
@@ -281,6 +351,24 @@ def _has_borrowed(t) -> bool:
     """Whether a borrowed array is in ``t`` at any depth (a tuple, an optional, a container):
     the type's name says so, as every type's name spells those of its parts."""
     return "borrowed array(" in str(t)
+
+
+class _FunctionCache(FunctionCache):
+    """Numba's on-disk cache of a function's compiled code, loading it without importing the
+    compiler first.
+
+    Numba refreshes its target context before each load, which imports every lowering registry
+    (and, through ``numba.np.arraymath``'s BLAS check, ``scipy.linalg``): about 0.45 s of a warm
+    ``kneedyn run``, for code that is never compiled in a warm process. A load needs only Numba's
+    runtime, initialized as the refresh would, and the hash-secret symbols ``numba.cpython.hashing``
+    registers at import; a compile refreshes the context itself (``CompilerBase``)."""
+
+    def load_overload(self, sig, target_context):
+        import numba.cpython.hashing  # noqa: F401  (symbols a loaded library may reference)
+
+        rtsys.initialize(target_context)
+        with self._guard_against_spurious_io_errors():
+            return self._load_overload(sig, target_context)
 
 
 class _Dispatcher(CPUDispatcher):
@@ -296,6 +384,9 @@ class _Dispatcher(CPUDispatcher):
     return a borrowed argument is refused: the caller's temporary could die under it."""
 
     borrows = False
+
+    def enable_caching(self):
+        self._cache = _FunctionCache(self.py_func)
 
     def get_call_template(self, args, kws):
         pysig, args = self._compiler.fold_argument_types(args, kws)

@@ -18,7 +18,7 @@ import pytest
 from numba.core import errors
 
 import kneedyn
-from kneedyn._jit import BorrowedArray, jit, jit_inner
+from kneedyn._jit import BorrowedArray, BorrowedTuple, jit, jit_inner
 from kneedyn.model.assembly import borrowed_array
 
 
@@ -103,6 +103,30 @@ def test_a_borrowing_callee_counts_no_references_where_a_plain_one_does():
     _reads.recompile()
     (reads_sig,) = _reads.overloads
     assert _counts(_reads, reads_sig) == 0  # it makes no array: nothing to count
+
+
+def _parameters(dispatcher, sig) -> int:
+    """The LLVM parameters of ``dispatcher``'s compiled function for ``sig``."""
+    from numba.core.registry import cpu_target
+
+    fndesc = dispatcher.overloads[sig].fndesc
+    return len(cpu_target.target_context.call_conv.get_function_type(fndesc.restype, fndesc.argtypes).args)
+
+
+def test_a_borrowed_table_is_passed_as_one_pointer():
+    """The borrowing callee takes its tuple and its array as one pointer each (BorrowedTuple,
+    _PassedByPointer), where Numba passes a structure as its fields, one parameter each: the
+    tuple's integer and two arrays' 7 fields each, then the array's 7."""
+    p, x = _Pair(3, np.arange(3.0), np.ones(2)), np.array([0.5, -1.0, 2.0])
+    _compiled(p, x)
+    (sig,) = _reads.overloads
+    assert isinstance(sig[0], BorrowedTuple) and isinstance(sig[0].types[1], BorrowedArray)
+    plain = numba.njit(_reads.py_func)  # the control: Numba's own dispatcher, plain types
+    plain(p, x)
+    (plain_sig,) = plain.overloads
+    # Numba's calling convention: the return slot and the exception slot, then the arguments
+    assert _parameters(plain, plain_sig) == 2 + (1 + 7 + 7) + 7
+    assert _parameters(_reads, sig) == 2 + 1 + 1
 
 
 @jit_inner

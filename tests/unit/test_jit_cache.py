@@ -3,7 +3,8 @@
 The end-to-end test works on a copy of the package in a temporary directory, with its own
 ``NUMBA_CACHE_DIR``, in child processes (each a fresh interpreter, as a user's next command is):
 it compiles one small kernel (the ligaments' strain energy, :func:`strain_energy_history`), then
-edits the CLI and checks that the kernel loads from the cache, then edits the law's energy in
+edits the CLI and checks that the kernel loads from the cache (without importing Numba's
+lowering registries, which only a compile needs), then edits the law's energy in
 ``model/ligaments.py`` and checks that the result changes (a stale kernel would return the old
 value).
 """
@@ -24,14 +25,15 @@ from kneedyn import _jit
 PKG = Path(kneedyn.__file__).resolve().parent
 
 CHILD = """
-import json, numpy as np, kneedyn
+import json, sys, numpy as np, kneedyn
 from kneedyn.model.assembly import build_system, strain_energy_history
 from kneedyn.simulate import model_elements
 S = build_system(model_elements(kneedyn.load_preset("moeinzadeh1983")))
 lengths = np.ascontiguousarray(np.array([[f.slack_length * 1.05 for f in model_elements(kneedyn.load_preset("moeinzadeh1983")).forces]]))
 u = float(strain_energy_history(S, lengths)[0])
 st = strain_energy_history.stats
-print(json.dumps({"file": kneedyn.__file__, "u": u, "hits": sum(st.cache_hits.values()), "misses": sum(st.cache_misses.values())}))
+print(json.dumps({"file": kneedyn.__file__, "u": u, "hits": sum(st.cache_hits.values()), "misses": sum(st.cache_misses.values()),
+                  "registries": "numba.np.arraymath" in sys.modules}))
 """
 
 
@@ -78,6 +80,8 @@ def test_a_cli_edit_keeps_the_cache_and_a_law_edit_is_picked_up(tmp_path):
     second = _run_child(root, cache)
     assert second["u"] == first["u"]
     assert second["misses"] == 0 and second["hits"] >= 1, second  # loaded, not compiled
+    # the compile imported Numba's lowering registries; the load did without them (_jit._FunctionCache)
+    assert first["registries"] and not second["registries"]
 
     law = root / "kneedyn" / "model" / "ligaments.py"
     text = law.read_text()

@@ -32,7 +32,7 @@ import numpy as np
 from numba.core import cgutils, types
 from numba.extending import intrinsic
 
-from .._jit import BorrowedArray, jit, jit_inner, jit_inner_py, jit_ir
+from .._jit import BorrowedArray, call_type, jit, jit_inner, jit_inner_py, jit_ir
 from ..errors import InputError, check_name
 from .contact import (N_CONTACT_PARAMS, PAR_CHI, PAR_DISSIPATION, PAR_EXPONENT, PAR_STIFFNESS, ContactLaw,
                       add_compliant_contact, add_rigid_contact, contact_gap, contact_rate, elastic_energy, femoral_normal,
@@ -404,30 +404,38 @@ def system_row(B, r):
 # ---------------------------------------------------------------- borrowed tables
 
 
+def _borrow(context, builder, fromty, toty, val):
+    """The value ``val`` of type ``fromty`` as its borrowed type ``toty``: an array's fields with
+    a null memory-info and parent, a tuple's items each so."""
+    if isinstance(fromty, BorrowedArray) or not isinstance(fromty, (types.Array, types.BaseTuple)):
+        return val
+    if isinstance(fromty, types.BaseTuple):
+        items = [_borrow(context, builder, f, t, builder.extract_value(val, i)) for i, (f, t) in enumerate(zip(fromty, toty))]
+        return context.make_tuple(builder, toty, items)
+    src = context.make_array(fromty)(context, builder, value=val)
+    dst = context.make_array(toty)(context, builder)
+    dst.meminfo = cgutils.get_null_value(dst.meminfo.type)
+    dst.parent = cgutils.get_null_value(dst.parent.type)
+    dst.nitems = src.nitems
+    dst.itemsize = src.itemsize
+    dst.data = src.data
+    dst.shape = src.shape
+    dst.strides = src.strides
+    return dst._getvalue()
+
+
 @intrinsic
 def borrowed_array(typingctx, arr):
     """A view of ``arr`` without ownership (no reference count): reading a table then costs no
     atomic reference-count updates, and Numba emits none (:class:`BorrowedArray`). Valid only
-    while the owner keeps ``arr`` alive."""
-    if isinstance(arr, BorrowedArray):
-        return arr(arr), lambda context, builder, sig, args: args[0]
-    if not isinstance(arr, types.Array):
+    while the owner keeps ``arr`` alive. A named tuple (a ``System``, a ``Work``) is made a
+    :class:`BorrowedTuple` of such views."""
+    if not isinstance(arr, (types.Array, types.BaseNamedTuple)):
         return None
-    view = BorrowedArray.of(arr)
-
-    def codegen(context, builder, sig, args):
-        src = context.make_array(sig.args[0])(context, builder, value=args[0])
-        dst = context.make_array(sig.return_type)(context, builder)
-        dst.meminfo = cgutils.get_null_value(dst.meminfo.type)
-        dst.parent = cgutils.get_null_value(dst.parent.type)
-        dst.nitems = src.nitems
-        dst.itemsize = src.itemsize
-        dst.data = src.data
-        dst.shape = src.shape
-        dst.strides = src.strides
-        return dst._getvalue()
-
-    return view(arr), codegen
+    view = call_type(arr, borrow=True)
+    if view == arr:
+        return arr(arr), lambda context, builder, sig, args: args[0]
+    return view(arr), lambda context, builder, sig, args: _borrow(context, builder, sig.args[0], sig.return_type, args[0])
 
 
 @jit_ir
@@ -439,23 +447,13 @@ def borrowed(S):
     Numba makes for every array taken out of a structure or bound to an inlined argument, which
     otherwise costs more than the physics in the stepper's hot loop.
     """
-    return System(
-        S.nq, borrowed_array(S.mass), borrowed_array(S.kind),
-        borrowed_array(S.prof_c), borrowed_array(S.prof_n), borrowed_array(S.prof_dom), borrowed_array(S.prof_frame),
-        borrowed_array(S.ct_law), borrowed_array(S.ct_prof), borrowed_array(S.ct_body), borrowed_array(S.ct_par),
-        borrowed_array(S.ct_z), borrowed_array(S.ct_framed),
-        borrowed_array(S.fe_law), borrowed_array(S.fe_body), borrowed_array(S.fe_pt), borrowed_array(S.fe_par),
-        borrowed_array(S.fe_l0),
-        borrowed_array(S.ld_kind), borrowed_array(S.ld_body), borrowed_array(S.ld_geom), borrowed_array(S.ld_shape),
-        borrowed_array(S.ld_par), borrowed_array(S.ld_tt), borrowed_array(S.ld_tv), borrowed_array(S.ld_toff),
-        borrowed_array(S.grav), S.has_gravity, S.has_rate, S.has_unilateral,
-    )
+    return borrowed_array(S)
 
 
 @jit_ir
 def borrowed_state(X):
     """A :class:`RunState` as borrowed views (:func:`borrowed`), while the caller holds ``X``."""
-    return RunState(borrowed_array(X.ct_open), borrowed_array(X.ct_mem))
+    return borrowed_array(X)
 
 
 # ---------------------------------------------------------------- compiled assembly

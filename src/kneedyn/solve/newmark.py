@@ -833,10 +833,7 @@ class Work(NamedTuple):
 
 @jit_ir
 def borrowed_work(W):
-    b = borrowed_array
-    return Work(b(W.z), b(W.res), b(W.jac), b(W.dz), b(W.v), b(W.acc), b(W.Q), b(W.C), b(W.cs), b(W.force), b(W.length),
-                b(W.rate), b(W.vel), b(W.a0), b(W.xn), b(W.vn), b(W.an), b(W.mags), b(W.left), b(W.right), b(W.qs),
-                b(W.qe), b(W.qj), b(W.zs), b(W.pa), b(W.bv), b(W.bq), b(W.ga), borrowed_state(W.state))
+    return borrowed_array(W)
 
 
 @jit
