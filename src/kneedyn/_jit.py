@@ -48,7 +48,10 @@ from pathlib import Path
 from numba.core import cgutils
 from numba.core import config as numba_config
 from numba.core import errors, types, typing
-from numba.core.caching import FunctionCache
+from llvmlite import binding as ll
+from llvmlite import ir as llvmir
+from numba.core.caching import CompileResultCacheImpl, FunctionCache
+from numba.core.codegen import JITCodeLibrary
 from numba.core.compiler import Compiler, Flags
 from numba.core.datamodel.models import ArrayModel, TupleModel
 from numba.core.registry import CPUDispatcher
@@ -180,6 +183,70 @@ class _Flags(Flags):
 _FLAG_DEFAULTS = {k: option.default for k, option in _Flags.options.items()}
 
 
+#: the serialization kind of a :class:`_LinkedLibrary` in the cache (Numba's are "object" and "bitcode")
+_LINKED = "kneedyn-linked"
+
+
+class _LinkedLibrary(JITCodeLibrary):
+    """The code library of a function only compiled code calls (no wrapper: :data:`jit_inner`,
+    :data:`jit_cold`), which emits no machine code.
+
+    Numba builds each compiled function's library as a whole program: its own IR with that of
+    every function it calls linked in, optimized, and emitted as machine code. A caller links the
+    callee's optimized IR into its own library and emits it there; nothing ever runs the machine
+    code a library without a wrapper emits for itself, which took about 0.1 s for a small
+    function and 0.7 s for ``consistent_state``. This library is optimized as Numba's (its
+    callers link the same IR), but is never added to the execution engine: no machine code, and
+    no symbols to run. The cache keeps its IR as bitcode and loads it as this class again."""
+
+    def _finalize_final_module(self):
+        self._finalize_dynamic_globals()
+        self._verify_declare_only_symbols()
+        # Numba stores each function's environment at its global's address in the engine (the
+        # cpython wrapper reads it: these functions have none, so nothing does): a module of
+        # those globals alone gives them one
+        envs = [gv.name for gv in self._final_module.global_variables
+                if gv.name.startswith("_ZN08NumbaEnv") and not gv.is_declaration]
+        if envs:
+            module = self._codegen._create_empty_module(self.name + ".env")
+            for name in envs:
+                gv = llvmir.GlobalVariable(module, cgutils.voidptr_t, name=name)
+                gv.linkage = "common"
+                gv.initializer = cgutils.get_null_value(gv.type.pointee)
+            self._codegen._add_module(ll.parse_assembly(str(module)))
+            self._codegen._engine.finalize_object()
+        self._finalized = True
+
+    def serialize_using_object_code(self):
+        return (self.name, _LINKED, self._final_module.as_bitcode())
+
+    @classmethod
+    def loaded(cls, codegen, name, bitcode):
+        """The library as the cache stored it (:meth:`serialize_using_object_code`)."""
+        library = cls(codegen, name)
+        library._final_module = ll.parse_bitcode(bitcode)
+        library._finalize_final_module()
+        return library
+
+
+class _CacheImpl(CompileResultCacheImpl):
+    """Numba's cache of compile results, which also rebuilds a :class:`_LinkedLibrary`'s."""
+
+    def rebuild(self, target_context, payload):
+        name, kind, data = payload[0]
+        if kind != _LINKED:
+            return super().rebuild(target_context, payload)
+        codegen = target_context.codegen()
+        library = _LinkedLibrary.loaded(codegen, name, data)
+        # Numba's rebuild asks the codegen to unserialize the library, which knows only its own
+        # kinds: for this call (under Numba's compiler lock) it hands over the one loaded here
+        codegen.unserialize_library = lambda serialized: library
+        try:
+            return super().rebuild(target_context, payload)
+        finally:
+            del codegen.unserialize_library
+
+
 class _Compiler(Compiler):
     """Numba's compiler with LLVM's loop vectorizer off while it compiles kneedyn's functions.
 
@@ -194,6 +261,12 @@ class _Compiler(Compiler):
 
     def __init__(self, typingctx, targetctx, library, args, return_type, flags, locals):
         super().__init__(typingctx, targetctx, library, args, return_type, _Flags(flags), locals)
+
+    def compile_extra(self, func):
+        flags = self.state.flags
+        if self.state.library is None and flags.no_cpython_wrapper and flags.no_cfunc_wrapper:
+            self.state.library = _LinkedLibrary(self.state.targetctx.codegen(), func.__qualname__)
+        return super().compile_extra(func)
 
     def _compile_core(self):
         saved = numba_config.LOOP_VECTORIZE
@@ -362,6 +435,8 @@ class _FunctionCache(FunctionCache):
     ``kneedyn run``, for code that is never compiled in a warm process. A load needs only Numba's
     runtime, initialized as the refresh would, and the hash-secret symbols ``numba.cpython.hashing``
     registers at import; a compile refreshes the context itself (``CompilerBase``)."""
+
+    _impl_class = _CacheImpl
 
     def load_overload(self, sig, target_context):
         import numba.cpython.hashing  # noqa: F401  (symbols a loaded library may reference)

@@ -19,6 +19,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
+
 import kneedyn
 from kneedyn import _jit
 
@@ -226,3 +228,42 @@ def test_the_quick_compile_flags_are_numbas_flags_to_every_comparison():
     assert f(2) == 2
     assert seen[0] is _jit._Flags
     assert ConfigStack.top_or_none() is None  # nothing left on the stack
+
+
+LINKED_CHILD = """
+import json, sys, numpy as np
+from kneedyn import _jit
+from tests.unit import linked_kernels as k
+x = np.linspace(0.0, 1.0, 5)
+kernel = getattr(k, sys.argv[1])
+value = float(kernel(x))
+(cres,) = k.weighted_sum.overloads.values()
+engine = cres.library.codegen._engine
+print(json.dumps({"value": value, "linked": isinstance(cres.library, _jit._LinkedLibrary),
+                  "callee_runnable": engine.is_symbol_defined(cres.fndesc.mangled_name),
+                  "kernel_runnable": engine.is_symbol_defined(next(iter(kernel.overloads.values())).fndesc.mangled_name),
+                  "callee_hits": sum(k.weighted_sum.stats.cache_hits.values())}))
+"""
+
+
+def test_a_function_only_compiled_code_calls_emits_no_machine_code_and_its_cached_ir_links(tmp_path):
+    """The callee's library (_jit._LinkedLibrary) has no symbol in Numba's execution engine (no
+    machine code: its callers link its IR), the kernel's has; a second process loads the callee's
+    cached IR and links it into another kernel, which gives the Python function's value."""
+    root = Path(__file__).resolve().parents[2]
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(root), str(PKG.parent)]), NUMBA_CACHE_DIR=str(tmp_path))
+    out = []
+    for kernel in ("first_kernel", "second_kernel"):
+        done = subprocess.run([sys.executable, "-c", LINKED_CHILD, kernel], env=env, capture_output=True, text=True,
+                              cwd=root, timeout=600)
+        assert done.returncode == 0, done.stderr[-2000:]
+        out.append(json.loads(done.stdout.strip().splitlines()[-1]))
+    first, second = out
+    from tests.unit import linked_kernels as k
+
+    x = np.linspace(0.0, 1.0, 5)
+    assert first["value"] == k.weighted_sum.py_func(x, 2.0) + 1.0
+    assert second["value"] == 3.0 * k.weighted_sum.py_func(x, 0.5)
+    assert first["linked"] and not first["callee_runnable"] and first["kernel_runnable"]
+    assert first["callee_hits"] == 0 and second["callee_hits"] >= 1  # compiled, then loaded from the cache
+    assert second["linked"] and not second["callee_runnable"] and second["kernel_runnable"]

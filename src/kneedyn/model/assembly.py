@@ -438,22 +438,16 @@ def borrowed_array(typingctx, arr):
     return view(arr), lambda context, builder, sig, args: _borrow(context, builder, sig.args[0], sig.return_type, args[0])
 
 
-@jit_ir
-def borrowed(S):
-    """``S`` with every table as a borrowed view (:func:`borrowed_array`).
+#: ``S`` with every table as a borrowed view (:func:`borrowed_array`): the compiled solvers
+#: rebind their system with it once at entry, while their caller holds it, and the element loops
+#: then read the tables as often as they like without the atomic reference-count update Numba
+#: makes for every array taken out of a structure or bound to an inlined argument (which
+#: otherwise costs more than the physics in the stepper's hot loop). The intrinsic itself, not an
+#: inlined wrapper: binding a wrapper's argument counted the plain system's 30 references
+borrowed = borrowed_array
 
-    The compiled solvers call this once at entry, while their caller holds ``S``: the element
-    loops then read the tables as often as they like without the atomic reference-count update
-    Numba makes for every array taken out of a structure or bound to an inlined argument, which
-    otherwise costs more than the physics in the stepper's hot loop.
-    """
-    return borrowed_array(S)
-
-
-@jit_ir
-def borrowed_state(X):
-    """A :class:`RunState` as borrowed views (:func:`borrowed`), while the caller holds ``X``."""
-    return borrowed_array(X)
+#: a :class:`RunState` as borrowed views (:func:`borrowed`), while the caller holds it
+borrowed_state = borrowed_array
 
 
 # ---------------------------------------------------------------- compiled assembly
@@ -717,6 +711,8 @@ def assemble(S, X, z, v, acc, mags, R, K, C, Q, cs, force, length, rate):
     ``force``, ``length``, ``rate`` each force element's tension [N], length [m] and
     lengthening rate [m/s] (0 unless a law depends on it).
     """
+    S = borrowed(S)  # the caller holds S and X: their tables read without reference counts
+    X = borrowed_state(X)
     nq = S.nq
     n = z.shape[0]
     for i in range(nq):
@@ -807,6 +803,7 @@ def load_forces(S, q, mags, Q, cs):
 @jit_inner_py
 def element_state(S, q, v, cs, force, length, rate):
     """Each force element's tension [N], length [m] and rate [m/s] at a state, no derivatives."""
+    S = borrowed(S)  # the caller holds S
     law = S.fe_law
     body = S.fe_body
     pt = S.fe_pt

@@ -831,9 +831,8 @@ class Work(NamedTuple):
     state: RunState  #: the run's state: the pairs' modes and impact memories (:class:`~kneedyn.model.assembly.RunState`)
 
 
-@jit_ir
-def borrowed_work(W):
-    return borrowed_array(W)
+#: a :class:`Work` as borrowed views (:func:`~kneedyn.model.assembly.borrowed`), while the caller holds it
+borrowed_work = borrowed_array
 
 
 @jit
