@@ -788,7 +788,7 @@ def next_load_jump(S, t0, eps):
     return tj
 
 
-@jit_ir
+@jit_inner
 def load_forces(S, q, mags, Q, cs):
     """Generalized force Q (nq) of the body loads alone at magnitudes ``mags`` (no gravity):
     what the external work integrates."""

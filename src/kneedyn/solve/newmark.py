@@ -420,7 +420,7 @@ def _advance(S, z, xn, vn, an, h):
         xn[i] = z[i]
 
 
-@jit_ir
+@jit_inner
 def step_work(S, qs, qe, mags, x_start, z, cs):
     """External work over a (sub-)step, trapezoidal in the load; qs <- the load at its end."""
     load_forces(S, z, mags, qe, cs)
