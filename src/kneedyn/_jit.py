@@ -11,8 +11,9 @@ Python calls (:data:`jit`) call the physics compiled as functions of their own, 
 inlines (:data:`jit_inner`, ``forceinline``); only the smallest helpers are inlined by Numba
 itself (:data:`jit_ir`), since Numba copies an inlined function's IR afresh at every call site;
 a cold path's big operation is called, not inlined (:data:`jit_cold`), so that a kernel's
-library holds it once. Every kneedyn function compiles without LLVM's loop vectorizer
-(:class:`_Compiler`).
+library holds it once. A function with no wrapper emits no machine code of its own
+(:class:`_LinkedLibrary`): its callers link its IR. Every kneedyn function compiles without
+LLVM's loop vectorizer (:class:`_Compiler`).
 
 **Borrowed arrays.** A call from one kneedyn function to another compiles the callee for its
 arguments with every literal as its plain type and, for a function only compiled code calls,
@@ -512,15 +513,16 @@ jit = _guarded_njit(borrows=False)
 #: for the functions only compiled code calls: no CPython or C wrapper (a System's wrapper alone
 #: took seconds to compile), and LLVM's ``alwaysinline`` (``forceinline``): LLVM inlines each
 #: into its compiled callers, as fast as Numba's IR-level inlining made the hot loop, without
-#: its cost (Numba copied the IR and reran its passes at every call site). Never call one from
+#: its cost (Numba copied the IR and reran its passes at every call site); its library emits no
+#: machine code of its own (:class:`_LinkedLibrary`: its callers emit it). Never call one from
 #: Python, not even through another function's ``py_func``: with no wrapper, that call crashes
 #: (use :data:`jit_inner_py` for such a function)
 jit_inner = _guarded_njit(borrows=True, forceinline=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 
 #: for the smallest helpers (a few lines, or glue that only loops over calls): inlined at Numba's
-#: IR level, so they compile no library of their own (each library costs its LLVM optimization
-#: and machine code, whole subtree included, however small the function). Numba copies the IR at
-#: every call site, so only small functions belong here
+#: IR level, so they compile no library of their own (each library costs its LLVM optimization,
+#: whole subtree included, however small the function; one with a wrapper its machine code too).
+#: Numba copies the IR at every call site, so only small functions used at few sites belong here
 jit_ir = _guarded_njit(borrows=False, inline="always")  # inlined before typing: its calls take no call type
 
 #: :data:`jit_inner` with a CPython wrapper, for the few helpers tests and studies also call
