@@ -46,27 +46,41 @@ def _fields_read(func, var: str) -> list[str]:
 
 
 def test_the_positional_field_lists_follow_the_named_tuples():
-    """``borrowed``, ``system_row``, ``borrowed_work`` and ``borrowed_state`` rebuild System,
-    Work and RunState by position: two fields of one type swapped there would compile and run
-    silently wrong. ``new_work`` and ``new_run_state`` build them by position too: their
-    arguments must be as many as the fields, each of its field's kind."""
+    """``system_row`` rebuilds System by position: two fields of one type swapped there would
+    compile and run silently wrong. ``borrowed``, ``borrowed_work`` and ``borrowed_state`` keep
+    no list of fields: they are the one intrinsic that borrows every field of any named tuple,
+    in its own order (``borrowed_array``), and a borrowed system has the plain one's fields, each
+    array of the same dtype and dimensions. ``new_work`` and ``new_run_state`` build them by
+    position: their arguments must be as many as the fields, each of its field's kind."""
+    import numba
     import numpy as np
 
     import kneedyn
-    from kneedyn.model.assembly import RunState, System, borrowed, borrowed_state, build_system, system_row
+    from kneedyn._jit import BorrowedArray, BorrowedTuple, call_type
+    from kneedyn.model.assembly import (RunState, System, borrowed, borrowed_array, borrowed_state, build_system,
+                                        system_row)
     from kneedyn.solve.newmark import Work, borrowed_work, new_work
     from tests.element_cases import paper_elements
 
-    assert _fields_read(borrowed, "S") == list(System._fields)
+    assert borrowed is borrowed_state is borrowed_work is borrowed_array
     assert _fields_read(system_row, "B") == list(System._fields)
-    assert _fields_read(borrowed_work, "W") == list(Work._fields)
-    assert _fields_read(borrowed_state, "X") == list(RunState._fields)
     el = paper_elements(kneedyn.load_preset("moeinzadeh1983"))
     S = build_system(el)
     W = new_work(S, el.start_vector(), len(el.forces), len(el.loads))
     assert isinstance(W.state, RunState)
     assert W.state.ct_open.dtype == np.int64 and W.state.ct_mem.dtype == np.float64
     assert W.z.shape == W.zs.shape == (S.kind.shape[0],) and W.ga.shape == (4,)
+    for value, cls in ((S, System), (W, Work), (W.state, RunState)):
+        plain = numba.typeof(value)
+        lent = call_type(plain, borrow=True)
+        assert isinstance(lent, BorrowedTuple) and lent.instance_class is cls and lent.fields == cls._fields
+        for p, b in zip(plain, lent):
+            if isinstance(p, numba.types.Array):
+                assert isinstance(b, BorrowedArray) and (b.dtype, b.ndim) == (p.dtype, p.ndim)
+            elif isinstance(p, numba.types.BaseNamedTuple):
+                assert isinstance(b, BorrowedTuple) and b.instance_class is p.instance_class
+            else:
+                assert b == p
 
 
 def _defined_names() -> set[str]:
