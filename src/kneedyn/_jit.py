@@ -50,12 +50,11 @@ from numba.core import cgutils
 from numba.core import config as numba_config
 from numba.core import errors, types, typing
 from llvmlite import binding as ll
-from llvmlite import ir as llvmir
 from numba.core.caching import CompileResultCacheImpl, FunctionCache
 from numba.core.codegen import JITCodeLibrary
 from numba.core.compiler import Compiler, Flags
 from numba.core.datamodel.models import ArrayModel, TupleModel
-from numba.core.registry import CPUDispatcher
+from numba.core.registry import CPUDispatcher, cpu_target
 from numba.core.runtime import rtsys
 from numba.extending import lower_cast, register_model
 
@@ -211,9 +210,7 @@ class _LinkedLibrary(JITCodeLibrary):
         if envs:
             module = self._codegen._create_empty_module(self.name + ".env")
             for name in envs:
-                gv = llvmir.GlobalVariable(module, cgutils.voidptr_t, name=name)
-                gv.linkage = "common"
-                gv.initializer = cgutils.get_null_value(gv.type.pointee)
+                cpu_target.target_context.declare_env_global(module, name)  # as Numba declares them
             self._codegen._add_module(ll.parse_assembly(str(module)))
             self._codegen._engine.finalize_object()
         self._finalized = True
