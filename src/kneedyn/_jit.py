@@ -227,15 +227,62 @@ class _LinkedLibrary(JITCodeLibrary):
         return library
 
 
+#: the serialization kind of a :class:`_ProgramLibrary` in the cache
+_PROGRAM = "kneedyn-program"
+
+
+class _ProgramLibrary(JITCodeLibrary):
+    """The code library of a function Python calls (it has a wrapper), whose cached copy parses
+    its IR only when a compile links it.
+
+    Numba caches such a library as its machine code and, for callers compiled later that link
+    it, its optimized IR as bitcode, which it parses at every load: 48 ms of the 0.13 s a warm
+    ``kneedyn run`` spent loading its seven kernels (the stepper's IR is most of its 0.9 MB
+    file), for a process that runs them and compiles nothing. The cache here keeps the names of
+    the symbols the machine code defines beside them (the execution engine looks a function up
+    only by a name it knows) and parses the bitcode the first time a compile asks for it."""
+
+    _shared_bitcode = None
+
+    def serialize_using_object_code(self):
+        name, _, (object_code, bitcode) = super().serialize_using_object_code()
+        module = self._get_module_for_linking()
+        defined = sorted(gv.name for gvs in (module.functions, module.global_variables) for gv in gvs
+                         if not gv.is_declaration)
+        return (name, _PROGRAM, (object_code, bitcode, defined))
+
+    @classmethod
+    def loaded(cls, codegen, name, data):
+        """The library as the cache stored it (:meth:`serialize_using_object_code`), its machine
+        code loaded as Numba's own loader does, its IR left unparsed."""
+        object_code, bitcode, defined = data
+        library = cls(codegen, name)
+        library.enable_object_caching()
+        library._set_compiled_object(object_code)
+        library._shared_bitcode = bitcode
+        library._finalize_final_module()
+        codegen._engine._defined_symbols.update(defined)
+        return library
+
+    def _get_module_for_linking(self):
+        if self._shared_module is None and self._shared_bitcode is not None:
+            self._shared_module = ll.parse_bitcode(self._shared_bitcode)
+            self._shared_bitcode = None
+        return super()._get_module_for_linking()
+
+
 class _CacheImpl(CompileResultCacheImpl):
-    """Numba's cache of compile results, which also rebuilds a :class:`_LinkedLibrary`'s."""
+    """Numba's cache of compile results, which also rebuilds the libraries of kneedyn's own
+    kinds (:class:`_LinkedLibrary`, :class:`_ProgramLibrary`)."""
+
+    _loaders = {_LINKED: _LinkedLibrary.loaded, _PROGRAM: _ProgramLibrary.loaded}
 
     def rebuild(self, target_context, payload):
         name, kind, data = payload[0]
-        if kind != _LINKED:
+        if kind not in self._loaders:
             return super().rebuild(target_context, payload)
         codegen = target_context.codegen()
-        library = _LinkedLibrary.loaded(codegen, name, data)
+        library = self._loaders[kind](codegen, name, data)
         # Numba's rebuild asks the codegen to unserialize the library, which knows only its own
         # kinds: for this call (under Numba's compiler lock) it hands over the one loaded here
         codegen.unserialize_library = lambda serialized: library
@@ -262,8 +309,12 @@ class _Compiler(Compiler):
 
     def compile_extra(self, func):
         flags = self.state.flags
-        if self.state.library is None and flags.no_cpython_wrapper and flags.no_cfunc_wrapper:
-            self.state.library = _LinkedLibrary(self.state.targetctx.codegen(), func.__qualname__)
+        if self.state.library is None:
+            linked = flags.no_cpython_wrapper and flags.no_cfunc_wrapper
+            library = (_LinkedLibrary if linked else _ProgramLibrary)(self.state.targetctx.codegen(), func.__qualname__)
+            if not linked:
+                library.enable_object_caching()  # as Numba's lowering does for the library it makes
+            self.state.library = library
         return super().compile_extra(func)
 
     def _compile_core(self):

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import functools
+import gc
 import os
 import sys
 import time
@@ -861,6 +862,11 @@ def main() -> None:
     except KneedynError as exc:  # pragma: no cover - commands catch their own
         err.print(f"error: {exc}")
         sys.exit(2)
+    finally:
+        # the process ends here: its objects need no last garbage collection (Python's shutdown
+        # traverses every one of them, the compiler's type registries included: 0.1-0.2 s of a
+        # warm run); they are freed as the process exits, and open files were closed by then
+        gc.freeze()
 
 
 if __name__ == "__main__":

@@ -1,5 +1,6 @@
-"""Two kernels that call one function only compiled code calls (tests/unit/test_jit_cache.py:
-its library emits no machine code, and a second process links the cached copy)."""
+"""Kernels for tests/unit/test_jit_cache.py: two that call one function only compiled code calls
+(its library emits no machine code, and a second process links the cached copy), and a third that
+calls one of them (a process that loads that one from the cache parses its IR only to link it)."""
 
 from __future__ import annotations
 
@@ -22,3 +23,8 @@ def first_kernel(x):
 @jit
 def second_kernel(x):
     return 3.0 * weighted_sum(x, 0.5)
+
+
+@jit
+def third_kernel(x):
+    return 2.0 * first_kernel(x)  # links first_kernel's library (a wrapper's: Python calls it too)

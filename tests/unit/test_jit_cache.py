@@ -246,19 +246,25 @@ print(json.dumps({"value": value, "linked": isinstance(cres.library, _jit._Linke
 """
 
 
+def _children(cache: Path, script: str, args: tuple[str, ...]) -> list[dict]:
+    """The JSON line each fresh interpreter running ``script`` with one of ``args`` printed, one
+    after the other, all with the Numba cache ``cache`` and this checkout's tests importable."""
+    root = Path(__file__).resolve().parents[2]
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(root), str(PKG.parent)]), NUMBA_CACHE_DIR=str(cache))
+    out = []
+    for arg in args:
+        done = subprocess.run([sys.executable, "-c", script, arg], env=env, capture_output=True, text=True,
+                              cwd=root, timeout=600)
+        assert done.returncode == 0, done.stderr[-2000:]
+        out.append(json.loads(done.stdout.strip().splitlines()[-1]))
+    return out
+
+
 def test_a_function_only_compiled_code_calls_emits_no_machine_code_and_its_cached_ir_links(tmp_path):
     """The callee's library (_jit._LinkedLibrary) has no symbol in Numba's execution engine (no
     machine code: its callers link its IR), the kernel's has; a second process loads the callee's
     cached IR and links it into another kernel, which gives the Python function's value."""
-    root = Path(__file__).resolve().parents[2]
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(root), str(PKG.parent)]), NUMBA_CACHE_DIR=str(tmp_path))
-    out = []
-    for kernel in ("first_kernel", "second_kernel"):
-        done = subprocess.run([sys.executable, "-c", LINKED_CHILD, kernel], env=env, capture_output=True, text=True,
-                              cwd=root, timeout=600)
-        assert done.returncode == 0, done.stderr[-2000:]
-        out.append(json.loads(done.stdout.strip().splitlines()[-1]))
-    first, second = out
+    first, second = _children(tmp_path, LINKED_CHILD, ("first_kernel", "second_kernel"))
     from tests.unit import linked_kernels as k
 
     x = np.linspace(0.0, 1.0, 5)
@@ -267,3 +273,36 @@ def test_a_function_only_compiled_code_calls_emits_no_machine_code_and_its_cache
     assert first["linked"] and not first["callee_runnable"] and first["kernel_runnable"]
     assert first["callee_hits"] == 0 and second["callee_hits"] >= 1  # compiled, then loaded from the cache
     assert second["linked"] and not second["callee_runnable"] and second["kernel_runnable"]
+
+
+PROGRAM_CHILD = """
+import json, sys, numpy as np
+from kneedyn import _jit
+from tests.unit import linked_kernels as k
+x = np.linspace(0.0, 1.0, 5)
+value = float(k.first_kernel(x))
+(cres,) = k.first_kernel.overloads.values()
+out = {"value": value, "hits": sum(k.first_kernel.stats.cache_hits.values()),
+       "program": isinstance(cres.library, _jit._ProgramLibrary), "ir_parsed": cres.library._shared_module is not None}
+if sys.argv[1] == "link":  # third_kernel compiles here, linking first_kernel's library
+    out["third"] = float(k.third_kernel(x))
+    out["ir_parsed_after_link"] = cres.library._shared_module is not None
+print(json.dumps(out))
+"""
+
+
+def test_a_kernel_loaded_from_the_cache_parses_its_ir_only_when_a_compile_links_it(tmp_path):
+    """A function Python calls (_jit._ProgramLibrary) loads from the cache as machine code alone and
+    runs; its IR, cached beside it for callers compiled later, is parsed when one is (a kernel
+    calling it, compiled in that process), which then gives the Python functions' value."""
+    # compiles and caches first_kernel; loads it, then compiles third_kernel
+    compiled, loaded = _children(tmp_path, PROGRAM_CHILD, ("call", "link"))
+    from tests.unit import linked_kernels as k
+
+    x = np.linspace(0.0, 1.0, 5)
+    expected = k.weighted_sum.py_func(x, 2.0) + 1.0
+    assert compiled["value"] == loaded["value"] == expected
+    assert loaded["third"] == 2.0 * expected
+    assert compiled["hits"] == 0 and loaded["hits"] >= 1
+    assert compiled["program"] and loaded["program"]
+    assert not loaded["ir_parsed"] and loaded["ir_parsed_after_link"]
