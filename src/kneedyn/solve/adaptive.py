@@ -312,7 +312,8 @@ def _make_adaptive(events: bool):
                             ST[4] = t + s_ev
                             return code, row, info, turn_row, nev
                     else:
-                        z[:] = zs
+                        for i in range(n):  # element by element: a slice assignment compiles its shape error's text
+                            z[i] = zs[i]
                         load_magnitudes(S, t, W.mags)
                     hs = s_ev
             stop = False

@@ -652,7 +652,8 @@ def first_event(S, W, zs, t0, h, rtol, atol, max_iter, dt, consistent):
         f0 = _event_value(S, W.state, k, zs)
         zend = W.z.copy()
         code, s = _locate(S, W, k, zs, t0, h, f0, f1, rtol, atol, max_iter, dt, consistent)
-        W.z[:] = zend
+        for i in range(zend.shape[0]):  # element by element: a slice assignment compiles its shape error's text
+            W.z[i] = zend[i]
         if code != 0:
             return code, s, -1
         if first < 0 or s < s_first:
@@ -749,7 +750,8 @@ def _contact_events(S, W, zs, t0, t1, fresh, rtol, atol, max_iter, dt, EV, nev, 
             advance_piece(S, W, s_first, dt)
             update_contact_memory(S, W.state, W.z, W.vn)
         else:
-            W.z[:] = zs
+            for i in range(zs.shape[0]):
+                W.z[i] = zs[i]
         t0 += s_first
         nev = apply_event(S, W, first, t0, EV, nev)
         for i in range(W.z.shape[0]):
