@@ -292,17 +292,26 @@ class _CacheImpl(CompileResultCacheImpl):
             del codegen.unserialize_library
 
 
+#: LLVM's optimization level for kneedyn's compiles (Numba's default is 3): see :class:`_Compiler`
+_OPT_LEVEL = numba_config._OptLevel(1)
+
+
 class _Compiler(Compiler):
-    """Numba's compiler with LLVM's loop vectorizer off while it compiles kneedyn's functions.
+    """Numba's compiler with LLVM's loop vectorizer off and its optimization passes at level 1
+    (:data:`_OPT_LEVEL`) while it compiles kneedyn's functions.
 
     The physics works on arrays of a few elements (a 6 x 6 Newton matrix, four ligaments), where
     vectorized loops buy nothing: without them the first fixed compile took 63.6 s against 73.6 s
-    and the kernel 6.84 against 7.43 ms (one measurement each, docs/performance.md "Session 14"),
-    and every result is the same bit for bit (the vectorizer only runs loops of the same
-    operations side by side; without fastmath LLVM reorders no floating-point arithmetic).
-    Numba reads the setting from its configuration at each optimization, so it is set for the
-    duration of a compile and restored after it: other Numba code in the process keeps its own.
-    Compiles hold Numba's compiler lock, so no other thread compiles meanwhile."""
+    and the kernel 6.84 against 7.43 ms (one measurement each, docs/performance.md "Session 14").
+    Level 1 instead of Numba's 3, for the function and the module passes, made the first fixed
+    compile 20.7 s instead of 24.3 s and the kernel faster, not slower: 3.33-3.58 ms against
+    4.51-4.68 ms, three alternated processes each (docs/performance.md "Session 18"; level 2 was
+    slower than both). Every result is the same bit for bit: without fastmath LLVM reorders no
+    floating-point arithmetic at any level. Numba reads both settings from its configuration at
+    each optimization, so they are set for the duration of a compile and restored after it: other
+    Numba code in the process keeps its own. Compiles hold Numba's compiler lock, so no other
+    thread compiles meanwhile. (The machine code generator keeps Numba's level, which its target
+    machine fixed when it was made.)"""
 
     def __init__(self, typingctx, targetctx, library, args, return_type, flags, locals):
         super().__init__(typingctx, targetctx, library, args, return_type, _Flags(flags), locals)
@@ -318,12 +327,13 @@ class _Compiler(Compiler):
         return super().compile_extra(func)
 
     def _compile_core(self):
-        saved = numba_config.LOOP_VECTORIZE
+        saved = numba_config.LOOP_VECTORIZE, numba_config.OPT
         numba_config.LOOP_VECTORIZE = 0
+        numba_config.OPT = _OPT_LEVEL
         try:
             return super()._compile_core()
         finally:
-            numba_config.LOOP_VECTORIZE = saved
+            numba_config.LOOP_VECTORIZE, numba_config.OPT = saved
 
 
 class BorrowedArray(types.Array):

@@ -154,18 +154,19 @@ def test_a_run_builds_its_work_space_inside_the_announcement(monkeypatch):
     assert calls == [("fixed",), ("adaptive",)]
 
 
-def test_kneedyn_compiles_without_the_loop_vectorizer_and_gives_the_setting_back():
-    """``_jit._Compiler`` turns LLVM's loop vectorizer off for the length of a kneedyn compile,
-    functions compiled within it included, and restores the process's own setting after it, so
-    other Numba code keeps it (docs/performance.md, "Session 14")."""
+def test_kneedyn_compiles_without_the_loop_vectorizer_at_level_1_and_gives_the_settings_back():
+    """``_jit._Compiler`` turns LLVM's loop vectorizer off and its optimization level to 1 for the
+    length of a kneedyn compile, functions compiled within it included, and restores the
+    process's own settings after it, so other Numba code keeps them (docs/performance.md,
+    "Session 14" and "Session 18")."""
     from numba import njit
     from numba.core import compiler, config
 
     seen = []
 
-    class Probe(compiler.Compiler):  # records the setting while a function compiles
+    class Probe(compiler.Compiler):  # records the settings while a function compiles
         def _compile_core(self):
-            seen.append(config.LOOP_VECTORIZE)
+            seen.append((config.LOOP_VECTORIZE, int(config.OPT)))
             return super()._compile_core()
 
     @njit(pipeline_class=Probe)
@@ -176,21 +177,20 @@ def test_kneedyn_compiles_without_the_loop_vectorizer_and_gives_the_setting_back
     def outer(x):
         return inner(x) * 2
 
-    before = config.LOOP_VECTORIZE
+    before = config.LOOP_VECTORIZE, config.OPT
     try:
-        config.LOOP_VECTORIZE = 1
+        config.LOOP_VECTORIZE, config.OPT = 1, config._OptLevel(3)
         assert outer(1) == 4
-        assert seen == [0]  # inner compiled within outer's compile: no vectorizer
-        assert config.LOOP_VECTORIZE == 1  # given back
+        assert seen == [(0, 1)]  # inner compiled within outer's compile: no vectorizer, level 1
+        assert config.LOOP_VECTORIZE == 1 and config.OPT == 3 and isinstance(config.OPT, config._OptLevel)  # given back
 
         @njit(pipeline_class=Probe)
         def alone(x):
             return x - 1
 
-        assert alone(1) == 0 and seen == [0, 1]  # Numba code of the process's own keeps its setting
+        assert alone(1) == 0 and seen == [(0, 1), (1, 3)]  # Numba code of the process's own keeps its settings
     finally:
-        config.LOOP_VECTORIZE = before
-
+        config.LOOP_VECTORIZE, config.OPT = before
 
 
 def test_the_quick_compile_flags_are_numbas_flags_to_every_comparison():
