@@ -742,26 +742,108 @@ def highest_frequency(S: System, z: np.ndarray, v: np.ndarray, mags: np.ndarray,
     multipliers' geometric stiffness included) and B the mass matrix bordered by zeros for the
     multipliers and contact abscissae: the constrained system's vibration modes, exact at an
     equilibrium (tested against the minimal-coordinate reference there) and an estimate away
-    from it. Damping is left out (undamped frequencies).
+    from it. Damping is left out (undamped frequencies); :func:`finite_eigenvalues` solves the pencil.
     """
-    import scipy.linalg
-
-    n, nq, nf = z.shape[0], S.nq, S.fe_law.shape[0]
-    R, K, C, Q = np.zeros(n), np.zeros((n, n)), np.zeros((n, nq)), np.zeros(nq)
-    f, L, Ld = np.zeros(nf), np.zeros(nf), np.zeros(nf)
-    assemble(S, state if state is not None else run_state(S), np.ascontiguousarray(z, dtype=np.float64), np.ascontiguousarray(v, dtype=np.float64), np.zeros(nq),
-                  np.ascontiguousarray(mags, dtype=np.float64), R, K, C, Q, np.zeros((nq // 3, 2)), f, L, Ld)
-    B = np.zeros((n, n))
-    B[np.arange(nq), np.arange(nq)] = S.mass[:nq]
+    K = tangent(S, z, v, mags, state)
     if not np.all(np.isfinite(K)):
         return float("nan")
     try:
         with np.errstate(all="ignore"):
-            w2 = scipy.linalg.eigvals(K, B)
+            w2 = finite_eigenvalues(K, S.mass[: S.nq])
     except (np.linalg.LinAlgError, ValueError):  # the check is advice: it never stops a result
         return float("nan")
     w2 = w2[np.isfinite(w2)]
     return float(np.sqrt(np.abs(w2)).max()) if w2.size else 0.0
+
+
+def tangent(S: System, z: np.ndarray, v: np.ndarray, mags: np.ndarray, state: RunState | None = None) -> np.ndarray:
+    """K = dR/dz, the assembly's tangent at state (z, v) under body load magnitudes ``mags``, with
+    the contact modes and memories of ``state`` (None: the start's), as :func:`highest_frequency`
+    linearizes the model."""
+    n, nq, nf = z.shape[0], S.nq, S.fe_law.shape[0]
+    R, K, C, Q = np.zeros(n), np.zeros((n, n)), np.zeros((n, nq)), np.zeros(nq)
+    f, L, Ld = np.zeros(nf), np.zeros(nf), np.zeros(nf)
+    assemble(S, state if state is not None else run_state(S), np.ascontiguousarray(z, dtype=np.float64),
+             np.ascontiguousarray(v, dtype=np.float64), np.zeros(nq), np.ascontiguousarray(mags, dtype=np.float64), R, K,
+             C, Q, np.zeros((nq // 3, 2)), f, L, Ld)
+    return K
+
+
+#: in :func:`reduced_pencil`: the least singular value, relative to the largest, of a matrix whose
+#: rank the structure fixes (its rows or columns scaled to unit length), below which that rank is
+#: not clear
+_GAP = 1e-8
+
+
+def finite_eigenvalues(K: np.ndarray, mass: np.ndarray) -> np.ndarray:
+    """The finite eigenvalues lambda of K x = lambda B x, B = diag(mass, 0): the first ``mass.size``
+    unknowns are the bodies' coordinates, the others algebraic (multipliers, contact abscissae).
+
+    Those of the pencil reduced to the coordinates the constraints leave free
+    (:func:`reduced_pencil`), a standard problem for numpy. Where the reduction's ranks are not
+    clear, the QZ algorithm solves the whole pencil (``scipy.linalg.eigvals``: a warm ``kneedyn
+    run`` imports SciPy only then). The two agree to round-off (tests/integration/test_stiffness.py,
+    every preset).
+    """
+    reduced = reduced_pencil(K, mass)
+    if reduced is not None:
+        return np.linalg.eigvals(np.linalg.solve(reduced[1], reduced[0]))
+    import scipy.linalg
+
+    nq = mass.shape[0]
+    B = np.zeros_like(K)
+    B[np.arange(nq), np.arange(nq)] = mass
+    return scipy.linalg.eigvals(K, B)
+
+
+def reduced_pencil(K: np.ndarray, mass: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    """The pencil (A_r, M_r) whose eigenvalues are the finite ones of K x = lambda diag(mass, 0) x,
+    or None where a rank it needs is not clear.
+
+    Exact, by orthogonal transformations and elimination. With K = [[A, E], [F, D]] (the
+    coordinates q first, then the algebraic unknowns y), the structure splits y: the unknowns
+    the algebraic rows hold (abscissae, a compliant contact's force, an open pair's multiplier),
+    y_a, whose columns of D are not zero, and the multipliers of closed constraints, y_b, whose
+    columns are. With D_a = Q [R; 0] (columns scaled to unit length): the first rows of
+    Q^T (F q + D_a y_a) = 0 give y_a = -R^-1 (Q^T F)_1 q, the others are constraints on the
+    coordinates alone, G q = 0 with G = (Q^T F)_2. What is left,
+    (A_s - lambda M) q + E_b y_b = 0 with A_s = A - E_a R^-1 (Q^T F)_1, holds with q = N w (N a
+    basis of G's null space) on the rows W that annihilate E_b: (A_r, M_r) = (W A_s N, W M N).
+    Every eigenvector of the whole has q != 0 (else y vanishes too), so the finite eigenvalues
+    are the same. Not clear (None): R, G or E_b short of full rank (:data:`_GAP`), or M_r near
+    singular.
+    """
+    nq = mass.shape[0]
+    M = np.diag(mass)
+    A, E, F, D = K[:nq, :nq], K[:nq, nq:], K[nq:, :nq], K[nq:, nq:]
+    if D.shape[0] == 0:
+        return A, M
+    held = ~np.any(D != 0.0, axis=0)
+    Da, Ea, Eb = D[:, ~held], E[:, ~held], E[:, held]
+    ra = Da.shape[1]
+    unit = np.linalg.norm(Da, axis=0)
+    Q, R = np.linalg.qr(Da / unit, mode="complete")
+    QF = Q.T @ F
+    A_s = A
+    if ra:
+        sr = np.linalg.svd(R[:ra], compute_uv=False)
+        if sr[-1] <= _GAP * sr[0]:
+            return None
+        A_s = A - (Ea / unit) @ np.linalg.solve(R[:ra], QF[:ra])
+    G = QF[ra:]
+    c = G.shape[0]
+    if c == 0:
+        return A_s, M
+    rows, cols = np.linalg.norm(G, axis=1), np.linalg.norm(Eb, axis=0)
+    if c >= nq or not (rows.all() and cols.all()):
+        return None
+    _, sg, Gt = np.linalg.svd(G / rows[:, None])
+    W, se, _ = np.linalg.svd(Eb / cols)
+    if sg[-1] <= _GAP * sg[0] or se[-1] <= _GAP * se[0]:
+        return None
+    N, Wl = Gt[c:].T, W[:, c:].T
+    Ar, Mr = Wl @ A_s @ N, Wl @ M @ N
+    return (Ar, Mr) if np.linalg.cond(Mr) < 1.0 / _GAP else None
 
 
 def newton_floors(newton: NewtonSettings, S: System, z0: np.ndarray, dt: float) -> np.ndarray:

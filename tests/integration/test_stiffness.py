@@ -122,3 +122,53 @@ def test_each_row_is_checked_with_its_own_contact_mode():
     opened = highest_frequency(raw.system, raw.Z[k], raw.V[k], raw.LD[k], run_state(raw.system, [1]))
     assert rows[round(float(raw.time[k]), 6)]["omega_rad_s"] == closed
     assert abs(closed - opened) > 0.05 * closed  # measured 309.9 against 352.7 rad/s
+
+
+@pytest.mark.parametrize("preset", ["moeinzadeh1983", "moeinzadeh1983-unilateral", "moeinzadeh1983-compliant",
+                                    "moeinzadeh1983-blankevoort", "knee-with-patella", "lenhart2015-sagittal"])
+def test_the_reduced_pencil_has_the_qz_algorithms_finite_eigenvalues(preset):
+    """The stiffness check's eigenvalues (simulate.finite_eigenvalues: the pencil reduced to the
+    coordinates the constraints leave free, solved by numpy) against SciPy's QZ algorithm on the
+    whole bordered pencil, at every 25th row of a run of each preset (contact apart and closed in
+    the unilateral one). The reduction is exact algebra, so they agree to round-off: each finite
+    eigenvalue within 1e-7 of the largest (the QZ's own backward error is about eps times the
+    pencil's norm, whose multiplier rows scale as the contact's stiffness)."""
+    import scipy.linalg
+
+    from kneedyn.simulate import SolverSettings, integrate, reduced_pencil, tangent
+
+    raw = integrate(kneedyn.load_preset(preset), kneedyn.RectangularPulse(180.0, 0.05), settings=SolverSettings(t_end=0.1))
+    S, nq = raw.system, raw.system.nq
+    modes, mems = raw.contact_modes(), raw.contact_memories()
+    B = np.zeros((S.kind.size, S.kind.size))
+    B[np.arange(nq), np.arange(nq)] = S.mass[:nq]
+    checked = set()
+    for r in range(0, raw.rows, 25):
+        K = tangent(S, raw.Z[r], raw.V[r], raw.LD[r], run_state(S, modes[r], mems[r]))
+        reduced = reduced_pencil(K, S.mass[:nq])
+        assert reduced is not None  # the structure's ranks are clear: no QZ fallback in any preset
+        mine = np.linalg.eigvals(np.linalg.solve(reduced[1], reduced[0]))
+        with np.errstate(all="ignore"):
+            qz = scipy.linalg.eigvals(K, B)
+        qz = qz[np.isfinite(qz)]
+        assert mine.size == qz.size
+        apart = np.abs(mine[:, None] - qz[None, :])  # each eigenvalue's distance to the other set's nearest
+        assert max(apart.min(axis=0).max(), apart.min(axis=1).max()) <= 1e-7 * np.abs(qz).max()
+        checked.add(int(modes[r].sum()))
+    if preset.endswith("unilateral"):
+        assert checked == {0, 1}  # rows in contact and apart
+
+
+def test_the_stiffness_check_runs_without_scipy(monkeypatch, paper_model):
+    """A run's stiffness check solves its eigenproblem with numpy alone: with SciPy's linear
+    algebra made unimportable, the paper case's check gives the same omega_max (a warm ``kneedyn
+    run`` spent about 0.13 s importing ``scipy.linalg`` for it)."""
+    import sys
+
+    from kneedyn.simulate import SolverSettings, integrate
+
+    raw = integrate(paper_model, kneedyn.RectangularPulse(60.0, 0.05), settings=SolverSettings(t_end=0.2))
+    expected = raw.stiffness_check()
+    monkeypatch.setitem(sys.modules, "scipy.linalg", None)  # "import scipy.linalg" raises ImportError
+    assert raw.stiffness_check() == expected
+    assert expected["omega_max_rad_s"] > 0.0
