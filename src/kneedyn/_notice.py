@@ -26,18 +26,19 @@ def needs_compile(dispatcher) -> bool:
 ANNOUNCE_ENV = "KNEEDYN_COMPILE_NOTICE"
 
 #: the first compile of each kernel from an empty cache on a 2-core machine like the project's, for
-#: the announcement [s]. From ``make bench`` (session 13, docs/performance.md): the fixed stepper
-#: 41.5 s; then the adaptive kernels 29 s more, the contact events' kernels 76 s more (fixed and
-#: adaptive together), the batch kernel 7 s more, each reusing what the ones before had compiled;
-#: a kernel that is the first of its process compiles those shared pieces itself (about 35 s).
-#: Session 14 made the fixed stepper's 0.81 of that (57.1 s against 70.5 s on a day the machine
-#: ran 1.6 times slower: about 34 s at session 13's speed) and left the others within the noise.
-#: Session 15 compiled each function once (no second typing for a literal argument): the contact
-#: events' kernels 87.1 s against 109.8 s in a profile, 0.63 of the baseline in make bench, so
-#: the estimates with contact events are 0.8 of what they were
-COMPILE_ESTIMATE_S = {"fixed": 40, "fixed, with contact events": 75, "adaptive": 70,
-                      "adaptive, with contact events": 100, "batch": 50, "batch, with contact events": 80,
-                      "fixed, generalized-alpha": 55, "fixed, with contact events, generalized-alpha": 85}
+#: the announcement [s]. From session 18's ``make bench`` (docs/performance.md), on a fast day: the
+#: fixed stepper 22.6 s; then the adaptive kernels 15.2 s more, the contact events' kernels 34.0 s
+#: more (fixed and adaptive together), the batch kernel 4.7 s more, each reusing what the ones
+#: before had compiled; a kernel that is the first of its process compiles those shared pieces
+#: itself (about 16 s of the fixed stepper's 22.6). The machine's speed drifts by about two from day
+#: to day (session 17's slow-day bench took 52.5 s for the fixed stepper of code 0.86 as fast to
+#: compile), so each estimate is 1.5 times the fast day's: fixed 22.6; with contact events 16 + 20
+#: (the fixed part of the events' 34 s); adaptive 16 + 15; adaptive with events 16 + 32; batch
+#: 16 + 7 + 4.7, with events 36 + 4.7; the generalized-alpha steppers as the paper's rule's plus their share in
+#: session 13 (1.3 and 1.1 times)
+COMPILE_ESTIMATE_S = {"fixed": 35, "fixed, with contact events": 55, "adaptive": 45,
+                      "adaptive, with contact events": 70, "batch": 40, "batch, with contact events": 60,
+                      "fixed, generalized-alpha": 45, "fixed, with contact events, generalized-alpha": 60}
 
 
 _announced: set[str] = set()
