@@ -10,10 +10,11 @@ How the compiled code is composed (docs/performance.md, "The first compile"): th
 Python calls (:data:`jit`) call the physics compiled as functions of their own, which LLVM
 inlines (:data:`jit_inner`, ``forceinline``); only the smallest helpers are inlined by Numba
 itself (:data:`jit_ir`), since Numba copies an inlined function's IR afresh at every call site;
-a cold path's big operation is called, not inlined (:data:`jit_cold`), so that a kernel's
-library holds it once. A function with no wrapper emits no machine code of its own
-(:class:`_LinkedLibrary`): its callers link its IR. Every kneedyn function compiles without
-LLVM's loop vectorizer (:class:`_Compiler`).
+a cold path's big operation is compiled once into machine code of its own, which its callers
+call by its symbol (:data:`jit_cold`, :class:`_ColdLibrary`), so that no kernel holds a copy of
+it. An inlined function emits no machine code of its own (:class:`_LinkedLibrary`): its callers
+link its IR. Every kneedyn function compiles without LLVM's loop vectorizer and at optimization
+level 1 (:class:`_Compiler`).
 
 **Borrowed arrays.** A call from one kneedyn function to another compiles the callee for its
 arguments with every literal as its plain type and, for a function only compiled code calls,
@@ -40,6 +41,7 @@ module imports (the CLI, the studies, the plots, the presets) discards nothing.
 from __future__ import annotations
 
 import hashlib
+import importlib
 import os
 import re
 import sys
@@ -183,13 +185,57 @@ class _Flags(Flags):
 _FLAG_DEFAULTS = {k: option.default for k, option in _Flags.options.items()}
 
 
+#: the layout of kneedyn's entries in Numba's cache, part of each kind's name: an entry of an
+#: earlier layout is a cache miss (:class:`_StaleCache`). The guard discards kneedyn's own entries
+#: when this module changes, but not those of code outside the package that uses these decorators
+#: (the tests' kernels, a user's), which an upgraded kneedyn would otherwise misread
+_LAYOUT = 2
+
 #: the serialization kind of a :class:`_LinkedLibrary` in the cache (Numba's are "object" and "bitcode")
-_LINKED = "kneedyn-linked"
+_LINKED = f"kneedyn-linked-{_LAYOUT}"
+
+#: each cold function's compiled symbol (:data:`jit_cold`, :class:`_ColdLibrary`) -> its module,
+#: qualified name and argument types: what a library calling it needs in the execution engine
+#: before its own machine code can be linked (filled as each cold overload compiles or loads)
+_COLD_SYMBOLS: dict[str, tuple[str, str, tuple]] = {}
+
+
+class _StaleCache(Exception):
+    """A cached library kneedyn cannot use: stored in an earlier layout (:data:`_LAYOUT`), or
+    calling a cold function by a symbol that function's code no longer has. A cache miss: the
+    function compiles again, and its new code replaces the entry."""
+
+
+def _cold_needs(module) -> list[tuple[str, str, str, tuple]]:
+    """The cold functions ``module`` calls (its declarations of their symbols): each symbol with
+    what :func:`_load_needs` loads it from."""
+    names = sorted({fn.name for fn in module.functions if fn.is_declaration and fn.name in _COLD_SYMBOLS})
+    return [(name, *_COLD_SYMBOLS[name]) for name in names]
+
+
+def _load_needs(needs) -> None:
+    """Load (or compile) the cold functions a cached library calls, before its code is linked.
+
+    Numba's mangled names carry a counter of the process that compiled the function: a callee
+    compiled again (its cache dropped) has another symbol, and a library naming the old one
+    would not link. Such a library is stale (:class:`_StaleCache`: a cache miss, compiled again)."""
+    for name, module, qualname, args in needs:
+        dispatcher = importlib.import_module(module)
+        for part in qualname.split("."):  # a function defined in another's body is not found: stale
+            dispatcher = getattr(dispatcher, part, None)
+        if not isinstance(dispatcher, _ColdDispatcher):
+            raise _StaleCache(name)
+        try:
+            dispatcher.compile(args)
+        except errors.NumbaError:  # the caller's compile reports it
+            raise _StaleCache(name) from None
+        if dispatcher.overloads[args].fndesc.mangled_name != name:
+            raise _StaleCache(name)
 
 
 class _LinkedLibrary(JITCodeLibrary):
-    """The code library of a function only compiled code calls (no wrapper: :data:`jit_inner`,
-    :data:`jit_cold`), which emits no machine code.
+    """The code library of a function its compiled callers inline (no wrapper: :data:`jit_inner`),
+    which emits no machine code.
 
     Numba builds each compiled function's library as a whole program: its own IR with that of
     every function it calls linked in, optimized, and emitted as machine code. A caller links the
@@ -216,11 +262,14 @@ class _LinkedLibrary(JITCodeLibrary):
         self._finalized = True
 
     def serialize_using_object_code(self):
-        return (self.name, _LINKED, self._final_module.as_bitcode())
+        return (self.name, _LINKED, (self._final_module.as_bitcode(), _cold_needs(self._final_module)))
 
     @classmethod
-    def loaded(cls, codegen, name, bitcode):
-        """The library as the cache stored it (:meth:`serialize_using_object_code`)."""
+    def loaded(cls, codegen, name, data):
+        """The library as the cache stored it (:meth:`serialize_using_object_code`), the cold
+        functions it calls loaded first (a caller linking it calls them too)."""
+        bitcode, needs = data
+        _load_needs(needs)
         library = cls(codegen, name)
         library._final_module = ll.parse_bitcode(bitcode)
         library._finalize_final_module()
@@ -228,7 +277,7 @@ class _LinkedLibrary(JITCodeLibrary):
 
 
 #: the serialization kind of a :class:`_ProgramLibrary` in the cache
-_PROGRAM = "kneedyn-program"
+_PROGRAM = f"kneedyn-program-{_LAYOUT}"
 
 
 class _ProgramLibrary(JITCodeLibrary):
@@ -246,22 +295,17 @@ class _ProgramLibrary(JITCodeLibrary):
 
     def serialize_using_object_code(self):
         name, _, (object_code, bitcode) = super().serialize_using_object_code()
-        module = self._get_module_for_linking()
-        defined = sorted(gv.name for gvs in (module.functions, module.global_variables) for gv in gvs
-                         if not gv.is_declaration)
-        return (name, _PROGRAM, (object_code, bitcode, defined))
+        return (name, _PROGRAM, (object_code, bitcode, _defined_symbols(self._get_module_for_linking()),
+                                 _cold_needs(self._final_module)))
 
     @classmethod
     def loaded(cls, codegen, name, data):
         """The library as the cache stored it (:meth:`serialize_using_object_code`), its machine
-        code loaded as Numba's own loader does, its IR left unparsed."""
-        object_code, bitcode, defined = data
-        library = cls(codegen, name)
-        library.enable_object_caching()
-        library._set_compiled_object(object_code)
+        code loaded as Numba's own loader does (after the cold functions it calls), its IR left
+        unparsed."""
+        object_code, bitcode, defined, needs = data
+        library = _load_object_code(cls, codegen, name, object_code, defined, needs)
         library._shared_bitcode = bitcode
-        library._finalize_final_module()
-        codegen._engine._defined_symbols.update(defined)
         return library
 
     def _get_module_for_linking(self):
@@ -271,15 +315,69 @@ class _ProgramLibrary(JITCodeLibrary):
         return super()._get_module_for_linking()
 
 
+def _defined_symbols(module) -> list[str]:
+    """The names of the functions and globals ``module`` defines."""
+    return sorted(gv.name for gvs in (module.functions, module.global_variables) for gv in gvs if not gv.is_declaration)
+
+
+def _load_object_code(cls, codegen, name, object_code, defined, needs):
+    """A library of class ``cls`` holding cached machine code: the cold functions it calls
+    loaded first, then its code added to the execution engine as Numba's own loader adds it,
+    with the names of the symbols it defines (the engine looks a function up only by a name it
+    knows)."""
+    _load_needs(needs)
+    library = cls(codegen, name)
+    library.enable_object_caching()
+    library._set_compiled_object(object_code)
+    library._finalize_final_module()
+    codegen._engine._defined_symbols.update(defined)
+    return library
+
+
+#: the serialization kind of a :class:`_ColdLibrary` in the cache
+_COLD = f"kneedyn-cold-{_LAYOUT}"
+
+
+class _ColdLibrary(JITCodeLibrary):
+    """The code library of a cold path's function (:data:`jit_cold`): machine code of its own,
+    which its callers call by its symbol instead of linking its IR.
+
+    Numba links every callee's IR into each caller's library, optimizes it there again and emits
+    its machine code there again: the contact events' fixed stepper's library held 48,321
+    instructions before its module passes, its own function 6,495 of them and the cold functions
+    it calls most of the rest (``consistent_state``, ``trial_step``, ``_contact_events``,
+    ``_locate``, ``first_event``: 26,715), and each kernel calling them did the same
+    (docs/performance.md, "Session 18"). Here each is optimized and emitted once, and the
+    execution engine resolves its symbol in each caller's code (:class:`_ColdDispatcher` gives
+    callers its symbol without its library). The cache keeps its machine code and the cold
+    functions it calls in turn."""
+
+    def _get_module_for_linking(self):
+        raise RuntimeError(f"{self.name} is a cold function's library: its callers call its symbol, never link it")
+
+    def serialize_using_object_code(self):
+        self._ensure_finalized()
+        return (self.name, _COLD, (self._get_compiled_object(), _defined_symbols(self._final_module),
+                                   _cold_needs(self._final_module)))
+
+    @classmethod
+    def loaded(cls, codegen, name, data):
+        """The library as the cache stored it (:meth:`serialize_using_object_code`)."""
+        object_code, defined, needs = data
+        return _load_object_code(cls, codegen, name, object_code, defined, needs)
+
+
 class _CacheImpl(CompileResultCacheImpl):
     """Numba's cache of compile results, which also rebuilds the libraries of kneedyn's own
-    kinds (:class:`_LinkedLibrary`, :class:`_ProgramLibrary`)."""
+    kinds (:class:`_LinkedLibrary`, :class:`_ProgramLibrary`, :class:`_ColdLibrary`)."""
 
-    _loaders = {_LINKED: _LinkedLibrary.loaded, _PROGRAM: _ProgramLibrary.loaded}
+    _loaders = {_LINKED: _LinkedLibrary.loaded, _PROGRAM: _ProgramLibrary.loaded, _COLD: _ColdLibrary.loaded}
 
     def rebuild(self, target_context, payload):
         name, kind, data = payload[0]
         if kind not in self._loaders:
+            if str(kind).startswith("kneedyn-"):  # an earlier layout's
+                raise _StaleCache(kind)
             return super().rebuild(target_context, payload)
         codegen = target_context.codegen()
         library = self._loaders[kind](codegen, name, data)
@@ -319,9 +417,10 @@ class _Compiler(Compiler):
     def compile_extra(self, func):
         flags = self.state.flags
         if self.state.library is None:
-            linked = flags.no_cpython_wrapper and flags.no_cfunc_wrapper
-            library = (_LinkedLibrary if linked else _ProgramLibrary)(self.state.targetctx.codegen(), func.__qualname__)
-            if not linked:
+            wrapped = not (flags.no_cpython_wrapper and flags.no_cfunc_wrapper)
+            kind = _ProgramLibrary if wrapped else _LinkedLibrary if flags.forceinline else _ColdLibrary
+            library = kind(self.state.targetctx.codegen(), func.__qualname__)
+            if kind is not _LinkedLibrary:
                 library.enable_object_caching()  # as Numba's lowering does for the library it makes
             self.state.library = library
         return super().compile_extra(func)
@@ -502,7 +601,10 @@ class _FunctionCache(FunctionCache):
 
         rtsys.initialize(target_context)
         with self._guard_against_spurious_io_errors():
-            return self._load_overload(sig, target_context)
+            try:
+                return self._load_overload(sig, target_context)
+            except _StaleCache:  # compiled again
+                return None
 
 
 class _Dispatcher(CPUDispatcher):
@@ -550,9 +652,24 @@ class _BorrowingDispatcher(_Dispatcher):
     borrows = True
 
 
-def _guarded_njit(borrows: bool, **options):
+class _ColdDispatcher(_BorrowingDispatcher):
+    """:class:`_BorrowingDispatcher` of a cold path's function (:data:`jit_cold`), whose callers
+    call its symbol: Numba registers each compiled function for its callers with its library,
+    which each caller links; this registers it without (:class:`_ColdLibrary`), and records its
+    symbol for the caches of its callers (:data:`_COLD_SYMBOLS`)."""
+
+    def add_overload(self, cres):
+        super().add_overload(cres)
+        context = self.targetctx
+        context.remove_user_function(cres.entry_point)
+        context.insert_user_function(cres.entry_point, cres.fndesc, ())
+        _COLD_SYMBOLS[cres.fndesc.mangled_name] = (self.py_func.__module__, self.py_func.__qualname__,
+                                                   tuple(cres.signature.args))
+
+
+def _guarded_njit(borrows: bool, cold: bool = False, **options):
     targetoptions = dict(nopython=True, boundscheck=None, error_model="numpy", nogil=True, **options)
-    kind = _BorrowingDispatcher if borrows else _Dispatcher
+    kind = _ColdDispatcher if cold else _BorrowingDispatcher if borrows else _Dispatcher
 
     def wrap(func):
         if numba_config.DISABLE_JIT:  # NUMBA_DISABLE_JIT, as njit honours it
@@ -587,9 +704,8 @@ jit_ir = _guarded_njit(borrows=False, inline="always")  # inlined before typing:
 jit_inner_py = _guarded_njit(borrows=False, forceinline=True)
 
 #: for a cold path's big operation (a consistent state, a trial step): compiled once, with no
-#: wrapper, and called, not inlined (LLVM inlines nothing this big without ``forceinline``). A
-#: library holds each function it calls once, however many call sites it has, while an inlined
-#: function is copied at every site; so the code a kernel's cold paths share is optimized and
-#: emitted once in the kernel's library rather than once per site (docs/performance.md). Like
-#: :data:`jit_inner`, never call one from Python: with no wrapper, that call crashes
-jit_cold = _guarded_njit(borrows=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
+#: wrapper, into machine code of its own (:class:`_ColdLibrary`), which every caller calls by its
+#: symbol: no kernel links, optimizes and emits a copy of it (docs/performance.md, "Session 18").
+#: Its callers cannot inline it, so what a step runs every time belongs in :data:`jit_inner`.
+#: Like :data:`jit_inner`, never call one from Python: with no wrapper, that call crashes
+jit_cold = _guarded_njit(borrows=True, cold=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)

@@ -1,10 +1,11 @@
 """Kernels for tests/unit/test_jit_cache.py: two that call one function only compiled code calls
 (its library emits no machine code, and a second process links the cached copy), and a third that
-calls one of them (a process that loads that one from the cache parses its IR only to link it)."""
+calls one of them (a process that loads that one from the cache parses its IR only to link it), and
+one that calls a cold function (its machine code its own, called by its symbol)."""
 
 from __future__ import annotations
 
-from kneedyn._jit import jit, jit_inner
+from kneedyn._jit import jit, jit_cold, jit_inner
 
 
 @jit_inner
@@ -28,3 +29,16 @@ def second_kernel(x):
 @jit
 def third_kernel(x):
     return 2.0 * first_kernel(x)  # links first_kernel's library (a wrapper's: Python calls it too)
+
+
+@jit_cold
+def cold_sum(x, w):
+    s = 0.0
+    for i in range(x.shape[0]):
+        s += w * x[i]
+    return s
+
+
+@jit
+def cold_kernel(x):
+    return cold_sum(x, 2.0) - 1.0  # calls cold_sum's own machine code by its symbol

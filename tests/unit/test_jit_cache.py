@@ -306,3 +306,71 @@ def test_a_kernel_loaded_from_the_cache_parses_its_ir_only_when_a_compile_links_
     assert compiled["hits"] == 0 and loaded["hits"] >= 1
     assert compiled["program"] and loaded["program"]
     assert not loaded["ir_parsed"] and loaded["ir_parsed_after_link"]
+
+
+COLD_CHILD = """
+import json, sys, numpy as np
+from kneedyn import _jit
+from tests.unit import linked_kernels as k
+x = np.linspace(0.0, 1.0, 5)
+if sys.argv[1] == "stale":  # other compiles first: a cold_sum compiled now has another symbol
+    k.first_kernel(x)
+value = float(k.cold_kernel(x))
+(cold,) = k.cold_sum.overloads.values()
+(kernel,) = k.cold_kernel.overloads.values()
+symbol = cold.fndesc.mangled_name
+out = {"value": value, "symbol": symbol, "cold": isinstance(cold.library, _jit._ColdLibrary),
+       "runnable": cold.library.codegen._engine.is_symbol_defined(symbol),
+       "kernel_hits": sum(k.cold_kernel.stats.cache_hits.values()), "cold_hits": sum(k.cold_sum.stats.cache_hits.values())}
+if sys.argv[1] == "compile":  # the kernel's code only declares the cold function's symbol
+    out["kernel_defines"] = [not f.is_declaration for f in kernel.library._final_module.functions if f.name == symbol]
+print(json.dumps(out))
+"""
+
+
+def test_a_cold_function_is_emitted_once_and_its_callers_cache_loads_it_first(tmp_path):
+    """A cold function (_jit.jit_cold) has machine code of its own, which its caller calls by its
+    symbol: the caller's code declares the symbol and does not define it. A second process loads
+    the caller from the cache and the cold function before it. A third, whose cold function is
+    compiled again (its cache files deleted, other compiles first: a new symbol), finds the
+    caller's cached code stale and compiles it again. Each gives the Python functions' value."""
+    compiled, loaded = _children(tmp_path, COLD_CHILD, ("compile", "load"))
+    for f in tmp_path.rglob("linked_kernels.cold_sum-*"):
+        f.unlink()
+    (stale,) = _children(tmp_path, COLD_CHILD, ("stale",))
+    from tests.unit import linked_kernels as k
+
+    x = np.linspace(0.0, 1.0, 5)
+    expected = k.cold_sum.py_func(x, 2.0) - 1.0
+    assert compiled["value"] == loaded["value"] == stale["value"] == expected
+    assert all(r["cold"] and r["runnable"] for r in (compiled, loaded, stale))
+    assert compiled["kernel_defines"] == [False]  # declared, not linked in
+    assert compiled["kernel_hits"] == compiled["cold_hits"] == 0
+    assert loaded["kernel_hits"] == 1 and loaded["cold_hits"] == 1 and loaded["symbol"] == compiled["symbol"]
+    assert stale["symbol"] != compiled["symbol"] and stale["cold_hits"] == 0 and stale["kernel_hits"] == 0
+
+
+LAYOUT_CHILD = """
+import json, sys, numpy as np
+from kneedyn import _jit
+from tests.unit import linked_kernels as k
+if sys.argv[1] == "upgraded":  # a kneedyn whose cache layout is the next one: the entries on disk are older
+    _jit._CacheImpl._loaders = {kind.replace(f"-{_jit._LAYOUT}", f"-{_jit._LAYOUT + 1}"): load
+                                for kind, load in _jit._CacheImpl._loaders.items()}
+x = np.linspace(0.0, 1.0, 5)
+print(json.dumps({"value": float(k.first_kernel(x)), "hits": sum(k.first_kernel.stats.cache_hits.values()),
+                  "misses": sum(k.first_kernel.stats.cache_misses.values())}))
+"""
+
+
+def test_a_cache_entry_of_an_earlier_layout_compiles_again(tmp_path):
+    """kneedyn's own entries in Numba's cache carry their layout (_jit._LAYOUT) in their kind: an
+    entry an earlier kneedyn wrote, for code the guard does not cover (the tests' kernels, a
+    user's), is a cache miss that compiles again, not a misread that crashes."""
+    compiled, loaded, upgraded = _children(tmp_path, LAYOUT_CHILD, ("same", "same", "upgraded"))
+    from tests.unit import linked_kernels as k
+
+    x = np.linspace(0.0, 1.0, 5)
+    assert compiled["value"] == loaded["value"] == upgraded["value"] == k.weighted_sum.py_func(x, 2.0) + 1.0
+    assert (compiled["hits"], loaded["hits"], upgraded["hits"]) == (0, 1, 0)
+    assert upgraded["misses"] == 1

@@ -449,7 +449,7 @@ def _event_value(S, X, k, z):
     return pair_gap_rate(S, k, z, z)[0]
 
 
-@jit_cold
+@jit_inner
 def _event_value_now(S, W, k, consistent):
     """:func:`_event_value` at the trial solution W.z; with ``consistent``, N of a closed pair is
     the multiplier consistent with W.z and its velocities W.v (:func:`consistent_state`) rather
