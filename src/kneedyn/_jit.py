@@ -195,18 +195,20 @@ _LAYOUT = 2
 _LINKED = f"kneedyn-linked-{_LAYOUT}"
 
 #: each cold function's compiled symbol (:data:`jit_cold`, :class:`_ColdLibrary`) -> its module,
-#: qualified name and argument types: what a library calling it needs in the execution engine
-#: before its own machine code can be linked (filled as each cold overload compiles or loads)
-_COLD_SYMBOLS: dict[str, tuple[str, str, tuple]] = {}
+#: qualified name, argument types and the digest of its machine code: what a library calling it
+#: needs in the execution engine before its own machine code can be linked, and the code it was
+#: compiled against (filled as each cold overload compiles or loads)
+_COLD_SYMBOLS: dict[str, tuple[str, str, tuple, str]] = {}
 
 
 class _StaleCache(Exception):
     """A cached library kneedyn cannot use: stored in an earlier layout (:data:`_LAYOUT`), or
-    calling a cold function by a symbol that function's code no longer has. A cache miss: the
-    function compiles again, and its new code replaces the entry."""
+    calling a cold function that cannot be loaded, or whose code is no longer the code it was
+    compiled against. A cache miss: the function compiles again, and its new code replaces the
+    entry."""
 
 
-def _cold_needs(module) -> list[tuple[str, str, str, tuple]]:
+def _cold_needs(module) -> list[tuple[str, str, str, tuple, str]]:
     """The cold functions ``module`` calls (its declarations of their symbols): each symbol with
     what :func:`_load_needs` loads it from."""
     names = sorted({fn.name for fn in module.functions if fn.is_declaration and fn.name in _COLD_SYMBOLS})
@@ -216,20 +218,25 @@ def _cold_needs(module) -> list[tuple[str, str, str, tuple]]:
 def _load_needs(needs) -> None:
     """Load (or compile) the cold functions a cached library calls, before its code is linked.
 
-    Numba's mangled names carry a counter of the process that compiled the function: a callee
-    compiled again (its cache dropped) has another symbol, and a library naming the old one
-    would not link. Such a library is stale (:class:`_StaleCache`: a cache miss, compiled again)."""
-    for name, module, qualname, args in needs:
-        dispatcher = importlib.import_module(module)
-        for part in qualname.split("."):  # a function defined in another's body is not found: stale
-            dispatcher = getattr(dispatcher, part, None)
-        if not isinstance(dispatcher, _ColdDispatcher):
-            raise _StaleCache(name)
+    The library is stale (:class:`_StaleCache`: a cache miss, compiled again) when one cannot be
+    loaded (its module not importable under the name recorded: a script run as ``__main__``,
+    say; or no longer compiling), or when its code is not the code the library was compiled
+    against: another symbol (Numba's mangled names carry a counter of the compiling process, so
+    a callee compiled again usually has one, and a library naming the old one would not link), or
+    the same symbol with other machine code (an edit the guard does not see from the caller: a
+    caller outside the package)."""
+    for name, module, qualname, args, digest in needs:
         try:
-            dispatcher.compile(args)
-        except errors.NumbaError:  # the caller's compile reports it
+            dispatcher = importlib.import_module(module)
+            for part in qualname.split("."):  # a function defined in another's body is not found
+                dispatcher = getattr(dispatcher, part)
+            if not isinstance(dispatcher, _ColdDispatcher):
+                raise _StaleCache(name)
+            dispatcher.compile(args)  # a compile error: the caller's compile reports it
+            library = dispatcher.overloads[args].library
+        except Exception:
             raise _StaleCache(name) from None
-        if dispatcher.overloads[args].fndesc.mangled_name != name:
+        if dispatcher.overloads[args].fndesc.mangled_name != name or library.digest != digest:
             raise _StaleCache(name)
 
 
@@ -352,8 +359,18 @@ class _ColdLibrary(JITCodeLibrary):
     callers its symbol without its library). The cache keeps its machine code and the cold
     functions it calls in turn."""
 
+    _digest = None
+
     def _get_module_for_linking(self):
         raise RuntimeError(f"{self.name} is a cold function's library: its callers call its symbol, never link it")
+
+    @property
+    def digest(self) -> str:
+        """The SHA-256 of its machine code: what its callers' cache entries were compiled against."""
+        if self._digest is None:
+            self._ensure_finalized()
+            self._digest = hashlib.sha256(self._get_compiled_object()).hexdigest()
+        return self._digest
 
     def serialize_using_object_code(self):
         self._ensure_finalized()
@@ -364,7 +381,9 @@ class _ColdLibrary(JITCodeLibrary):
     def loaded(cls, codegen, name, data):
         """The library as the cache stored it (:meth:`serialize_using_object_code`)."""
         object_code, defined, needs = data
-        return _load_object_code(cls, codegen, name, object_code, defined, needs)
+        library = _load_object_code(cls, codegen, name, object_code, defined, needs)
+        library._digest = hashlib.sha256(object_code).hexdigest()
+        return library
 
 
 class _CacheImpl(CompileResultCacheImpl):
@@ -407,7 +426,8 @@ class _Compiler(Compiler):
     slower than both). Every result is the same bit for bit: without fastmath LLVM reorders no
     floating-point arithmetic at any level. Numba reads both settings from its configuration at
     each optimization, so they are set for the duration of a compile and restored after it: other
-    Numba code in the process keeps its own. Compiles hold Numba's compiler lock, so no other
+    Numba code in the process keeps its own (except what Numba compiles inside a kneedyn compile,
+    its overloads' implementations, which it then reuses). Compiles hold Numba's compiler lock, so no other
     thread compiles meanwhile. (The machine code generator keeps Numba's level, which its target
     machine fixed when it was made.)"""
 
@@ -664,7 +684,7 @@ class _ColdDispatcher(_BorrowingDispatcher):
         context.remove_user_function(cres.entry_point)
         context.insert_user_function(cres.entry_point, cres.fndesc, ())
         _COLD_SYMBOLS[cres.fndesc.mangled_name] = (self.py_func.__module__, self.py_func.__qualname__,
-                                                   tuple(cres.signature.args))
+                                                   tuple(cres.signature.args), cres.library.digest)
 
 
 def _guarded_njit(borrows: bool, cold: bool = False, **options):

@@ -804,10 +804,10 @@ def reduced_pencil(K: np.ndarray, mass: np.ndarray) -> tuple[np.ndarray, np.ndar
     coordinates q first, then the algebraic unknowns y), the structure splits y: the unknowns
     the algebraic rows hold (abscissae, a compliant contact's force, an open pair's multiplier),
     y_a, whose columns of D are not zero, and the multipliers of closed constraints, y_b, whose
-    columns are. With D_a = Q [R; 0] (columns scaled to unit length): the first rows of
-    Q^T (F q + D_a y_a) = 0 give y_a = -R^-1 (Q^T F)_1 q, the others are constraints on the
-    coordinates alone, G q = 0 with G = (Q^T F)_2. What is left,
-    (A_s - lambda M) q + E_b y_b = 0 with A_s = A - E_a R^-1 (Q^T F)_1, holds with q = N w (N a
+    columns are. With D_a U^-1 = Q [R; 0] (U the diagonal of its columns' lengths): the first
+    rows of Q^T (F q + D_a y_a) = 0 give y_a = -U^-1 R^-1 (Q^T F)_1 q, the others are constraints
+    on the coordinates alone, G q = 0 with G = (Q^T F)_2. What is left,
+    (A_s - lambda M) q + E_b y_b = 0 with A_s = A - E_a U^-1 R^-1 (Q^T F)_1, holds with q = N w (N a
     basis of G's null space) on the rows W that annihilate E_b: (A_r, M_r) = (W A_s N, W M N).
     Every eigenvector of the whole has q != 0 (else y vanishes too), so the finite eigenvalues
     are the same. Not clear (None): R, G or E_b short of full rank (:data:`_GAP`), or M_r near
@@ -817,7 +817,7 @@ def reduced_pencil(K: np.ndarray, mass: np.ndarray) -> tuple[np.ndarray, np.ndar
     M = np.diag(mass)
     A, E, F, D = K[:nq, :nq], K[:nq, nq:], K[nq:, :nq], K[nq:, nq:]
     if D.shape[0] == 0:
-        return A, M
+        return _solvable(A, M)
     held = ~np.any(D != 0.0, axis=0)
     Da, Ea, Eb = D[:, ~held], E[:, ~held], E[:, held]
     ra = Da.shape[1]
@@ -833,7 +833,7 @@ def reduced_pencil(K: np.ndarray, mass: np.ndarray) -> tuple[np.ndarray, np.ndar
     G = QF[ra:]
     c = G.shape[0]
     if c == 0:
-        return A_s, M
+        return _solvable(A_s, M)
     rows, cols = np.linalg.norm(G, axis=1), np.linalg.norm(Eb, axis=0)
     if c >= nq or not (rows.all() and cols.all()):
         return None
@@ -842,7 +842,11 @@ def reduced_pencil(K: np.ndarray, mass: np.ndarray) -> tuple[np.ndarray, np.ndar
     if sg[-1] <= _GAP * sg[0] or se[-1] <= _GAP * se[0]:
         return None
     N, Wl = Gt[c:].T, W[:, c:].T
-    Ar, Mr = Wl @ A_s @ N, Wl @ M @ N
+    return _solvable(Wl @ A_s @ N, Wl @ M @ N)
+
+
+def _solvable(Ar: np.ndarray, Mr: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    """The pencil, if its mass matrix is far from singular (a standard problem), else None."""
     return (Ar, Mr) if np.linalg.cond(Mr) < 1.0 / _GAP else None
 
 

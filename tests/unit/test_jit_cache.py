@@ -20,6 +20,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 import kneedyn
 from kneedyn import _jit
@@ -374,3 +375,22 @@ def test_a_cache_entry_of_an_earlier_layout_compiles_again(tmp_path):
     assert compiled["value"] == loaded["value"] == upgraded["value"] == k.weighted_sum.py_func(x, 2.0) + 1.0
     assert (compiled["hits"], loaded["hits"], upgraded["hits"]) == (0, 1, 0)
     assert upgraded["misses"] == 1
+
+
+def test_a_kernels_cold_callee_must_be_the_code_it_was_compiled_against():
+    """_jit._load_needs, which a cached kernel's load runs first: its cold callee as recorded
+    loads; the same symbol with other machine code (an edit the guard does not see from the
+    caller), or a module that does not import under the recorded name (a script run as
+    ``__main__``), makes the kernel's entry stale (a cache miss) rather than linking or raising."""
+    from tests.unit import linked_kernels as k
+
+    k.cold_kernel(np.linspace(0.0, 1.0, 5))
+    (cold,) = k.cold_sum.overloads.values()
+    symbol = cold.fndesc.mangled_name
+    module, qualname, args, digest = _jit._COLD_SYMBOLS[symbol]
+    assert digest == cold.library.digest and len(digest) == 64
+    _jit._load_needs([(symbol, module, qualname, args, digest)])  # as recorded: loads
+    for need in [(symbol, module, qualname, args, "0" * 64), (symbol, "__mp_main__", qualname, args, digest),
+                 (symbol, module, "no_such_function", args, digest), (symbol + "x", module, qualname, args, digest)]:
+        with pytest.raises(_jit._StaleCache):
+            _jit._load_needs([need])
