@@ -702,8 +702,10 @@ def _guarded_njit(borrows: bool, cold: bool = False, **options):
     return wrap
 
 
-#: the kernels Python calls (a CPython wrapper; compiled callers call them, LLVM may inline)
-jit = _guarded_njit(borrows=False)
+#: the kernels Python calls (a CPython wrapper; compiled callers call them, LLVM may inline). No
+#: C wrapper (a ctypes-callable entry, which nothing here uses): the stepper's was 783 of its
+#: library's 16,839 instructions (docs/performance.md, "Session 18")
+jit = _guarded_njit(borrows=False, no_cfunc_wrapper=True)
 
 #: for the functions only compiled code calls: no CPython or C wrapper (a System's wrapper alone
 #: took seconds to compile), and LLVM's ``alwaysinline`` (``forceinline``): LLVM inlines each
@@ -721,7 +723,7 @@ jit_inner = _guarded_njit(borrows=True, forceinline=True, no_cpython_wrapper=Tru
 jit_ir = _guarded_njit(borrows=False, inline="always")  # inlined before typing: its calls take no call type
 
 #: :data:`jit_inner` with a CPython wrapper, for the few helpers tests and studies also call
-jit_inner_py = _guarded_njit(borrows=False, forceinline=True)
+jit_inner_py = _guarded_njit(borrows=False, forceinline=True, no_cfunc_wrapper=True)
 
 #: for a cold path's big operation (a consistent state, a trial step): compiled once, with no
 #: wrapper, into machine code of its own (:class:`_ColdLibrary`), which every caller calls by its
