@@ -26,19 +26,19 @@ def needs_compile(dispatcher) -> bool:
 ANNOUNCE_ENV = "KNEEDYN_COMPILE_NOTICE"
 
 #: the first compile of each kernel from an empty cache on a 2-core machine like the project's, for
-#: the announcement [s]. From session 18's ``make bench`` (docs/performance.md), on a fast day: the
-#: fixed stepper 22.6 s; then the adaptive kernels 15.2 s more, the contact events' kernels 34.0 s
-#: more (fixed and adaptive together), the batch kernel 4.7 s more, each reusing what the ones
-#: before had compiled; a kernel that is the first of its process compiles those shared pieces
-#: itself (about 16 s of the fixed stepper's 22.6). The machine's speed drifts by about two from day
-#: to day (session 17's slow-day bench took 52.5 s for the fixed stepper of code 0.86 as fast to
-#: compile), so each estimate is 1.5 times the fast day's: fixed 22.6; with contact events 16 + 20
-#: (the fixed part of the events' 34 s); adaptive 16 + 15; adaptive with events 16 + 32; batch
-#: 16 + 7 + 4.7, with events 36 + 4.7; the generalized-alpha steppers as the paper's rule's plus their share in
-#: session 13 (1.3 and 1.1 times)
-COMPILE_ESTIMATE_S = {"fixed": 35, "fixed, with contact events": 55, "adaptive": 45,
-                      "adaptive, with contact events": 70, "batch": 40, "batch, with contact events": 60,
-                      "fixed, generalized-alpha": 45, "fixed, with contact events, generalized-alpha": 60}
+#: the announcement [s]. From session 18's ``make bench`` of aa57df4 (docs/performance.md), on a
+#: fast day: the fixed stepper 23.9 s; then the adaptive kernels 12.1 s more, the contact events'
+#: kernels 25.2 s more (fixed and adaptive together), the batch kernel 3.9 s more, each reusing
+#: what the ones before had compiled; a kernel that is the first of its process compiles those
+#: shared pieces itself (about 16 s of the fixed stepper's). The machine's speed drifts by about
+#: 1.5 to 2 from day to day (the same session's last bench, in a slow hour: 34.4 s for the fixed
+#: stepper), so each estimate is 1.5 times the fast day's: fixed 23.9; with contact events 16 + 14
+#: (the fixed part of the events' 25 s); adaptive 16 + 12; adaptive with events 16 + 12 + 14;
+#: batch 16 + 7 + 3.9, with events 30 + 3.9; the generalized-alpha steppers as the paper's rule's
+#: plus their share in session 13 (1.3 and 1.1 times)
+COMPILE_ESTIMATE_S = {"fixed": 35, "fixed, with contact events": 45, "adaptive": 40,
+                      "adaptive, with contact events": 60, "batch": 40, "batch, with contact events": 50,
+                      "fixed, generalized-alpha": 45, "fixed, with contact events, generalized-alpha": 50}
 
 
 _announced: set[str] = set()
