@@ -233,10 +233,10 @@ def _load_needs(needs) -> None:
             if not isinstance(dispatcher, _ColdDispatcher):
                 raise _StaleCache(name)
             dispatcher.compile(args)  # a compile error: the caller's compile reports it
-            library = dispatcher.overloads[args].library
+            cres = dispatcher.overloads[args]
         except Exception:
             raise _StaleCache(name) from None
-        if dispatcher.overloads[args].fndesc.mangled_name != name or library.digest != digest:
+        if cres.fndesc.mangled_name != name or cres.library.digest != digest:
             raise _StaleCache(name)
 
 
