@@ -40,6 +40,7 @@ module imports (the CLI, the studies, the plots, the presets) discards nothing.
 
 from __future__ import annotations
 
+import ctypes
 import hashlib
 import importlib
 import os
@@ -47,17 +48,24 @@ import re
 import sys
 from functools import lru_cache
 from pathlib import Path
+from types import MappingProxyType
 
 from numba.core import cgutils
 from numba.core import config as numba_config
 from numba.core import errors, types, typing
 from llvmlite import binding as ll
+from llvmlite import ir as llvm_ir
+from llvmlite.ir.values import ArgumentAttributes
 from numba.core.caching import CompileResultCacheImpl, FunctionCache
 from numba.core.codegen import JITCodeLibrary
 from numba.core.compiler import Compiler, Flags
-from numba.core.datamodel.models import ArrayModel, TupleModel
+from numba.core.datamodel.models import ArrayModel, OpaqueModel, TupleModel
 from numba.core.registry import CPUDispatcher, cpu_target
 from numba.core.runtime import rtsys
+from numba.core import imputils
+from numba.core.datamodel.packer import _flatten
+from numba.core.imputils import lower_builtin
+from numba.core.typing.typeof import typeof_impl
 from numba.extending import lower_cast, register_model
 
 _PKG = Path(__file__).resolve().parent
@@ -189,7 +197,7 @@ _FLAG_DEFAULTS = {k: option.default for k, option in _Flags.options.items()}
 #: earlier layout is a cache miss (:class:`_StaleCache`). The guard discards kneedyn's own entries
 #: when this module changes, but not those of code outside the package that uses these decorators
 #: (the tests' kernels, a user's), which an upgraded kneedyn would otherwise misread
-_LAYOUT = 2
+_LAYOUT = 3
 
 #: the serialization kind of a :class:`_LinkedLibrary` in the cache (Numba's are "object" and "bitcode")
 _LINKED = f"kneedyn-linked-{_LAYOUT}"
@@ -208,28 +216,33 @@ class _StaleCache(Exception):
     entry."""
 
 
-def _cold_needs(module) -> list[tuple[str, str, str, tuple, str]]:
-    """The cold functions ``module`` calls (its declarations of their symbols): each symbol with
-    what :func:`_load_needs` loads it from."""
+def _needs(module) -> tuple[list, list]:
+    """What ``module``'s code needs in the process before it can be linked: the cold functions it
+    calls (its declarations of their symbols), each symbol with what :func:`_load_needs` loads it
+    from; and the slots of the lazy functions it calls (:data:`jit_lazy`), each with the function
+    and argument types :func:`bind_lazy` binds it to."""
     names = sorted({fn.name for fn in module.functions if fn.is_declaration and fn.name in _COLD_SYMBOLS})
-    return [(name, *_COLD_SYMBOLS[name]) for name in names]
+    slots = sorted({gv.name for gv in module.global_variables if gv.is_declaration and gv.name in _LAZY_SLOTS})
+    return [(name, *_COLD_SYMBOLS[name]) for name in names], [(name, *_LAZY_SLOTS[name]) for name in slots]
 
 
 def _load_needs(needs) -> None:
-    """Load (or compile) the cold functions a cached library calls, before its code is linked.
+    """Load (or compile) the cold functions a cached library calls, before its code is linked, and
+    give the slots of the lazy functions it calls their addresses (:func:`_slot`; null until
+    :func:`bind_lazy` binds them).
 
-    The library is stale (:class:`_StaleCache`: a cache miss, compiled again) when one cannot be
-    loaded (its module not importable under the name recorded: a script run as ``__main__``,
-    say; or no longer compiling), or when its code is not the code the library was compiled
-    against: another symbol (Numba's mangled names carry a counter of the compiling process, so
-    a callee compiled again usually has one, and a library naming the old one would not link), or
-    the same symbol with other machine code (an edit the guard does not see from the caller: a
-    caller outside the package)."""
-    for name, module, qualname, args, digest in needs:
+    The library is stale (:class:`_StaleCache`: a cache miss, compiled again) when a cold callee
+    cannot be loaded (its module not importable under the name recorded: a script run as
+    ``__main__``, say; or no longer compiling), or when its code is not the code the library was
+    compiled against: another symbol (Numba's mangled names carry a counter of the compiling
+    process, so a callee compiled again usually has one, and a library naming the old one would
+    not link), or the same symbol with other machine code (an edit the guard does not see from
+    the caller: a caller outside the package). A lazy callee is looked up only when bound: its
+    slot's name is its argument types' and it has no symbol of its own to go stale."""
+    cold, lazy = needs
+    for name, module, qualname, args, digest in cold:
         try:
-            dispatcher = importlib.import_module(module)
-            for part in qualname.split("."):  # a function defined in another's body is not found
-                dispatcher = getattr(dispatcher, part)
+            dispatcher = _function(module, qualname)
             if not isinstance(dispatcher, _ColdDispatcher):
                 raise _StaleCache(name)
             dispatcher.compile(args)  # a compile error: the caller's compile reports it
@@ -238,6 +251,18 @@ def _load_needs(needs) -> None:
             raise _StaleCache(name) from None
         if cres.fndesc.mangled_name != name or cres.library.digest != digest:
             raise _StaleCache(name)
+    for name, module, qualname, args in lazy:
+        _LAZY_SLOTS.setdefault(name, (module, qualname, args))
+        _slot(name)
+
+
+def _function(module: str, qualname: str):
+    """The object ``qualname`` names in ``module`` (imported): a function defined in another's body
+    is not found."""
+    obj = importlib.import_module(module)
+    for part in qualname.split("."):
+        obj = getattr(obj, part)
+    return obj
 
 
 class _LinkedLibrary(JITCodeLibrary):
@@ -269,7 +294,7 @@ class _LinkedLibrary(JITCodeLibrary):
         self._finalized = True
 
     def serialize_using_object_code(self):
-        return (self.name, _LINKED, (self._final_module.as_bitcode(), _cold_needs(self._final_module)))
+        return (self.name, _LINKED, (self._final_module.as_bitcode(), _needs(self._final_module)))
 
     @classmethod
     def loaded(cls, codegen, name, data):
@@ -303,7 +328,7 @@ class _ProgramLibrary(JITCodeLibrary):
     def serialize_using_object_code(self):
         name, _, (object_code, bitcode) = super().serialize_using_object_code()
         return (name, _PROGRAM, (object_code, bitcode, _defined_symbols(self._get_module_for_linking()),
-                                 _cold_needs(self._final_module)))
+                                 _needs(self._final_module)))
 
     @classmethod
     def loaded(cls, codegen, name, data):
@@ -375,7 +400,7 @@ class _ColdLibrary(JITCodeLibrary):
     def serialize_using_object_code(self):
         self._ensure_finalized()
         return (self.name, _COLD, (self._get_compiled_object(), _defined_symbols(self._final_module),
-                                   _cold_needs(self._final_module)))
+                                   _needs(self._final_module)))
 
     @classmethod
     def loaded(cls, codegen, name, data):
@@ -489,23 +514,82 @@ class BorrowedArray(types.Array):
 
 
 class _PassedByPointer:
-    """A data model whose value a call passes as one pointer to a copy in the caller's frame,
-    where Numba passes a structure as its fields, one argument each: a ``System`` was 250
-    arguments, and each call site and callee spent an instruction per field to take the value
-    apart and put it together again (a borrowed type only, which only kneedyn's compiled
-    functions take: never a Python call's wrapper). Once LLVM has inlined the callee, the
-    copy is gone."""
+    """A data model whose value a call passes as one pointer, where Numba passes a structure as
+    its fields, one argument each: a ``System`` was 250 arguments, and each call site and callee
+    spent an instruction per field to take the value apart and put it together again (a borrowed
+    type only, which only kneedyn's compiled functions take: never a Python call's wrapper). The
+    callee loads the value at its entry and never writes through the pointer or keeps it.
+
+    To a function LLVM inlines (:func:`_inlined_call`), the pointer is that of the caller's own
+    variable, which holds the value: no copy (a copy of a ``System`` or ``Work`` is some 300
+    stores, which LLVM removes only after inlining: the events' fixed stepper held 1,700 such
+    instructions; docs/performance.md, "Session 19"). To any other function it is a copy in the
+    caller's frame: a variable whose address a call that is not inlined receives would stay in
+    memory for the whole caller, and the stepper took 5 to 15 % longer so."""
 
     def get_argument_type(self):
         return self.get_value_type().as_pointer()
 
     def as_argument(self, builder, value):
+        if _INLINED_CALL[0] is not None:
+            home = _variable_home(value)
+            if home is not None:
+                return home
         slot = cgutils.alloca_once(builder, value.type)
         builder.store(value, slot)
         return slot
 
     def from_argument(self, builder, value):
         return builder.load(value)
+
+
+#: the declaration of the function whose call kneedyn is lowering, while it is one LLVM inlines
+#: (:func:`_inlined_call`); else None. Compiles hold Numba's compiler lock: one call at a time
+_INLINED_CALL: list = [None]
+
+
+def _variable_home(value):
+    """The stack slot ``value`` was just loaded from (a variable of the function being lowered:
+    Numba loads a variable at each use), or None."""
+    if isinstance(value, llvm_ir.LoadInstr):
+        home = value.operands[0]
+        if isinstance(home, llvm_ir.AllocaInstr) and home.type.pointee == value.type:
+            return home
+    return None
+
+
+class _ReadOnlyArgument(ArgumentAttributes):
+    """LLVM's parameter attributes, with ``readonly`` (which llvmlite does not list)."""
+
+    _known = MappingProxyType({**ArgumentAttributes._known, "readonly": False})
+
+
+def _inlined_call(fndesc, libs):
+    """Numba's lowering of a call to a compiled function (``imputils.user_function``), for one LLVM
+    inlines (``forceinline``): its passed-by-pointer arguments are the caller's variables
+    (:class:`_PassedByPointer`), and its declaration tells LLVM the callee only reads them and
+    keeps no pointer to them (``readonly``, ``captures(none)``), so that the caller's variables
+    stay values to LLVM's optimizations before the inlining."""
+    numba_call = imputils.user_function(fndesc, libs)
+
+    def call(context, builder, sig, args):
+        func = context.declare_function(builder.module, fndesc)
+        models = [context.data_model_manager[t] for t in fndesc.argtypes]
+        position = 2  # after the return value's and the exception's pointers (Numba's calling convention)
+        for model in models:
+            count = len(list(_flatten([model.get_argument_type()])))
+            if isinstance(model, _PassedByPointer):
+                func.args[position].attributes = _ReadOnlyArgument(["captures(none)", "readonly"])
+            position += count
+        _INLINED_CALL[0] = func
+        try:
+            return numba_call(context, builder, sig, args)
+        finally:
+            _INLINED_CALL[0] = None
+
+    call.signature = numba_call.signature
+    call.libs = numba_call.libs
+    return call
 
 
 @register_model(BorrowedArray)
@@ -644,6 +728,14 @@ class _Dispatcher(CPUDispatcher):
     def enable_caching(self):
         self._cache = _FunctionCache(self.py_func)
 
+    def add_overload(self, cres):
+        super().add_overload(cres)
+        if self.targetoptions.get("forceinline") and not cres.objectmode:  # its callers' calls: _inlined_call
+            context = self.targetctx
+            context.remove_user_function(cres.entry_point)
+            impl = _inlined_call(cres.fndesc, [cres.library])
+            context.insert_func_defn([(impl, cres.entry_point, impl.signature)])
+
     def get_call_template(self, args, kws):
         pysig, args = self._compiler.fold_argument_types(args, kws)
         canonical = tuple(call_type(a, self.borrows) for a in args)
@@ -685,6 +777,133 @@ class _ColdDispatcher(_BorrowingDispatcher):
         context.insert_user_function(cres.entry_point, cres.fndesc, ())
         _COLD_SYMBOLS[cres.fndesc.mangled_name] = (self.py_func.__module__, self.py_func.__qualname__,
                                                    tuple(cres.signature.args), cres.library.digest)
+
+
+#: the prefix of a lazy function's slot (:func:`_slot`), the global its callers' code reads its address from
+_SLOT_PREFIX = "kneedyn_lazy_"
+
+#: each lazy function's slot (:data:`jit_lazy`), by name: its module, qualified name and the
+#: argument types its callers call it with (filled as each caller compiles or loads)
+_LAZY_SLOTS: dict[str, tuple[str, str, tuple]] = {}
+
+#: the memory of each slot in this process (a pointer, null until bound)
+_SLOT_MEMORY: dict[str, ctypes.c_void_p] = {}
+
+
+def _slot_name(module: str, qualname: str, args: tuple) -> str:
+    """The slot of lazy function ``module.qualname`` for argument types ``args``: a name of its own
+    in every process (Numba's mangled names carry a counter of the compiling process)."""
+    key = f"{module}.{qualname}{tuple(str(a) for a in args)}"
+    return _SLOT_PREFIX + hashlib.sha256(key.encode()).hexdigest()[:40]
+
+
+def _slot(name: str) -> ctypes.c_void_p:
+    """The memory of slot ``name``, made and given to LLVM's symbol table the first time (a
+    caller's code loads the function's address from it)."""
+    memory = _SLOT_MEMORY.get(name)
+    if memory is None:
+        memory = _SLOT_MEMORY[name] = ctypes.c_void_p(0)
+        ll.add_symbol(name, ctypes.addressof(memory))
+    return memory
+
+
+def bind_lazy(dispatcher, *args) -> None:
+    """Compile (or load) ``dispatcher`` for ``args`` as a call with them would, then every lazy
+    function (:data:`jit_lazy`) whose slot this process's compiled code reads, and give each slot
+    its function's address. Call it before a call that may take a lazy function's branch: until
+    then the branch raises instead of calling (a slot is null)."""
+    if numba_config.DISABLE_JIT:
+        return
+    dispatcher.compile(tuple(dispatcher.typeof_pyval(a) for a in args))
+    while True:  # a lazy function's own code may call others: their slots appear as it compiles
+        unbound = [(name, need) for name, need in list(_LAZY_SLOTS.items()) if not _slot(name).value]
+        if not unbound:
+            return
+        for name, (module, qualname, fargs) in unbound:
+            lazy = _function(module, qualname)
+            cold = lazy.dispatcher
+            cold.compile(fargs)
+            cres = cold.overloads[fargs]
+            if cres.signature.return_type != lazy.returns:
+                raise TypeError(f"{qualname} is declared to return {lazy.returns} but returns "
+                                f"{cres.signature.return_type}: correct its jit_lazy declaration")
+            _slot(name).value = cres.library.get_pointer_to_function(cres.fndesc.mangled_name)
+
+
+class _LazyType(types.Callable, types.Dummy):
+    """The Numba type of a :class:`_LazyFunction`: a call types with the declared return type and
+    the arguments as a borrowing callee receives them (:func:`call_type`), without compiling the
+    function."""
+
+    def __init__(self, lazy):
+        self.lazy = lazy
+        py_func = lazy.dispatcher.py_func
+        super().__init__(name=f"lazy {py_func.__module__}.{py_func.__qualname__}")
+
+    def get_call_type(self, context, args, kws):
+        if kws:
+            raise errors.TypingError(f"{self.name} takes positional arguments only")
+        return typing.signature(self.lazy.returns, *(call_type(a, True) for a in args))
+
+    def get_call_signatures(self):
+        return [], True
+
+    def get_impl_key(self, sig):
+        return self.lazy
+
+
+register_model(_LazyType)(OpaqueModel)  # a value of none: as Numba's dispatchers'
+
+
+class _LazyFunction:
+    """A cold path's function (:data:`jit_cold`) that its callers call through a slot, compiled only
+    when :func:`bind_lazy` binds it, not with them (:data:`jit_lazy`)."""
+
+    def __init__(self, dispatcher, returns):
+        if _has_nrt(returns):
+            raise TypeError(f"{dispatcher.py_func.__qualname__}: a lazy function returns no arrays")
+        self.dispatcher = dispatcher
+        self.returns = returns
+        self.py_func = dispatcher.py_func
+        self.numba_type = _LazyType(self)
+        self.__doc__ = dispatcher.py_func.__doc__
+        self.__qualname__ = dispatcher.py_func.__qualname__
+        self.__module__ = dispatcher.py_func.__module__
+        lower_builtin(self, types.VarArg(types.Any))(self._lower_call)
+
+    def __call__(self, *args):
+        raise TypeError(f"{self.__qualname__} is compiled code's only: Python cannot call it")
+
+    def _lower_call(self, context, builder, sig, args):
+        """The call: the address from the slot (an error if null), then a call as Numba's own."""
+        module, qualname = self.__module__, self.__qualname__
+        name = _slot_name(module, qualname, sig.args)
+        _LAZY_SLOTS[name] = (module, qualname, tuple(sig.args))
+        _slot(name)
+        gv = builder.module.globals.get(name)
+        if gv is None:
+            gv = llvm_ir.GlobalVariable(builder.module, llvm_ir.IntType(8).as_pointer(), name)
+        address = builder.load(gv)
+        with cgutils.if_unlikely(builder, cgutils.is_null(builder, address)):
+            context.call_conv.return_user_exc(builder, RuntimeError, (f"{qualname} was called before "
+                                                                      "kneedyn._jit.bind_lazy bound it",))
+        fnty = context.call_conv.get_function_type(sig.return_type, sig.args)
+        callee = builder.bitcast(address, fnty.as_pointer())
+        status, result = context.call_conv.call_function(builder, callee, sig.return_type, sig.args, args)
+        with cgutils.if_unlikely(builder, status.is_error):
+            context.call_conv.return_status_propagate(builder, status)
+        return result
+
+
+def _has_nrt(t) -> bool:
+    """Whether values of type ``t`` hold memory Numba counts references of."""
+    model = cpu_target.target_context.data_model_manager.lookup(t)
+    return model.has_nrt_meminfo() or model.contains_nrt_meminfo()
+
+
+@typeof_impl.register(_LazyFunction)
+def _typeof_lazy(value, c):
+    return value.numba_type
 
 
 def _guarded_njit(borrows: bool, cold: bool = False, **options):
@@ -731,3 +950,17 @@ jit_inner_py = _guarded_njit(borrows=False, forceinline=True, no_cfunc_wrapper=T
 #: Its callers cannot inline it, so what a step runs every time belongs in :data:`jit_inner`.
 #: Like :data:`jit_inner`, never call one from Python: with no wrapper, that call crashes
 jit_cold = _guarded_njit(borrows=True, cold=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
+
+#: for a cold path's big operation that most runs never take (the contact events' code): compiled
+#: like :data:`jit_cold`, but only when :func:`bind_lazy` binds it, not with its callers, which
+#: call it through a slot holding its address (:class:`_LazyFunction`). ``returns``: its return
+#: type (a Numba type; no arrays), which its callers type the call with before it is compiled
+#: (:func:`bind_lazy` checks it). A kernel that may take such a branch is bound before each call.
+def jit_lazy(returns):
+    def wrap(func):
+        dispatcher = jit_cold(func)
+        if numba_config.DISABLE_JIT:
+            return dispatcher
+        return _LazyFunction(dispatcher, returns)
+
+    return wrap

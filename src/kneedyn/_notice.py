@@ -13,7 +13,9 @@ import threading
 
 def needs_compile(dispatcher) -> bool:
     """True when calling ``dispatcher`` will compile it: it has no machine code in this process
-    and no index in its cache directory (deleted by the guard, or never written)."""
+    and no index in its cache directory (deleted by the guard, or never written). A lazy
+    function (:data:`kneedyn._jit.jit_lazy`) is asked about its compiled function."""
+    dispatcher = getattr(dispatcher, "dispatcher", dispatcher)
     if dispatcher.overloads:
         return False
     cache = getattr(dispatcher, "_cache", None)
@@ -46,11 +48,13 @@ _announced: set[str] = set()
 
 class compile_notice:
     """Around a kernel's first call: when :data:`ANNOUNCE_ENV` is "1" and the call will compile
-    (:func:`needs_compile`), one line on stderr with the expected time, and a spinner while it
-    runs (on a terminal). Nothing when the cache is warm."""
+    (:func:`needs_compile` of the kernel or of a lazy function in ``lazy``, which the run binds),
+    one line on stderr with the expected time, and a spinner while it runs (on a terminal).
+    Nothing when the cache is warm."""
 
-    def __init__(self, dispatcher, kind: str):
-        self.active = (os.environ.get(ANNOUNCE_ENV) == "1" and kind not in _announced and needs_compile(dispatcher))
+    def __init__(self, dispatcher, kind: str, lazy=()):
+        self.active = (os.environ.get(ANNOUNCE_ENV) == "1" and kind not in _announced
+                       and any(needs_compile(d) for d in (dispatcher, *lazy)))
         if self.active:  # once per kernel and process (a sweep's worker threads compile one kernel)
             _announced.add(kind)
         self.kind = kind

@@ -17,8 +17,9 @@ from .model.assembly import (Elements, RunState, System, Unknown, assemble, buil
 from .model.contact import PAR_CHI, ContactLaw
 from .model.knee import KneeModel
 from .model.loads import BodyLoad, Load, ZeroLoad, paper_force, paper_moment
+from .solve import adaptive as _adaptive, newmark as _newmark
 from .solve.adaptive import CONTROL, DEFAULT_TOL, FULL, STAT_FIELDS, adaptive_stepper, resample
-from .solve.newmark import EVENT_FIELDS, NewtonSettings, fixed_stepper, generalized_alpha, new_work
+from .solve.newmark import EVENT_FIELDS, NewtonSettings, call_kernel, fixed_stepper, generalized_alpha, new_work
 from .solve.result import (EVENT_KINDS, Result, SimulationFailed, check_columns, table_columns, column_units, energy_accounted, energy_audit,
                            event_records, output_peaks, separation_summary, summarize, unilateral_contact)
 from .solve.integrators import GENERALIZED_ALPHA, NEWMARK, check_integrator
@@ -532,12 +533,13 @@ def integrate_elements(el: Elements, *, settings: SolverSettings = SolverSetting
     kernel = fixed_stepper(S, settings.genalpha)
     kind = ("fixed, with contact events" if S.has_unilateral else "fixed") + (", generalized-alpha" if settings.genalpha else "")
     t_wall = time.perf_counter()
-    with compile_notice(kernel, kind):  # announced before the work space's compile, the first of a run
+    events = _newmark.EVENT_CODE if S.has_unilateral else ()
+    with compile_notice(kernel, kind, events):  # announced before the work space's compile, the first of a run
         W = new_work(S, z0, len(el.forces), len(el.loads))  # the run's work space, held here while the stepper borrows it
         if settings.genalpha:
             W.ga[:] = generalized_alpha(settings.rho_inf)
-        code, last, fail_step, info, turn_row, nev = kernel(
-            S, W, float(dt), nsteps, i_angle, alpha_stop(settings), bool(settings.stop_at_turning_point),
+        code, last, fail_step, info, turn_row, nev = call_kernel(
+            kernel, events, S, W, float(dt), nsteps, i_angle, alpha_stop(settings), bool(settings.stop_at_turning_point),
             math.radians(settings.turning_tolerance_deg), bool(settings.unilateral),
             float(newton.rtol), atol, int(newton.max_iter), Z, V, A, LF, LL, LR, IT, LD, WE, EV,
         )
@@ -637,8 +639,9 @@ def integrate_batch(runs: Sequence[tuple[System, np.ndarray, np.ndarray]], setti
     # (Elements.flexion_index, which the one-by-one runs use, says the same for them)
     i_angle = int(np.flatnonzero(S0.kind[: S0.nq] == int(Unknown.ANGLE))[0])
     kernel = batch_stepper(B)
-    with compile_notice(kernel, "batch, with contact events" if S0.has_unilateral else "batch"):
-        kernel(B, Z0, ATOL, float(dt), nsteps, i_angle, alpha_stop(settings), bool(settings.stop_at_turning_point),
+    events = _newmark.EVENT_CODE if S0.has_unilateral else ()
+    with compile_notice(kernel, "batch, with contact events" if events else "batch", events):
+        call_kernel(kernel, events, B, Z0, ATOL, float(dt), nsteps, i_angle, alpha_stop(settings), bool(settings.stop_at_turning_point),
                math.radians(settings.turning_tolerance_deg), bool(settings.unilateral), float(newton.rtol),
                int(newton.max_iter), (np.arange(m) * dt).reshape(m, 1), np.zeros((m, 1)),
                *row_arrays(S0, m, nf, nl), OUT)
@@ -662,10 +665,11 @@ def _integrate_adaptive(el: Elements, S: System, z0: np.ndarray, atol: np.ndarra
         Z, V, A, LF, LL, LR, IT, LD, WE, EV = row_arrays(S, rows, nf, nl)
         ST = np.zeros(len(STAT_FIELDS))
         kernel = adaptive_stepper(S)
-        with compile_notice(kernel, "adaptive, with contact events" if S.has_unilateral else "adaptive"):
+        events = _adaptive.EVENT_CODE if S.has_unilateral else ()
+        with compile_notice(kernel, "adaptive, with contact events" if events else "adaptive", events):
             W = new_work(S, z0, nf, nl)  # held here while the stepper borrows it
-            code, last, info, turn_row, nev = kernel(
-                S, W, float(settings.t_end), float(h0), float(settings.min_step), float(h_max), float(settings.tol),
+            code, last, info, turn_row, nev = call_kernel(
+                kernel, events, S, W, float(settings.t_end), float(h0), float(settings.min_step), float(h_max), float(settings.tol),
                 np.array(CONTROL, dtype=np.float64), np.ones(nq), i_angle,
                 alpha_stop(settings), bool(settings.stop_at_turning_point), math.radians(settings.turning_tolerance_deg),
                 bool(settings.unilateral), float(newton.rtol), atol, int(newton.max_iter),

@@ -1,11 +1,14 @@
 """Kernels for tests/unit/test_jit_cache.py: two that call one function only compiled code calls
 (its library emits no machine code, and a second process links the cached copy), and a third that
 calls one of them (a process that loads that one from the cache parses its IR only to link it), and
-one that calls a cold function (its machine code its own, called by its symbol)."""
+one that calls a cold function (its machine code its own, called by its symbol), and one that calls
+a lazy function (compiled only when bound, called through a slot) in a branch."""
 
 from __future__ import annotations
 
-from kneedyn._jit import jit, jit_cold, jit_inner
+from numba.core.types import float64, int64
+
+from kneedyn._jit import jit, jit_cold, jit_inner, jit_lazy
 
 
 @jit_inner
@@ -42,3 +45,30 @@ def cold_sum(x, w):
 @jit
 def cold_kernel(x):
     return cold_sum(x, 2.0) - 1.0  # calls cold_sum's own machine code by its symbol
+
+
+@jit_lazy(float64)
+def lazy_cubes(x, w):
+    s = 0.0
+    for i in range(x.shape[0]):
+        s += w * x[i] * x[i] * x[i]
+    return s
+
+
+@jit
+def lazy_kernel(x, use):
+    if use:  # a run that takes the branch binds lazy_cubes first (kneedyn._jit.bind_lazy)
+        return lazy_cubes(x, 3.0) + 2.0
+    return 2.0
+
+
+@jit_lazy(int64)  # a wrong declaration: it returns a float
+def misdeclared(x):
+    return x[0] * 0.5
+
+
+@jit
+def misdeclared_kernel(x, use):
+    if use:
+        return misdeclared(x) + 1
+    return 0

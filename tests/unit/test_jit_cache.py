@@ -125,34 +125,47 @@ def test_a_first_compile_is_announced_once_and_a_warm_call_is_not(capsys, monkey
 def test_a_run_builds_its_work_space_inside_the_announcement(monkeypatch):
     """The work space's kernel (``new_work``) compiles with the stepper's on an empty cache: the
     fixed and the adaptive run build it inside :class:`~kneedyn._notice.compile_notice`, so the
-    line comes before every compile the run starts (it came after ``new_work``'s, about 2 s)."""
+    line comes before every compile the run starts (it came after ``new_work``'s, about 2 s). A
+    run with contact events binds their code (``bind_lazy``, which compiles it) inside it too, and
+    the announcement is asked about those functions."""
     import contextlib
     import importlib
+
+    from kneedyn.solve import adaptive, newmark
 
     sim = importlib.import_module("kneedyn.simulate")  # the module (the package's ``simulate`` is its function)
 
     inside = []
     calls = []
-    original = sim.new_work
+    binds = []
+    original, original_bind = sim.new_work, newmark.bind_lazy
 
     @contextlib.contextmanager
-    def notice(kernel, kind):
-        inside.append(kind)
+    def notice(kernel, kind, lazy=()):
+        inside.append((kind, lazy))
         try:
             yield
         finally:
             inside.pop()
 
     def recorded(*args):
-        calls.append(tuple(inside))
+        calls.append(tuple(k for k, _ in inside))
         return original(*args)
+
+    def bind(*args):
+        binds.append(tuple(inside))
+        return original_bind(*args)
 
     monkeypatch.setattr(sim, "compile_notice", notice)
     monkeypatch.setattr(sim, "new_work", recorded)
-    paper = kneedyn.load_preset("moeinzadeh1983")
-    for settings in (sim.SolverSettings(t_end=0.002), sim.SolverSettings(t_end=0.002, adaptive=True)):
-        sim.integrate(paper, kneedyn.RectangularPulse(60.0, 0.05), settings=settings)
-    assert calls == [("fixed",), ("adaptive",)]
+    monkeypatch.setattr(newmark, "bind_lazy", bind)
+    pulse = kneedyn.RectangularPulse(60.0, 0.05)
+    for preset in ("moeinzadeh1983", "moeinzadeh1983-unilateral"):
+        for settings in (sim.SolverSettings(t_end=0.002), sim.SolverSettings(t_end=0.002, adaptive=True)):
+            sim.integrate(kneedyn.load_preset(preset), pulse, settings=settings)
+    assert calls == [("fixed",), ("adaptive",), ("fixed, with contact events",), ("adaptive, with contact events",)]
+    assert binds == [(("fixed, with contact events", newmark.EVENT_CODE),),
+                     (("adaptive, with contact events", adaptive.EVENT_CODE),)]
 
 
 def test_kneedyn_compiles_without_the_loop_vectorizer_at_level_1_and_gives_the_settings_back():
@@ -389,8 +402,103 @@ def test_a_kernels_cold_callee_must_be_the_code_it_was_compiled_against():
     symbol = cold.fndesc.mangled_name
     module, qualname, args, digest = _jit._COLD_SYMBOLS[symbol]
     assert digest == cold.library.digest and len(digest) == 64
-    _jit._load_needs([(symbol, module, qualname, args, digest)])  # as recorded: loads
+    _jit._load_needs(([(symbol, module, qualname, args, digest)], []))  # as recorded: loads
     for need in [(symbol, module, qualname, args, "0" * 64), (symbol, "__mp_main__", qualname, args, digest),
                  (symbol, module, "no_such_function", args, digest), (symbol + "x", module, qualname, args, digest)]:
         with pytest.raises(_jit._StaleCache):
-            _jit._load_needs([need])
+            _jit._load_needs(([need], []))
+
+
+LAZY_CHILD = """
+import json, sys, numpy as np
+from kneedyn import _jit
+from tests.unit import linked_kernels as k
+x = np.linspace(0.0, 1.0, 5)
+out = {"without": float(k.lazy_kernel(x, False))}  # compiles (or loads) the kernel, not lazy_cubes
+cold = k.lazy_cubes.dispatcher
+out["compiled_with_kernel"] = bool(cold.overloads)
+(slot,) = [name for name, need in _jit._LAZY_SLOTS.items() if need[1] == "lazy_cubes"]
+out["slot_before"] = _jit._slot(slot).value
+try:
+    k.lazy_kernel(x, True)
+    out["unbound"] = "ran"
+except RuntimeError as e:
+    out["unbound"] = str(e)
+_jit.bind_lazy(k.lazy_kernel, x, True)
+out["with"] = float(k.lazy_kernel(x, True))
+out["bound"] = bool(_jit._slot(slot).value)
+out["kernel_hits"] = sum(k.lazy_kernel.stats.cache_hits.values())
+out["lazy_hits"] = sum(cold.stats.cache_hits.values())
+print(json.dumps(out))
+"""
+
+
+def test_a_lazy_function_compiles_only_when_bound_and_its_callers_call_it_through_its_slot(tmp_path):
+    """A lazy function (_jit.jit_lazy) is not compiled with its caller: the caller's code reads its
+    address from a slot. Until _jit.bind_lazy compiles it and fills the slot, the branch that calls
+    it raises a plain error instead of jumping to nowhere; after, it gives the Python function's
+    value. A second process loads both from the cache (the slot has the same name there) and binds
+    the cached lazy function."""
+    compiled, loaded = _children(tmp_path, LAZY_CHILD, ("compile", "load"))
+    from tests.unit import linked_kernels as k
+
+    x = np.linspace(0.0, 1.0, 5)
+    for r in (compiled, loaded):
+        assert r["without"] == 2.0 and r["with"] == k.lazy_cubes.py_func(x, 3.0) + 2.0
+        assert not r["compiled_with_kernel"] and not r["slot_before"] and r["bound"]
+        assert "lazy_cubes was called before kneedyn._jit.bind_lazy bound it" in r["unbound"]
+    assert (compiled["kernel_hits"], compiled["lazy_hits"]) == (0, 0)
+    assert (loaded["kernel_hits"], loaded["lazy_hits"]) == (1, 1)
+
+
+MISDECLARED_CHILD = """
+import numpy as np
+from kneedyn import _jit
+from tests.unit import linked_kernels as k
+x = np.linspace(0.0, 1.0, 5)
+_jit.bind_lazy(k.misdeclared_kernel, x, True)
+"""
+
+
+def test_a_lazy_function_that_returns_another_type_than_declared_is_refused_when_bound(tmp_path):
+    """Its callers were typed with the declared return type: bind_lazy refuses the function, naming
+    the declaration, rather than letting them read a value of another layout."""
+    root = Path(__file__).resolve().parents[2]
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path), PYTHONPATH=os.pathsep.join([str(root), str(PKG.parent)]))
+    done = subprocess.run([sys.executable, "-c", MISDECLARED_CHILD], env=env, capture_output=True, text=True, timeout=600)
+    assert done.returncode != 0
+    assert "misdeclared is declared to return int64 but returns float64" in done.stderr
+
+
+EVENTS_CHILD = """
+import json, kneedyn
+from kneedyn import _jit
+from kneedyn.simulate import SolverSettings, integrate
+from kneedyn.solve import adaptive, newmark
+lazy = newmark.EVENT_CODE + adaptive.EVENT_CODE
+pulse = kneedyn.RectangularPulse(180.0, 0.05)
+for settings in (SolverSettings(t_end=0.05), SolverSettings(t_end=0.05, adaptive=True)):
+    integrate(kneedyn.load_preset("moeinzadeh1983"), pulse, settings=settings)
+out = {"paper": [bool(f.dispatcher.overloads) for f in lazy], "slots": len(_jit._LAZY_SLOTS),
+       "bound": [bool(_jit._slot(n).value) for n in _jit._LAZY_SLOTS]}
+runs = [integrate(kneedyn.load_preset("moeinzadeh1983-unilateral"), pulse, settings=s)
+        for s in (SolverSettings(t_end=0.05), SolverSettings(t_end=0.05, adaptive=True))]
+out["unilateral"] = [bool(f.dispatcher.overloads) for f in lazy]
+out["bound_after"] = [bool(_jit._slot(n).value) for n in _jit._LAZY_SLOTS]
+out["events"] = [len(r.events) for r in runs]
+print(json.dumps(out))
+"""
+
+
+def test_a_model_without_contact_events_never_compiles_their_code_and_one_with_them_binds_it():
+    """The steppers call the contact events' code (newmark.EVENT_CODE, adaptive.EVENT_CODE) as
+    lazy functions: the paper's knee runs fixed and adaptive steps without compiling or loading
+    any of it (their slots stay null), the rigid-unilateral knee binds it and has its events. Runs
+    in a child process with the package's own cache (warm after the suite's first runs)."""
+    env = dict(os.environ, PYTHONPATH=str(PKG.parent))
+    done = subprocess.run([sys.executable, "-c", EVENTS_CHILD], env=env, capture_output=True, text=True, timeout=900)
+    assert done.returncode == 0, done.stderr[-2000:]
+    out = json.loads(done.stdout.strip().splitlines()[-1])
+    assert not any(out["paper"]) and out["slots"] >= 4 and not any(out["bound"])
+    assert all(out["unilateral"]) and all(out["bound_after"])
+    assert all(n > 0 for n in out["events"])

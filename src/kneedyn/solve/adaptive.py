@@ -27,7 +27,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from .._jit import jit, jit_cold, jit_inner, jit_ir
+from numba.core.types import Tuple, float64, int64
+
+from .._jit import jit, jit_cold, jit_inner, jit_ir, jit_lazy
 from ..model.assembly import (borrowed, borrowed_array, element_state, load_forces, load_magnitude_limits, load_magnitudes,
                               next_load_jump, pair_constrained, pair_gap_rate, update_contact_memory)
 from ..model.contact import impact_impulse
@@ -52,9 +54,9 @@ STAT_FIELDS = ("accepted", "rejected", "smallest_step_s", "largest_step_s", "tim
 
 
 def adaptive_stepper(S):
-    """The adaptive kernel a system needs: :func:`adaptive_run_events` if some pair is
-    rigid-unilateral, else :func:`adaptive_run`."""
-    return adaptive_run_events if S.has_unilateral else adaptive_run
+    """The adaptive kernel: :func:`adaptive_run` (a system with a rigid-unilateral pair needs its
+    contact events bound first: :data:`EVENT_CODE`, :func:`kneedyn._jit.bind_lazy`)."""
+    return adaptive_run
 
 
 @jit_inner
@@ -177,10 +179,59 @@ def _land_on_angle(S, W, zs, t0, h, target, i_angle, rtol, floors, max_iter):
     return code, s, its + it, info
 
 
-def _make_adaptive(events: bool):
-    """:func:`adaptive_run` with or without the contact events' code, as
-    :func:`kneedyn.solve.newmark._make_run`."""
-    EVENTS = events
+@jit_lazy(Tuple((int64, float64, float64, int64, int64)))
+def _to_first_event(S, W, Z, row, t, hs, rtol, floors, max_iter, consistent):
+    """The step of length ``hs`` from row ``row`` (time t), whose solution W.z has just converged,
+    shortened to its first contact event if one falls inside it (:func:`first_event`): W.z is then
+    the state there (a trial step to it, or at once the row's state W.zs for an event at t, with
+    the loads at t). Returns (code, s, info, pair, iterations): s the step's new length, pair -1
+    when no event fell inside; a failure's code, with s the time reached and its info."""
+    S = borrowed(S)  # the caller holds S and W: reads without reference counts
+    W = borrowed_work(W)
+    zs, z = W.zs, W.z
+    for i in range(zs.shape[0]):
+        zs[i] = Z[row, i]
+    code, s_ev, ev = first_event(S, W, zs, t, hs, rtol, floors, max_iter, hs, consistent)
+    if code != 0:
+        return code, t + hs, s_ev, -1, 0
+    if ev < 0:
+        return 0, s_ev, 0.0, ev, 0
+    if s_ev > 0.0:
+        code, it, info = trial_step(S, W, zs, t, s_ev, rtol, floors, max_iter, hs)
+        if code != 0:
+            return code, t + s_ev, info, ev, it
+        return 0, s_ev, 0.0, ev, it
+    for i in range(zs.shape[0]):  # element by element: a slice assignment compiles its shape error's text
+        z[i] = zs[i]
+    load_magnitudes(S, t, W.mags)
+    return 0, s_ev, 0.0, ev, 0
+
+
+@jit_lazy(Tuple((int64, int64, float64, int64)))
+def _event_rows(S, W, ev, row, t, hs, its, work, T, Z, V, A, LF, LL, LR, IT, LD, WE, EV, nev):
+    """Pair ``ev``'s event at the end t of an accepted step of length ``hs`` (:func:`apply_event`),
+    after a row of the state before the impulse when it is an impact after a step of some length.
+    Returns the last row written, the iterations and the external work left for the next row (0
+    after that row), and the number of events."""
+    S = borrowed(S)  # the caller holds S and W: reads without reference counts
+    W = borrowed_work(W)
+    if W.state.ct_open[ev] == 1 and hs > 0.0:  # an impact: the row before the impulse
+        row += 1
+        _write_row(S, W, row, t, its, work, T, Z, V, A, LF, LL, LR, IT, LD, WE)
+        its = 0
+        work = 0.0
+    return row, its, work, apply_event(S, W, ev, t, EV, nev)
+
+
+#: the compiled functions an adaptive run with contact events calls besides its kernel (each
+#: :data:`kneedyn._jit.jit_lazy`)
+EVENT_CODE = (_to_first_event, _event_rows, first_event, apply_event)
+
+
+def _make_adaptive():
+    """:func:`adaptive_run`, whose contact events (:func:`kneedyn.solve.newmark.first_event`,
+    :func:`kneedyn.solve.newmark.apply_event`) are lazy functions, as
+    :func:`kneedyn.solve.newmark._make_run`'s."""
 
     @jit
     def adaptive_run(S, W, t_end, h0, h_min, h_max, tol, control, weight, i_angle, alpha_stop, stop_turning, turn_tol,
@@ -295,26 +346,15 @@ def _make_adaptive(events: bool):
             cut = land  # the step was shortened to a jump, an event or the flexion limit
             # a rigid-unilateral pair's lift-off or impact ends the step where it happens
             ev = -1
-            if EVENTS and S.has_unilateral:
-                for i in range(n):
-                    zs[i] = Z[row, i]
-                code, s_ev, ev = first_event(S, W, zs, t, hs, rtol, floors, max_iter, hs, consistent)
+            if S.has_unilateral:  # the contact events (lazy: compiled when a run with them binds them)
+                code, s_ev, info, ev, it = _to_first_event(S, W, Z, row, t, hs, rtol, floors, max_iter, consistent)
+                its += it
                 if code != 0:
-                    ST[4] = t + hs
-                    return code, row, s_ev, turn_row, nev
+                    ST[4] = s_ev
+                    return code, row, info, turn_row, nev
                 if ev >= 0:
                     land = False
                     cut = True
-                    if s_ev > 0.0:
-                        code, it, info = trial_step(S, W, zs, t, s_ev, rtol, floors, max_iter, hs)
-                        its += it
-                        if code != 0:
-                            ST[4] = t + s_ev
-                            return code, row, info, turn_row, nev
-                    else:
-                        for i in range(n):  # element by element: a slice assignment compiles its shape error's text
-                            z[i] = zs[i]
-                        load_magnitudes(S, t, W.mags)
                     hs = s_ev
             stop = False
             if ev < 0 and z[i_angle] <= alpha_stop:  # land on the flexion limit
@@ -347,14 +387,9 @@ def _make_adaptive(events: bool):
                 work = 0.0
             t = jump if land else t + hs
             restarted = False
-            if EVENTS and ev >= 0:
-                impact = W.state.ct_open[ev] == 1
-                if impact and hs > 0.0:  # the row before the impulse
-                    row += 1
-                    _write_row(S, W, row, t, its, work, T, Z, V, A, LF, LL, LR, IT, LD, WE)
-                    its = 0
-                    work = 0.0
-                nev = apply_event(S, W, ev, t, EV, nev)
+            if ev >= 0:
+                row, its, work, nev = _event_rows(S, W, ev, row, t, hs, its, work, T, Z, V, A, LF, LL, LR, IT, LD, WE, EV,
+                                                  nev)
                 restarted = True
                 smooth = np.int64(0)
                 if nev >= EV.shape[0]:
@@ -407,10 +442,8 @@ def _make_adaptive(events: bool):
     return adaptive_run
 
 
-#: the adaptive stepper of a model without a rigid-unilateral pair
-adaptive_run = _make_adaptive(False)
-#: the same with the contact events
-adaptive_run_events = _make_adaptive(True)
+#: the adaptive stepper (with the contact events of a rigid-unilateral pair, bound before such a run)
+adaptive_run = _make_adaptive()
 
 
 

@@ -15,7 +15,7 @@ import numpy as np
 
 from .._jit import jit
 from ..model.assembly import system_row
-from .newmark import new_work, newmark_run, newmark_run_events
+from .newmark import new_work, newmark_run
 from .summary import summary_vector
 
 #: a run's slots in the batch's output before its :func:`~kneedyn.solve.summary.summary_vector`
@@ -24,56 +24,40 @@ _H = len(HEAD)
 
 
 def batch_stepper(B):
-    """The batch kernel a batch needs: :func:`newmark_batch_events` if its pairs include a
-    rigid-unilateral one (the runs of a batch share their structure), else :func:`newmark_batch`."""
-    return newmark_batch_events if B.has_unilateral[0] else newmark_batch
-
-
-def _make_batch(events: bool):
-    """:func:`newmark_batch` over :func:`~kneedyn.solve.newmark.newmark_run_events` or
-    :func:`~kneedyn.solve.newmark.newmark_run`, as :func:`kneedyn.solve.newmark._make_run`."""
-    EVENTS = events
-
-    @jit
-    def newmark_batch(B, Z0, ATOL, dt, nsteps, i_angle, alpha_stop, stop_turning, turn_tol, unilateral, rtol, max_iter,
-                      TIME, FLEX, Z, V, A, LF, LL, LR, IT, LD, WE, EV, OUT):
-        """Run every system ``r`` of the batch ``B`` (:func:`~kneedyn.model.assembly.stack_systems`)
-        from the state ``Z0[r]`` with the Newton floors ``ATOL[r]``; row ``r`` of ``OUT`` receives
-        :data:`HEAD`, then the run's summary vector.
-
-        ``TIME`` (nsteps + 1, 1) holds the grid's times k dt; ``FLEX`` (nsteps + 1, 1) is work
-        space for the flexion [deg]; Z ... EV are the row arrays of :func:`newmark_run`, reused by
-        every run (only the rows a run computes are read).
-        """
-        for r in range(Z0.shape[0]):
-            S = system_row(B, r)
-            W = new_work(S, Z0[r], LF.shape[1], LD.shape[1])  # held here for the run (the stepper borrows it)
-            if EVENTS:  # a constant of the closure: the branch not taken is pruned before typing
-                code, last, fail, info, turn_row, nev = newmark_run_events(
-                    S, W, dt, nsteps, i_angle, alpha_stop, stop_turning, turn_tol, unilateral, rtol, ATOL[r], max_iter,
-                    Z, V, A, LF, LL, LR, IT, LD, WE, EV)
-            else:
-                code, last, fail, info, turn_row, nev = newmark_run(
-                    S, W, dt, nsteps, i_angle, alpha_stop, stop_turning, turn_tol, unilateral, rtol, ATOL[r], max_iter,
-                    Z, V, A, LF, LL, LR, IT, LD, WE, EV)
-            rows = last + 1
-            for k in range(rows):
-                FLEX[k, 0] = np.degrees(Z[k, i_angle]) - 180.0
-            o = OUT[r]
-            o[0] = code
-            o[1] = last
-            o[2] = fail
-            o[3] = info
-            o[4] = turn_row
-            o[5] = nev
-            o[6] = TIME[turn_row, 0] if turn_row >= 0 else np.nan
-            o[7] = FLEX[turn_row, 0] if turn_row >= 0 else np.nan
-            # the summary's contact force: the first pair's N (RawRun.nforce; integrate_batch checks it has one)
-            summary_vector(TIME, FLEX, Z, S.ct_z[0], LF, rows, o[_H:])
-
-
+    """The batch kernel: :func:`newmark_batch` (a batch whose pairs include a rigid-unilateral one
+    needs the contact events bound first: :data:`kneedyn.solve.newmark.EVENT_CODE`,
+    :func:`kneedyn._jit.bind_lazy`)."""
     return newmark_batch
 
 
-newmark_batch = _make_batch(False)
-newmark_batch_events = _make_batch(True)
+@jit
+def newmark_batch(B, Z0, ATOL, dt, nsteps, i_angle, alpha_stop, stop_turning, turn_tol, unilateral, rtol, max_iter,
+                  TIME, FLEX, Z, V, A, LF, LL, LR, IT, LD, WE, EV, OUT):
+    """Run every system ``r`` of the batch ``B`` (:func:`~kneedyn.model.assembly.stack_systems`)
+    from the state ``Z0[r]`` with the Newton floors ``ATOL[r]``; row ``r`` of ``OUT`` receives
+    :data:`HEAD`, then the run's summary vector.
+
+    ``TIME`` (nsteps + 1, 1) holds the grid's times k dt; ``FLEX`` (nsteps + 1, 1) is work
+    space for the flexion [deg]; Z ... EV are the row arrays of :func:`newmark_run`, reused by
+    every run (only the rows a run computes are read).
+    """
+    for r in range(Z0.shape[0]):
+        S = system_row(B, r)
+        W = new_work(S, Z0[r], LF.shape[1], LD.shape[1])  # held here for the run (the stepper borrows it)
+        code, last, fail, info, turn_row, nev = newmark_run(
+            S, W, dt, nsteps, i_angle, alpha_stop, stop_turning, turn_tol, unilateral, rtol, ATOL[r], max_iter,
+            Z, V, A, LF, LL, LR, IT, LD, WE, EV)
+        rows = last + 1
+        for k in range(rows):
+            FLEX[k, 0] = np.degrees(Z[k, i_angle]) - 180.0
+        o = OUT[r]
+        o[0] = code
+        o[1] = last
+        o[2] = fail
+        o[3] = info
+        o[4] = turn_row
+        o[5] = nev
+        o[6] = TIME[turn_row, 0] if turn_row >= 0 else np.nan
+        o[7] = FLEX[turn_row, 0] if turn_row >= 0 else np.nan
+        # the summary's contact force: the first pair's N (RawRun.nforce; integrate_batch checks it has one)
+        summary_vector(TIME, FLEX, Z, S.ct_z[0], LF, rows, o[_H:])

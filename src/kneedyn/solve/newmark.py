@@ -21,7 +21,9 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
-from .._jit import jit, jit_cold, jit_inner, jit_ir
+from numba.core.types import Tuple, float64, int64
+
+from .._jit import bind_lazy, jit, jit_cold, jit_inner, jit_ir, jit_lazy
 
 from ..model.assembly import (RunState, Unknown, assemble, borrowed, borrowed_array, borrowed_state, check_contacts,
                               contact_rows, element_state, load_forces, load_magnitude_limits, load_magnitudes,
@@ -608,7 +610,7 @@ def _record(EV, nev, t, kind, k, g, approach, impulse, loss):
     return nev + 1
 
 
-@jit_cold
+@jit_lazy(int64)
 def _restart(S, W, t, EV, nev):
     """Consistent accelerations and multipliers after an event at t (:func:`consistent_state`); a
     pair that would have to pull there parts at once (its lift-off recorded). The loads take their
@@ -629,7 +631,28 @@ def _restart(S, W, t, EV, nev):
     return nev
 
 
-@jit_cold
+@jit_lazy(int64)
+def _part_at_start(S, W, EV, nev):
+    """A rigid-unilateral pair that would pull at the start state W.z (at rest) parts at once: the
+    state restarts consistent (:func:`_restart`) from W.xn = W.z, W.vn = 0, and W.a0 takes the
+    accelerations. Returns the number of events."""
+    S = borrowed(S)  # the caller holds S and W: reads without reference counts
+    W = borrowed_work(W)
+    pulls = False
+    for k in range(S.ct_law.shape[0]):
+        if S.ct_law[k] == ContactLaw.RIGID_UNILATERAL and W.z[S.ct_z[k]] < 0.0:
+            pulls = True
+    if pulls:
+        for i in range(S.nq):
+            W.xn[i] = W.z[i]
+            W.vn[i] = 0.0
+        nev = _restart(S, W, 0.0, EV, nev)
+        for i in range(S.nq):
+            W.a0[i] = W.an[i]
+    return nev
+
+
+@jit_lazy(Tuple((int64, float64, int64)))
 def first_event(S, W, zs, t0, h, rtol, atol, max_iter, dt, consistent):
     """The earliest crossing within the step of length ``h`` from t0, whose solution W.z has just
     converged from (W.xn, W.vn, W.an; algebraic unknowns ``zs``), of the rigid-unilateral pairs'
@@ -681,7 +704,7 @@ def add_normal_impulse(S, k, vel, p, nx, ny, arm):
     vel[b + 2] += p * arm / S.mass[b + 2]
 
 
-@jit_cold
+@jit_lazy(int64)
 def apply_event(S, W, k, t, EV, nev):
     """Pair ``k``'s event at time t, the state (W.z, W.xn, W.vn) on its surface: a lift-off opens
     the pair (N = 0 from then on); an impact applies Newton's impact law along the common normal
@@ -709,10 +732,11 @@ def apply_event(S, W, k, t, EV, nev):
     return _restart(S, W, t, EV, nev)
 
 
-@jit_cold
-def _contact_events(S, W, zs, t0, t1, fresh, rtol, atol, max_iter, dt, EV, nev, consistent):
+@jit_lazy(Tuple((int64, float64, int64, float64, int64, float64)))
+def _contact_events(S, W, Z, step, t0, t1, fresh, rtol, atol, max_iter, dt, EV, nev, consistent):
     """The lift-offs and impacts of the rigid-unilateral pairs within the step (t0, t1), whose
-    solution W.z has just converged from the start (W.xn, W.vn, W.an; algebraic unknowns ``zs``).
+    solution W.z has just converged from the start (W.xn, W.vn, W.an; algebraic unknowns W.zs,
+    copied from row ``step`` of Z when ``fresh``).
 
     While some pair's event value (N in contact, the gap apart) has crossed zero at the step's
     end, the earliest crossing is located (:func:`first_event`), the step is taken to it, the
@@ -725,6 +749,10 @@ def _contact_events(S, W, zs, t0, t1, fresh, rtol, atol, max_iter, dt, EV, nev, 
     """
     S = borrowed(S)  # the caller holds S and W: reads without reference counts
     W = borrowed_work(W)
+    zs = W.zs
+    if fresh:  # a step not split by load jumps starts at its row
+        for i in range(zs.shape[0]):
+            zs[i] = Z[step, i]
     its = 0
     work = 0.0
     h = t1 - t0
@@ -852,21 +880,33 @@ def new_work(S, z0, nf, nl):
 
 
 def fixed_stepper(S, genalpha: bool = False):
-    """The fixed-step kernel a system needs: :func:`newmark_run_events` if some pair is
-    rigid-unilateral, else :func:`newmark_run`; with ``genalpha`` their generalized-alpha
-    variants (:func:`genalpha_run_events`, :func:`genalpha_run`)."""
-    if genalpha:
-        return genalpha_run_events if S.has_unilateral else genalpha_run
-    return newmark_run_events if S.has_unilateral else newmark_run
+    """The fixed-step kernel: :func:`newmark_run`, or with ``genalpha`` :func:`genalpha_run`. A
+    system with a rigid-unilateral pair needs its contact events bound first
+    (:func:`kneedyn._jit.bind_lazy`)."""
+    return genalpha_run if genalpha else newmark_run
 
 
-def _make_run(events: bool, genalpha: bool = False):
-    """:func:`newmark_run` compiled with the rigid-unilateral pairs' contact events (``events``) or
-    without them, with the paper's rule or the generalized-alpha method (``genalpha``). Numba
-    compiles every function a kernel may call, whether or not a run takes that branch; ``EVENTS``
-    and ``GENALPHA`` are closure constants, so Numba prunes the branches before typing: a model
-    without such a pair never compiles :func:`_contact_events` and all it calls, and the paper's
-    rule never compiles :func:`newton_solve_ga`.
+def call_kernel(kernel, events, *args):
+    """``kernel(*args)`` from Python, the contact events' code bound first when the run has some
+    (``events``: the lazy functions it may call, :data:`EVENT_CODE`; :func:`kneedyn._jit.bind_lazy`)."""
+    if events:
+        bind_lazy(kernel, *args)
+    return kernel(*args)
+
+
+#: the compiled functions a run with contact events calls besides its kernel (each :data:`jit_lazy`,
+#: bound before such a run; the compile announcement asks whether they are cached)
+EVENT_CODE = (_part_at_start, _contact_events, _restart, first_event, apply_event)
+
+
+def _make_run(genalpha: bool = False):
+    """:func:`newmark_run` with the paper's rule or the generalized-alpha method (``genalpha``).
+    Numba compiles every function a kernel may call, whether or not a run takes that branch;
+    ``GENALPHA`` is a closure constant, so Numba prunes its branches before typing: the paper's
+    rule never compiles :func:`newton_solve_ga`. The rigid-unilateral pairs' contact events
+    (:func:`_contact_events`, :func:`_restart`) are lazy functions (:data:`kneedyn._jit.jit_lazy`):
+    the kernel calls them through slots, so a model without such a pair never compiles them, and
+    one with them compiles them once, not a second kernel (docs/performance.md, "Session 19").
 
     Generalized-alpha (``genalpha``; its parameters in W.ga, :func:`generalized_alpha`): every
     step of the grid is the generalized-alpha step (:func:`newton_solve_ga`), its variable a
@@ -877,7 +917,6 @@ def _make_run(events: bool, genalpha: bool = False):
     equations of motion at the step's end. The events are found and located on the multiplier
     consistent with each state (as the adaptive stepper's), which the two rules share to their
     truncation error (docs/model.md, "Generalized-alpha")."""
-    EVENTS = events
     GENALPHA = genalpha
 
     @jit
@@ -916,18 +955,8 @@ def _make_run(events: bool, genalpha: bool = False):
         nl = LD.shape[1]
         load_magnitudes(S, 0.0, mags)
         initial_state(S, X, z, mags, acc, dz, wv, wacc, wQ, wC, cs, force, length, rate)
-        if EVENTS and S.has_unilateral:  # a rigid-unilateral pair that would pull at the start parts at once
-            pulls = False
-            for k in range(S.ct_law.shape[0]):
-                if S.ct_law[k] == ContactLaw.RIGID_UNILATERAL and z[S.ct_z[k]] < 0.0:
-                    pulls = True
-            if pulls:
-                for i in range(nq):
-                    xn[i] = z[i]
-                    vn[i] = 0.0
-                nev = _restart(S, W, 0.0, EV, nev)
-                for i in range(nq):
-                    acc[i] = an[i]
+        if S.has_unilateral:  # a rigid-unilateral pair that would pull at the start parts at once
+            nev = _part_at_start(S, W, EV, nev)
         if GENALPHA:
             for i in range(nq):
                 W.pa[i] = acc[i]
@@ -1042,13 +1071,10 @@ def _make_run(events: bool, genalpha: bool = False):
                 jump = next_load_jump(S, jump, eps)
                 substep = True
             split = False  # the step was split at contact events
-            if EVENTS and S.has_unilateral:  # a closure constant: False prunes the events' code before typing
-                if not substep:
-                    for i in range(n):
-                        W.zs[i] = Z[step, i]
+            if S.has_unilateral:  # the contact events (lazy: compiled when a run with them binds them)
                 nev0 = nev
-                code, info, nev, h_last, its2, work2 = _contact_events(S, W, W.zs, t - h, t, not substep, rtol, atol, max_iter,
-                                                                       dt, EV, nev, consistent_events)
+                code, info, nev, h_last, its2, work2 = _contact_events(S, W, Z, step, t - h, t, not substep, rtol, atol,
+                                                                       max_iter, dt, EV, nev, consistent_events)
                 its += its2
                 if code != 0:
                     return code, step, step + 1, info, turn_row, nev
@@ -1116,10 +1142,8 @@ def _make_run(events: bool, genalpha: bool = False):
     return newmark_run
 
 
-#: the fixed-step stepper of a model without a rigid-unilateral pair (compiled without the events' code)
-newmark_run = _make_run(False)
-#: the same with the contact events (a model with a rigid-unilateral pair)
-newmark_run_events = _make_run(True)
-#: the generalized-alpha steppers (the same kernels' signature; W.ga holds the method's parameters)
-genalpha_run = _make_run(False, True)
-genalpha_run_events = _make_run(True, True)
+#: the fixed-step stepper, the paper's rule (with the contact events of a rigid-unilateral pair,
+#: bound before such a run: :data:`EVENT_CODE`)
+newmark_run = _make_run()
+#: the generalized-alpha stepper (the same kernel's signature; W.ga holds the method's parameters)
+genalpha_run = _make_run(True)
