@@ -220,7 +220,7 @@ def _needs(module) -> tuple[list, list]:
     """What ``module``'s code needs in the process before it can be linked: the cold functions it
     calls (its declarations of their symbols), each symbol with what :func:`_load_needs` loads it
     from; and the slots of the lazy functions it calls (:data:`jit_lazy`), each with the function
-    and argument types :func:`bind_lazy` binds it to."""
+    and argument types :func:`_bind` binds it to."""
     names = sorted({fn.name for fn in module.functions if fn.is_declaration and fn.name in _COLD_SYMBOLS})
     slots = sorted({gv.name for gv in module.global_variables if gv.is_declaration and gv.name in _LAZY_SLOTS})
     return [(name, *_COLD_SYMBOLS[name]) for name in names], [(name, *_LAZY_SLOTS[name]) for name in slots]
@@ -229,7 +229,7 @@ def _needs(module) -> tuple[list, list]:
 def _load_needs(needs) -> None:
     """Load (or compile) the cold functions a cached library calls, before its code is linked, and
     give the slots of the lazy functions it calls their addresses (:func:`_slot`; null until
-    :func:`bind_lazy` binds them).
+    its first call binds them: :func:`_resolve`).
 
     The library is stale (:class:`_StaleCache`: a cache miss, compiled again) when a cold callee
     cannot be loaded (its module not importable under the name recorded: a script run as
@@ -251,8 +251,8 @@ def _load_needs(needs) -> None:
             raise _StaleCache(name) from None
         if cres.fndesc.mangled_name != name or cres.library.digest != digest:
             raise _StaleCache(name)
-    for name, module, qualname, args in lazy:
-        _LAZY_SLOTS.setdefault(name, (module, qualname, args))
+    for name, module, qualname, args, returns in lazy:
+        _LAZY_SLOTS.setdefault(name, (module, qualname, args, returns))
         _slot(name)
 
 
@@ -782,18 +782,20 @@ class _ColdDispatcher(_BorrowingDispatcher):
 #: the prefix of a lazy function's slot (:func:`_slot`), the global its callers' code reads its address from
 _SLOT_PREFIX = "kneedyn_lazy_"
 
-#: each lazy function's slot (:data:`jit_lazy`), by name: its module, qualified name and the
-#: argument types its callers call it with (filled as each caller compiles or loads)
-_LAZY_SLOTS: dict[str, tuple[str, str, tuple]] = {}
+#: each lazy function's slot (:data:`jit_lazy`), by name: its module, qualified name, the
+#: argument types its callers call it with and the return type they were compiled to expect
+#: (filled as each caller compiles or loads)
+_LAZY_SLOTS: dict[str, tuple[str, str, tuple, types.Type]] = {}
 
 #: the memory of each slot in this process (a pointer, null until bound)
 _SLOT_MEMORY: dict[str, ctypes.c_void_p] = {}
 
 
-def _slot_name(module: str, qualname: str, args: tuple) -> str:
-    """The slot of lazy function ``module.qualname`` for argument types ``args``: a name of its own
-    in every process (Numba's mangled names carry a counter of the compiling process)."""
-    key = f"{module}.{qualname}{tuple(str(a) for a in args)}"
+def _slot_name(module: str, qualname: str, args: tuple, returns) -> str:
+    """The slot of lazy function ``module.qualname`` for argument types ``args``, called by code
+    compiled to expect ``returns``: the same name in every process (Numba's mangled names carry a
+    counter of the compiling process), another for a caller compiled against another declaration."""
+    key = f"{module}.{qualname}{tuple(str(a) for a in args)} -> {returns}"
     return _SLOT_PREFIX + hashlib.sha256(key.encode()).hexdigest()[:40]
 
 
@@ -807,27 +809,54 @@ def _slot(name: str) -> ctypes.c_void_p:
     return memory
 
 
-def bind_lazy(dispatcher, *args) -> None:
-    """Compile (or load) ``dispatcher`` for ``args`` as a call with them would, then every lazy
-    function (:data:`jit_lazy`) whose slot this process's compiled code reads, and give each slot
-    its function's address. Call it before a call that may take a lazy function's branch: until
-    then the branch raises instead of calling (a slot is null)."""
-    if numba_config.DISABLE_JIT:
-        return
-    dispatcher.compile(tuple(dispatcher.typeof_pyval(a) for a in args))
-    while True:  # a lazy function's own code may call others: their slots appear as it compiles
-        unbound = [(name, need) for name, need in list(_LAZY_SLOTS.items()) if not _slot(name).value]
-        if not unbound:
-            return
-        for name, (module, qualname, fargs) in unbound:
-            lazy = _function(module, qualname)
-            cold = lazy.dispatcher
-            cold.compile(fargs)
-            cres = cold.overloads[fargs]
-            if cres.signature.return_type != lazy.returns:
-                raise TypeError(f"{qualname} is declared to return {lazy.returns} but returns "
-                                f"{cres.signature.return_type}: correct its jit_lazy declaration")
-            _slot(name).value = cres.library.get_pointer_to_function(cres.fndesc.mangled_name)
+def _bind(name: str) -> int:
+    """Compile (or load) the lazy function of slot ``name`` for its callers' argument types, check
+    that it returns what they were compiled to read, and give the slot its address."""
+    memory = _slot(name)
+    if not memory.value:
+        module, qualname, args, returns = _LAZY_SLOTS[name]
+        cold = _function(module, qualname).dispatcher
+        cold.compile(args)
+        cres = cold.overloads[args]
+        if cres.signature.return_type != returns:  # what its callers were compiled to read
+            raise TypeError(f"{qualname} is declared to return {returns} but returns "
+                            f"{cres.signature.return_type}: correct its jit_lazy declaration")
+        memory.value = cres.library.get_pointer_to_function(cres.fndesc.mangled_name)
+    return memory.value
+
+
+#: the errors of binds that failed inside compiled code (:func:`_resolve`), for
+#: :func:`raise_bind_error` to raise after the call
+_BIND_ERRORS: list[BaseException] = []
+
+
+def _resolve(name: bytes) -> int:
+    """What a lazy call's code calls when its slot is null (the first call in the process): the
+    function bound (:func:`_bind`), its address; 0 after an error, which is kept for
+    :func:`raise_bind_error` (a callback from compiled code cannot raise: the call then raises a
+    plain RuntimeError). Compiled code calls it through ctypes, which takes the GIL for it (the
+    kernels run without)."""
+    try:
+        return _bind(name.decode())
+    except BaseException as exc:  # noqa: BLE001 (kept, and raised after the call)
+        _BIND_ERRORS.append(exc)
+        return 0
+
+
+#: the C-callable :func:`_resolve`, kept alive for the process, and its symbol for compiled code
+_RESOLVER = ctypes.CFUNCTYPE(ctypes.c_void_p, ctypes.c_char_p)(_resolve)
+_RESOLVE_SYMBOL = "kneedyn_lazy_resolve"
+ll.add_symbol(_RESOLVE_SYMBOL, ctypes.cast(_RESOLVER, ctypes.c_void_p).value)
+
+
+def raise_bind_error() -> None:
+    """Raise the error of a lazy function's bind that failed inside compiled code, if one did (the
+    call itself raised a RuntimeError saying so): a compile error of the function, or a return
+    type other than its declaration."""
+    if _BIND_ERRORS:
+        error = _BIND_ERRORS.pop(0)
+        _BIND_ERRORS.clear()
+        raise error
 
 
 class _LazyType(types.Callable, types.Dummy):
@@ -857,7 +886,7 @@ register_model(_LazyType)(OpaqueModel)  # a value of none: as Numba's dispatcher
 
 class _LazyFunction:
     """A cold path's function (:data:`jit_cold`) that its callers call through a slot, compiled only
-    when :func:`bind_lazy` binds it, not with them (:data:`jit_lazy`)."""
+    when the first call finds the slot null (:func:`_resolve`), not with them (:data:`jit_lazy`)."""
 
     def __init__(self, dispatcher, returns):
         if _has_nrt(returns):
@@ -875,18 +904,24 @@ class _LazyFunction:
         raise TypeError(f"{self.__qualname__} is compiled code's only: Python cannot call it")
 
     def _lower_call(self, context, builder, sig, args):
-        """The call: the address from the slot (an error if null), then a call as Numba's own."""
+        """The call: the address from the slot (bound first if null: :func:`_resolve`; an error if
+        that failed), then a call as Numba's own."""
         module, qualname = self.__module__, self.__qualname__
-        name = _slot_name(module, qualname, sig.args)
-        _LAZY_SLOTS[name] = (module, qualname, tuple(sig.args))
+        name = _slot_name(module, qualname, sig.args, sig.return_type)
+        _LAZY_SLOTS[name] = (module, qualname, tuple(sig.args), sig.return_type)
         _slot(name)
         gv = builder.module.globals.get(name)
         if gv is None:
             gv = llvm_ir.GlobalVariable(builder.module, llvm_ir.IntType(8).as_pointer(), name)
+        with cgutils.if_unlikely(builder, cgutils.is_null(builder, builder.load(gv))):  # the first call: bind it
+            resolve = cgutils.get_or_insert_function(
+                builder.module, llvm_ir.FunctionType(llvm_ir.IntType(8).as_pointer(), [llvm_ir.IntType(8).as_pointer()]),
+                _RESOLVE_SYMBOL)
+            builder.call(resolve, [context.insert_const_string(builder.module, name)])
         address = builder.load(gv)
         with cgutils.if_unlikely(builder, cgutils.is_null(builder, address)):
-            context.call_conv.return_user_exc(builder, RuntimeError, (f"{qualname} was called before "
-                                                                      "kneedyn._jit.bind_lazy bound it",))
+            context.call_conv.return_user_exc(builder, RuntimeError, (f"{qualname} could not be compiled "
+                                                                      "(kneedyn._jit.raise_bind_error raises why)",))
         fnty = context.call_conv.get_function_type(sig.return_type, sig.args)
         callee = builder.bitcast(address, fnty.as_pointer())
         status, result = context.call_conv.call_function(builder, callee, sig.return_type, sig.args, args)
@@ -952,10 +987,10 @@ jit_inner_py = _guarded_njit(borrows=False, forceinline=True, no_cfunc_wrapper=T
 jit_cold = _guarded_njit(borrows=True, cold=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 
 #: for a cold path's big operation that most runs never take (the contact events' code): compiled
-#: like :data:`jit_cold`, but only when :func:`bind_lazy` binds it, not with its callers, which
-#: call it through a slot holding its address (:class:`_LazyFunction`). ``returns``: its return
-#: type (a Numba type; no arrays), which its callers type the call with before it is compiled
-#: (:func:`bind_lazy` checks it). A kernel that may take such a branch is bound before each call.
+#: like :data:`jit_cold`, but only when a call first reaches it, not with its callers, which call
+#: it through a slot holding its address (:class:`_LazyFunction`: a null slot calls back into
+#: Python to compile it, :func:`_resolve`). ``returns``: its return type (a Numba type; no
+#: arrays), which its callers type the call with before it is compiled (:func:`_bind` checks it).
 def jit_lazy(returns):
     def wrap(func):
         dispatcher = jit_cold(func)

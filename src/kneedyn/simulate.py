@@ -539,7 +539,7 @@ def integrate_elements(el: Elements, *, settings: SolverSettings = SolverSetting
         if settings.genalpha:
             W.ga[:] = generalized_alpha(settings.rho_inf)
         code, last, fail_step, info, turn_row, nev = call_kernel(
-            kernel, events, S, W, float(dt), nsteps, i_angle, alpha_stop(settings), bool(settings.stop_at_turning_point),
+            kernel, S, W, float(dt), nsteps, i_angle, alpha_stop(settings), bool(settings.stop_at_turning_point),
             math.radians(settings.turning_tolerance_deg), bool(settings.unilateral),
             float(newton.rtol), atol, int(newton.max_iter), Z, V, A, LF, LL, LR, IT, LD, WE, EV,
         )
@@ -641,7 +641,7 @@ def integrate_batch(runs: Sequence[tuple[System, np.ndarray, np.ndarray]], setti
     kernel = batch_stepper(B)
     events = _newmark.EVENT_CODE if S0.has_unilateral else ()
     with compile_notice(kernel, "batch, with contact events" if events else "batch", events):
-        call_kernel(kernel, events, B, Z0, ATOL, float(dt), nsteps, i_angle, alpha_stop(settings), bool(settings.stop_at_turning_point),
+        call_kernel(kernel, B, Z0, ATOL, float(dt), nsteps, i_angle, alpha_stop(settings), bool(settings.stop_at_turning_point),
                math.radians(settings.turning_tolerance_deg), bool(settings.unilateral), float(newton.rtol),
                int(newton.max_iter), (np.arange(m) * dt).reshape(m, 1), np.zeros((m, 1)),
                *row_arrays(S0, m, nf, nl), OUT)
@@ -669,7 +669,7 @@ def _integrate_adaptive(el: Elements, S: System, z0: np.ndarray, atol: np.ndarra
         with compile_notice(kernel, "adaptive, with contact events" if events else "adaptive", events):
             W = new_work(S, z0, nf, nl)  # held here while the stepper borrows it
             code, last, info, turn_row, nev = call_kernel(
-                kernel, events, S, W, float(settings.t_end), float(h0), float(settings.min_step), float(h_max), float(settings.tol),
+                kernel, S, W, float(settings.t_end), float(h0), float(settings.min_step), float(h_max), float(settings.tol),
                 np.array(CONTROL, dtype=np.float64), np.ones(nq), i_angle,
                 alpha_stop(settings), bool(settings.stop_at_turning_point), math.radians(settings.turning_tolerance_deg),
                 bool(settings.unilateral), float(newton.rtol), atol, int(newton.max_iter),

@@ -57,7 +57,7 @@ def lazy_cubes(x, w):
 
 @jit
 def lazy_kernel(x, use):
-    if use:  # a run that takes the branch binds lazy_cubes first (kneedyn._jit.bind_lazy)
+    if use:  # the first call of this branch compiles lazy_cubes
         return lazy_cubes(x, 3.0) + 2.0
     return 2.0
 

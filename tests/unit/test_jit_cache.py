@@ -125,9 +125,9 @@ def test_a_first_compile_is_announced_once_and_a_warm_call_is_not(capsys, monkey
 def test_a_run_builds_its_work_space_inside_the_announcement(monkeypatch):
     """The work space's kernel (``new_work``) compiles with the stepper's on an empty cache: the
     fixed and the adaptive run build it inside :class:`~kneedyn._notice.compile_notice`, so the
-    line comes before every compile the run starts (it came after ``new_work``'s, about 2 s). A
-    run with contact events binds their code (``bind_lazy``, which compiles it) inside it too, and
-    the announcement is asked about those functions."""
+    line comes before every compile the run starts (it came after ``new_work``'s, about 2 s). For
+    a run with contact events the announcement is asked about their code too (lazy functions,
+    which the kernel's call compiles: inside it)."""
     import contextlib
     import importlib
 
@@ -137,12 +137,13 @@ def test_a_run_builds_its_work_space_inside_the_announcement(monkeypatch):
 
     inside = []
     calls = []
-    binds = []
-    original, original_bind = sim.new_work, newmark.bind_lazy
+    asked = []
+    original = sim.new_work
 
     @contextlib.contextmanager
     def notice(kernel, kind, lazy=()):
         inside.append((kind, lazy))
+        asked.append(lazy)
         try:
             yield
         finally:
@@ -152,20 +153,14 @@ def test_a_run_builds_its_work_space_inside_the_announcement(monkeypatch):
         calls.append(tuple(k for k, _ in inside))
         return original(*args)
 
-    def bind(*args):
-        binds.append(tuple(inside))
-        return original_bind(*args)
-
     monkeypatch.setattr(sim, "compile_notice", notice)
     monkeypatch.setattr(sim, "new_work", recorded)
-    monkeypatch.setattr(newmark, "bind_lazy", bind)
     pulse = kneedyn.RectangularPulse(60.0, 0.05)
     for preset in ("moeinzadeh1983", "moeinzadeh1983-unilateral"):
         for settings in (sim.SolverSettings(t_end=0.002), sim.SolverSettings(t_end=0.002, adaptive=True)):
             sim.integrate(kneedyn.load_preset(preset), pulse, settings=settings)
     assert calls == [("fixed",), ("adaptive",), ("fixed, with contact events",), ("adaptive, with contact events",)]
-    assert binds == [(("fixed, with contact events", newmark.EVENT_CODE),),
-                     (("adaptive, with contact events", adaptive.EVENT_CODE),)]
+    assert asked == [(), (), newmark.EVENT_CODE, adaptive.EVENT_CODE]
 
 
 def test_kneedyn_compiles_without_the_loop_vectorizer_at_level_1_and_gives_the_settings_back():
@@ -418,15 +413,11 @@ out = {"without": float(k.lazy_kernel(x, False))}  # compiles (or loads) the ker
 cold = k.lazy_cubes.dispatcher
 out["compiled_with_kernel"] = bool(cold.overloads)
 (slot,) = [name for name, need in _jit._LAZY_SLOTS.items() if need[1] == "lazy_cubes"]
+out["recorded_return"] = str(_jit._LAZY_SLOTS[slot][3])
 out["slot_before"] = _jit._slot(slot).value
-try:
-    k.lazy_kernel(x, True)
-    out["unbound"] = "ran"
-except RuntimeError as e:
-    out["unbound"] = str(e)
-_jit.bind_lazy(k.lazy_kernel, x, True)
-out["with"] = float(k.lazy_kernel(x, True))
+out["with"] = float(k.lazy_kernel(x, True))  # the first call of the branch compiles (or loads) lazy_cubes
 out["bound"] = bool(_jit._slot(slot).value)
+out["compiled_by_call"] = bool(cold.overloads)
 out["kernel_hits"] = sum(k.lazy_kernel.stats.cache_hits.values())
 out["lazy_hits"] = sum(cold.stats.cache_hits.values())
 print(json.dumps(out))
@@ -435,8 +426,8 @@ print(json.dumps(out))
 
 def test_a_lazy_function_compiles_only_when_bound_and_its_callers_call_it_through_its_slot(tmp_path):
     """A lazy function (_jit.jit_lazy) is not compiled with its caller: the caller's code reads its
-    address from a slot. Until _jit.bind_lazy compiles it and fills the slot, the branch that calls
-    it raises a plain error instead of jumping to nowhere; after, it gives the Python function's
+    address from a slot, null until the branch first calls it, when the code calls back into
+    Python, which compiles it and fills the slot (_jit._resolve); it gives the Python function's
     value. A second process loads both from the cache (the slot has the same name there) and binds
     the cached lazy function."""
     compiled, loaded = _children(tmp_path, LAZY_CHILD, ("compile", "load"))
@@ -445,8 +436,8 @@ def test_a_lazy_function_compiles_only_when_bound_and_its_callers_call_it_throug
     x = np.linspace(0.0, 1.0, 5)
     for r in (compiled, loaded):
         assert r["without"] == 2.0 and r["with"] == k.lazy_cubes.py_func(x, 3.0) + 2.0
-        assert not r["compiled_with_kernel"] and not r["slot_before"] and r["bound"]
-        assert "lazy_cubes was called before kneedyn._jit.bind_lazy bound it" in r["unbound"]
+        assert not r["compiled_with_kernel"] and not r["slot_before"] and r["recorded_return"] == "float64"
+        assert r["bound"] and r["compiled_by_call"]
     assert (compiled["kernel_hits"], compiled["lazy_hits"]) == (0, 0)
     assert (loaded["kernel_hits"], loaded["lazy_hits"]) == (1, 1)
 
@@ -454,20 +445,29 @@ def test_a_lazy_function_compiles_only_when_bound_and_its_callers_call_it_throug
 MISDECLARED_CHILD = """
 import numpy as np
 from kneedyn import _jit
+from kneedyn.solve import newmark
 from tests.unit import linked_kernels as k
 x = np.linspace(0.0, 1.0, 5)
-_jit.bind_lazy(k.misdeclared_kernel, x, True)
+assert k.misdeclared_kernel(x, False) == 0
+try:
+    k.misdeclared_kernel(x, True)
+except RuntimeError as e:
+    print("RUNTIME", e)
+newmark.call_kernel(k.misdeclared_kernel, x, True)
 """
 
 
 def test_a_lazy_function_that_returns_another_type_than_declared_is_refused_when_bound(tmp_path):
-    """Its callers were typed with the declared return type: bind_lazy refuses the function, naming
-    the declaration, rather than letting them read a value of another layout."""
+    """Its callers were typed with the declared return type: the bind refuses the function rather
+    than letting them read a value of another layout. The call raises a RuntimeError that says so;
+    newmark.call_kernel, through which kneedyn calls its kernels, raises the refusal itself, naming
+    the declaration."""
     root = Path(__file__).resolve().parents[2]
     env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path), PYTHONPATH=os.pathsep.join([str(root), str(PKG.parent)]))
     done = subprocess.run([sys.executable, "-c", MISDECLARED_CHILD], env=env, capture_output=True, text=True, timeout=600)
     assert done.returncode != 0
-    assert "misdeclared is declared to return int64 but returns float64" in done.stderr
+    assert "RUNTIME misdeclared could not be compiled (kneedyn._jit.raise_bind_error raises why)" in done.stdout
+    assert "TypeError: misdeclared is declared to return int64 but returns float64" in done.stderr
 
 
 EVENTS_CHILD = """

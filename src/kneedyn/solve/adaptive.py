@@ -54,8 +54,8 @@ STAT_FIELDS = ("accepted", "rejected", "smallest_step_s", "largest_step_s", "tim
 
 
 def adaptive_stepper(S):
-    """The adaptive kernel: :func:`adaptive_run` (a system with a rigid-unilateral pair needs its
-    contact events bound first: :data:`EVENT_CODE`, :func:`kneedyn._jit.bind_lazy`)."""
+    """The adaptive kernel: :func:`adaptive_run` (a system with a rigid-unilateral pair compiles its
+    contact events' code, :data:`EVENT_CODE`, at its first run's first event check)."""
     return adaptive_run
 
 
@@ -346,7 +346,7 @@ def _make_adaptive():
             cut = land  # the step was shortened to a jump, an event or the flexion limit
             # a rigid-unilateral pair's lift-off or impact ends the step where it happens
             ev = -1
-            if S.has_unilateral:  # the contact events (lazy: compiled when a run with them binds them)
+            if S.has_unilateral:  # the contact events (lazy: compiled at the first call)
                 code, s_ev, info, ev, it = _to_first_event(S, W, Z, row, t, hs, rtol, floors, max_iter, consistent)
                 its += it
                 if code != 0:

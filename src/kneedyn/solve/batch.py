@@ -24,9 +24,8 @@ _H = len(HEAD)
 
 
 def batch_stepper(B):
-    """The batch kernel: :func:`newmark_batch` (a batch whose pairs include a rigid-unilateral one
-    needs the contact events bound first: :data:`kneedyn.solve.newmark.EVENT_CODE`,
-    :func:`kneedyn._jit.bind_lazy`)."""
+    """The batch kernel: :func:`newmark_batch` (whose stepper compiles the contact events' code,
+    :data:`kneedyn.solve.newmark.EVENT_CODE`, when a batch's runs first need it)."""
     return newmark_batch
 
 

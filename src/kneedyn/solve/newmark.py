@@ -23,7 +23,7 @@ from typing import NamedTuple
 import numpy as np
 from numba.core.types import Tuple, float64, int64
 
-from .._jit import bind_lazy, jit, jit_cold, jit_inner, jit_ir, jit_lazy
+from .._jit import jit, jit_cold, jit_inner, jit_ir, jit_lazy, raise_bind_error
 
 from ..model.assembly import (RunState, Unknown, assemble, borrowed, borrowed_array, borrowed_state, check_contacts,
                               contact_rows, element_state, load_forces, load_magnitude_limits, load_magnitudes,
@@ -880,22 +880,25 @@ def new_work(S, z0, nf, nl):
 
 
 def fixed_stepper(S, genalpha: bool = False):
-    """The fixed-step kernel: :func:`newmark_run`, or with ``genalpha`` :func:`genalpha_run`. A
-    system with a rigid-unilateral pair needs its contact events bound first
-    (:func:`kneedyn._jit.bind_lazy`)."""
+    """The fixed-step kernel: :func:`newmark_run`, or with ``genalpha`` :func:`genalpha_run` (a
+    system with a rigid-unilateral pair compiles its contact events' code, :data:`EVENT_CODE`, at
+    its first run's first event check)."""
     return genalpha_run if genalpha else newmark_run
 
 
-def call_kernel(kernel, events, *args):
-    """``kernel(*args)`` from Python, the contact events' code bound first when the run has some
-    (``events``: the lazy functions it may call, :data:`EVENT_CODE`; :func:`kneedyn._jit.bind_lazy`)."""
-    if events:
-        bind_lazy(kernel, *args)
-    return kernel(*args)
+def call_kernel(kernel, *args):
+    """``kernel(*args)`` from Python: when a lazy function it calls (the contact events' code)
+    could not be compiled, the error that stopped it rather than the kernel's RuntimeError saying so
+    (:func:`kneedyn._jit.raise_bind_error`)."""
+    try:
+        return kernel(*args)
+    except RuntimeError:
+        raise_bind_error()
+        raise
 
 
 #: the compiled functions a run with contact events calls besides its kernel (each :data:`jit_lazy`,
-#: bound before such a run; the compile announcement asks whether they are cached)
+#: compiled at its first call; the compile announcement asks whether they are cached)
 EVENT_CODE = (_part_at_start, _contact_events, _restart, first_event, apply_event)
 
 
@@ -904,9 +907,9 @@ def _make_run(genalpha: bool = False):
     Numba compiles every function a kernel may call, whether or not a run takes that branch;
     ``GENALPHA`` is a closure constant, so Numba prunes its branches before typing: the paper's
     rule never compiles :func:`newton_solve_ga`. The rigid-unilateral pairs' contact events
-    (:func:`_contact_events`, :func:`_restart`) are lazy functions (:data:`kneedyn._jit.jit_lazy`):
+    (:func:`_contact_events`, :func:`_part_at_start`) are lazy functions (:data:`kneedyn._jit.jit_lazy`):
     the kernel calls them through slots, so a model without such a pair never compiles them, and
-    one with them compiles them once, not a second kernel (docs/performance.md, "Session 19").
+    one with them compiles them once, at the first call, not a second kernel (docs/performance.md, "Session 19").
 
     Generalized-alpha (``genalpha``; its parameters in W.ga, :func:`generalized_alpha`): every
     step of the grid is the generalized-alpha step (:func:`newton_solve_ga`), its variable a
@@ -1071,7 +1074,7 @@ def _make_run(genalpha: bool = False):
                 jump = next_load_jump(S, jump, eps)
                 substep = True
             split = False  # the step was split at contact events
-            if S.has_unilateral:  # the contact events (lazy: compiled when a run with them binds them)
+            if S.has_unilateral:  # the contact events (lazy: compiled at the first call)
                 nev0 = nev
                 code, info, nev, h_last, its2, work2 = _contact_events(S, W, Z, step, t - h, t, not substep, rtol, atol,
                                                                        max_iter, dt, EV, nev, consistent_events)
@@ -1143,7 +1146,7 @@ def _make_run(genalpha: bool = False):
 
 
 #: the fixed-step stepper, the paper's rule (with the contact events of a rigid-unilateral pair,
-#: bound before such a run: :data:`EVENT_CODE`)
+#: compiled when such a run first needs them: :data:`EVENT_CODE`)
 newmark_run = _make_run()
 #: the generalized-alpha stepper (the same kernel's signature; W.ga holds the method's parameters)
 genalpha_run = _make_run(True)
