@@ -28,19 +28,19 @@ def needs_compile(dispatcher) -> bool:
 ANNOUNCE_ENV = "KNEEDYN_COMPILE_NOTICE"
 
 #: the first compile of each kernel from an empty cache on a 2-core machine like the project's, for
-#: the announcement [s]. From session 18's ``make bench`` of aa57df4 (docs/performance.md), on a
-#: fast day: the fixed stepper 23.9 s; then the adaptive kernels 12.1 s more, the contact events'
-#: kernels 25.2 s more (fixed and adaptive together), the batch kernel 3.9 s more, each reusing
-#: what the ones before had compiled; a kernel that is the first of its process compiles those
-#: shared pieces itself (about 16 s of the fixed stepper's). The machine's speed drifts by about
-#: 1.5 to 2 from day to day (the same session's last bench, in a slow hour: 34.4 s for the fixed
-#: stepper), so each estimate is 1.5 times the fast day's: fixed 23.9; with contact events 16 + 14
-#: (the fixed part of the events' 25 s); adaptive 16 + 12; adaptive with events 16 + 12 + 14;
-#: batch 16 + 7 + 3.9, with events 30 + 3.9; the generalized-alpha steppers as the paper's rule's
-#: plus their share in session 13 (1.3 and 1.1 times)
-COMPILE_ESTIMATE_S = {"fixed": 35, "fixed, with contact events": 45, "adaptive": 40,
-                      "adaptive, with contact events": 60, "batch": 40, "batch, with contact events": 50,
-                      "fixed, generalized-alpha": 45, "fixed, with contact events, generalized-alpha": 50}
+#: the announcement [s]. From session 19's ``make bench`` (docs/performance.md), on a fast day: the
+#: fixed stepper 20.0 s; then the adaptive kernel 9.9 s more, the contact events' code 5.6 s more
+#: (lazy functions that both steppers call, compiled at a run's first event check), the batch
+#: kernel 3.7 s more, each reusing what the ones before had compiled; a kernel that is the first
+#: of its process compiles those shared pieces itself (about 13.5 s of the fixed stepper's). The
+#: machine's speed drifts by about 1.5 to 2 from day to day (session 18's benches: 22.6 to 34.4 s
+#: for the fixed stepper), so each estimate is 1.5 times the fast day's: fixed 20; with contact
+#: events 20 + 5.6; adaptive 13.5 + 9.9; adaptive with events 13.5 + 9.9 + 5.6; batch 20 + 3.7,
+#: with events 20 + 3.7 + 5.6; the generalized-alpha stepper as the paper's rule's times 1.3
+#: (its share in session 13), with events plus 5.6
+COMPILE_ESTIMATE_S = {"fixed": 30, "fixed, with contact events": 40, "adaptive": 35,
+                      "adaptive, with contact events": 45, "batch": 35, "batch, with contact events": 45,
+                      "fixed, generalized-alpha": 40, "fixed, with contact events, generalized-alpha": 50}
 
 
 _announced: set[str] = set()
