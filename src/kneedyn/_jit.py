@@ -43,9 +43,11 @@ from __future__ import annotations
 import ctypes
 import hashlib
 import importlib
+import inspect
 import os
 import re
 import sys
+import threading
 from functools import lru_cache
 from pathlib import Path
 from types import MappingProxyType
@@ -237,8 +239,10 @@ def _load_needs(needs) -> None:
     compiled against: another symbol (Numba's mangled names carry a counter of the compiling
     process, so a callee compiled again usually has one, and a library naming the old one would
     not link), or the same symbol with other machine code (an edit the guard does not see from
-    the caller: a caller outside the package). A lazy callee is looked up only when bound: its
-    slot's name is its argument types' and it has no symbol of its own to go stale."""
+    the caller: a caller outside the package). A lazy callee has no symbol of its own to go stale
+    (its slot's name is its argument and return types'), and its code is compiled or loaded only
+    when bound; the library is stale when the function is no longer one (moved, say) or is now
+    declared with another return type or number of arguments."""
     cold, lazy = needs
     for name, module, qualname, args, digest in cold:
         try:
@@ -252,6 +256,13 @@ def _load_needs(needs) -> None:
         if cres.fndesc.mangled_name != name or cres.library.digest != digest:
             raise _StaleCache(name)
     for name, module, qualname, args, returns in lazy:
+        try:
+            function = _function(module, qualname)
+        except Exception:
+            raise _StaleCache(name) from None
+        if (not isinstance(function, _LazyFunction) or function.returns != returns
+                or len(inspect.signature(function.py_func).parameters) != len(args)):
+            raise _StaleCache(name)  # moved, or declared otherwise since: compiled again
         _LAZY_SLOTS.setdefault(name, (module, qualname, args, returns))
         _slot(name)
 
@@ -532,7 +543,7 @@ class _PassedByPointer:
 
     def as_argument(self, builder, value):
         if _INLINED_CALL[0] is not None:
-            home = _variable_home(value)
+            home = _variable_home(builder, value)
             if home is not None:
                 return home
         slot = cgutils.alloca_once(builder, value.type)
@@ -548,14 +559,27 @@ class _PassedByPointer:
 _INLINED_CALL: list = [None]
 
 
-def _variable_home(value):
-    """The stack slot ``value`` was just loaded from (a variable of the function being lowered:
-    Numba loads a variable at each use), or None."""
-    if isinstance(value, llvm_ir.LoadInstr):
-        home = value.operands[0]
-        if isinstance(home, llvm_ir.AllocaInstr) and home.type.pointee == value.type:
-            return home
-    return None
+def _variable_home(builder, value):
+    """The stack slot ``value`` was loaded from (a variable of the function being lowered: Numba
+    loads a variable at each use), if the slot still holds it at the call being built: the load
+    is in the current block and nothing after it there uses the slot but another load. Else None
+    (a copy is passed). A value can be a load made statements before (``y = x`` keeps y as x's
+    loaded value), and Numba clears a variable's slot at its last use and stores it again at each
+    assignment: passing the slot then would pass what it holds by the call, not the value."""
+    if not isinstance(value, llvm_ir.LoadInstr):
+        return None
+    home = value.operands[0]
+    if not (isinstance(home, llvm_ir.AllocaInstr) and home.type.pointee == value.type):
+        return None
+    block = builder.block
+    if value.parent is not block:
+        return None
+    instructions = block.instructions
+    position = next(i for i, ins in enumerate(instructions) if ins is value)
+    for ins in instructions[position + 1:]:
+        if not isinstance(ins, llvm_ir.LoadInstr) and any(op is home for op in ins.operands):
+            return None
+    return home
 
 
 class _ReadOnlyArgument(ArgumentAttributes):
@@ -811,7 +835,10 @@ def _slot(name: str) -> ctypes.c_void_p:
 
 def _bind(name: str) -> int:
     """Compile (or load) the lazy function of slot ``name`` for its callers' argument types, check
-    that it returns what they were compiled to read, and give the slot its address."""
+    that it returns what they were compiled to read, and give the slot its address. A bind that
+    failed fails again at once with the same error (a sweep's every run would compile it again)."""
+    if name in _BIND_FAILED:
+        raise _BIND_FAILED[name]
     memory = _slot(name)
     if not memory.value:
         module, qualname, args, returns = _LAZY_SLOTS[name]
@@ -819,15 +846,19 @@ def _bind(name: str) -> int:
         cold.compile(args)
         cres = cold.overloads[args]
         if cres.signature.return_type != returns:  # what its callers were compiled to read
-            raise TypeError(f"{qualname} is declared to return {returns} but returns "
-                            f"{cres.signature.return_type}: correct its jit_lazy declaration")
+            _BIND_FAILED[name] = TypeError(f"{qualname} is declared to return {returns} but returns "
+                                           f"{cres.signature.return_type}: correct its jit_lazy declaration")
+            raise _BIND_FAILED[name]
         memory.value = cres.library.get_pointer_to_function(cres.fndesc.mangled_name)
     return memory.value
 
 
-#: the errors of binds that failed inside compiled code (:func:`_resolve`), for
-#: :func:`raise_bind_error` to raise after the call
-_BIND_ERRORS: list[BaseException] = []
+#: the slots whose bind failed, with the error (:func:`_bind`)
+_BIND_FAILED: dict[str, BaseException] = {}
+
+#: the error of the last bind that failed inside compiled code on this thread (:func:`_resolve`),
+#: for :func:`raise_bind_error` to raise after the call (a thread's call binds on that thread)
+_BIND_ERROR = threading.local()
 
 
 def _resolve(name: bytes) -> int:
@@ -839,7 +870,7 @@ def _resolve(name: bytes) -> int:
     try:
         return _bind(name.decode())
     except BaseException as exc:  # noqa: BLE001 (kept, and raised after the call)
-        _BIND_ERRORS.append(exc)
+        _BIND_ERROR.error = exc
         return 0
 
 
@@ -849,13 +880,19 @@ _RESOLVE_SYMBOL = "kneedyn_lazy_resolve"
 ll.add_symbol(_RESOLVE_SYMBOL, ctypes.cast(_RESOLVER, ctypes.c_void_p).value)
 
 
+def clear_bind_error() -> None:
+    """Forget this thread's failed bind (before a call whose own failure :func:`raise_bind_error`
+    is to explain)."""
+    _BIND_ERROR.error = None
+
+
 def raise_bind_error() -> None:
-    """Raise the error of a lazy function's bind that failed inside compiled code, if one did (the
-    call itself raised a RuntimeError saying so): a compile error of the function, or a return
-    type other than its declaration."""
-    if _BIND_ERRORS:
-        error = _BIND_ERRORS.pop(0)
-        _BIND_ERRORS.clear()
+    """Raise the error of the lazy function's bind that failed inside compiled code on this thread
+    since :func:`clear_bind_error`, if one did (the call itself raised a RuntimeError saying so): a
+    compile error of the function, or a return type other than its declaration."""
+    error = getattr(_BIND_ERROR, "error", None)
+    if error is not None:
+        _BIND_ERROR.error = None
         raise error
 
 

@@ -30,7 +30,7 @@ ANNOUNCE_ENV = "KNEEDYN_COMPILE_NOTICE"
 #: the first compile of each kernel from an empty cache on a 2-core machine like the project's, for
 #: the announcement [s]. From session 19's ``make bench`` (docs/performance.md), on a fast day: the
 #: fixed stepper 20.0 s; then the adaptive kernel 9.9 s more, the contact events' code 5.6 s more
-#: (lazy functions that both steppers call, compiled at a run's first event check), the batch
+#: (lazy functions that both steppers call, compiled when a run first calls them), the batch
 #: kernel 3.7 s more, each reusing what the ones before had compiled; a kernel that is the first
 #: of its process compiles those shared pieces itself (about 13.5 s of the fixed stepper's). The
 #: machine's speed drifts by about 1.5 to 2 from day to day (session 18's benches: 22.6 to 34.4 s
@@ -41,6 +41,9 @@ ANNOUNCE_ENV = "KNEEDYN_COMPILE_NOTICE"
 COMPILE_ESTIMATE_S = {"fixed": 30, "fixed, with contact events": 40, "adaptive": 35,
                       "adaptive, with contact events": 45, "batch": 35, "batch, with contact events": 45,
                       "fixed, generalized-alpha": 40, "fixed, with contact events, generalized-alpha": 50}
+
+#: the contact events' code alone, for a kernel already cached (1.5 times 5.6 s)
+LAZY_ESTIMATE_S = 10
 
 
 _announced: set[str] = set()
@@ -53,8 +56,13 @@ class compile_notice:
     Nothing when the cache is warm."""
 
     def __init__(self, dispatcher, kind: str, lazy=()):
-        self.active = (os.environ.get(ANNOUNCE_ENV) == "1" and kind not in _announced
-                       and any(needs_compile(d) for d in (dispatcher, *lazy)))
+        self.active = False
+        self.seconds = COMPILE_ESTIMATE_S.get(kind, 60)
+        if os.environ.get(ANNOUNCE_ENV) == "1" and kind not in _announced:
+            if needs_compile(dispatcher):
+                self.active = True
+            elif any(needs_compile(d) for d in lazy):  # the kernel is cached: its lazy code alone
+                self.active, self.seconds = True, LAZY_ESTIMATE_S
         if self.active:  # once per kernel and process (a sweep's worker threads compile one kernel)
             _announced.add(kind)
         self.kind = kind
@@ -66,8 +74,7 @@ class compile_notice:
         from rich.console import Console
 
         console = Console(stderr=True, highlight=False, soft_wrap=True)
-        seconds = COMPILE_ESTIMATE_S.get(self.kind, 60)
-        console.print(f"compiling the {self.kind} solver for this machine, once: about {seconds} s "
+        console.print(f"compiling the {self.kind} solver for this machine, once: about {self.seconds} s "
                       f"(later runs load it from the cache)")
         if console.is_terminal and threading.current_thread() is threading.main_thread():
             self.status = console.status("compiling ...", spinner="dots")

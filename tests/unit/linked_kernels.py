@@ -72,3 +72,33 @@ def misdeclared_kernel(x, use):
     if use:
         return misdeclared(x) + 1
     return 0
+
+
+@jit_inner
+def first_plus_length(x):
+    return x[0] + x.shape[0]
+
+
+@jit
+def copy_then_inline(x, flag):
+    if flag:
+        return -1.0
+    y = x  # y keeps x's loaded value; Numba clears x's slot at its last use, here
+    return first_plus_length(y)
+
+
+@jit
+def reassign_then_inline(x, z):
+    y = x
+    x = z  # x's slot holds z now, y is still the first array
+    return first_plus_length(y) + 10.0 * first_plus_length(x)
+
+
+@jit
+def loop_then_inline(x, z):
+    s = 0.0
+    y = x
+    for i in range(3):
+        s += first_plus_length(y)
+        y = z  # stored again on every pass
+    return s

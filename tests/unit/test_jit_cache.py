@@ -120,6 +120,11 @@ def test_a_first_compile_is_announced_once_and_a_warm_call_is_not(capsys, monkey
     with _notice.compile_notice(f, "another kind"):  # compiled now: nothing to say
         f(2.0)
     assert capsys.readouterr().err == ""
+    g = numba.njit(lambda x: x - 1.0)  # a lazy function the compiled kernel would call, not compiled yet
+    with _notice.compile_notice(f, "events kind", (g,)):  # the lazy code alone: its own estimate
+        g(1.0)
+    err = capsys.readouterr().err
+    assert f"compiling the events kind solver for this machine, once: about {_notice.LAZY_ESTIMATE_S} s" in err
 
 
 def test_a_run_builds_its_work_space_inside_the_announcement(monkeypatch):
@@ -502,3 +507,49 @@ def test_a_model_without_contact_events_never_compiles_their_code_and_one_with_t
     assert not any(out["paper"]) and out["slots"] >= 4 and not any(out["bound"])
     assert all(out["unilateral"]) and all(out["bound_after"])
     assert all(n > 0 for n in out["events"])
+
+
+PASS_CHILD = """
+import json, numpy as np
+from tests.unit import linked_kernels as k
+x, z = np.array([5.0, 6.0, 7.0]), np.array([2.0, 1.0])
+print(json.dumps({"copy": k.copy_then_inline(x, False), "reassign": k.reassign_then_inline(x, z),
+                  "loop": k.loop_then_inline(x, z)}))
+"""
+
+
+def test_an_inlined_call_passes_a_variable_only_while_its_slot_holds_the_value(tmp_path):
+    """A call to a function LLVM inlines passes a borrowed argument as the caller's own variable
+    (_jit._PassedByPointer), not a copy, only when the variable's slot still holds the value at
+    the call: a value loaded statements before (``y = x``, then x's slot cleared at its last use),
+    a variable assigned again, or one loaded in an earlier block is copied. Each kernel gives the
+    Python functions' value (passing the cleared slot made the first return -1.0)."""
+    (got,) = _children(tmp_path, PASS_CHILD, ("compile",))  # compiled afresh, in an empty cache
+    from tests.unit import linked_kernels as k
+
+    x, z = np.array([5.0, 6.0, 7.0]), np.array([2.0, 1.0])
+    f = k.first_plus_length.py_func
+    assert got["copy"] == f(x) == 8.0
+    assert got["reassign"] == f(x) + 10.0 * f(z)
+    assert got["loop"] == f(x) + 2.0 * f(z)
+
+
+def test_a_kernels_lazy_callee_must_still_be_the_function_it_was_compiled_against():
+    """_jit._load_needs for a cached kernel's lazy callee, looked up without compiling it: as
+    recorded it registers the slot; a function no longer lazy (moved: another object under the
+    name), declared with another return type or another number of arguments, or gone, makes the
+    kernel's entry stale (a cache miss, compiled again) rather than a kernel whose every run fails
+    at its bind."""
+    from numba.core import types as nbt
+
+    from tests.unit import linked_kernels as k
+
+    k.lazy_kernel(np.linspace(0.0, 1.0, 5), False)
+    (name,) = [n for n, need in _jit._LAZY_SLOTS.items() if need[1] == "lazy_cubes"]
+    module, qualname, args, returns = _jit._LAZY_SLOTS[name]
+    _jit._load_needs(([], [(name, module, qualname, args, returns)]))  # as recorded
+    for need in [(name, module, "cold_sum", args, returns), (name, module, qualname, args, nbt.int64),
+                 (name, module, qualname, args[:1], returns), (name, module, "no_such_function", args, returns),
+                 (name, "no_such_module_here", qualname, args, returns)]:
+        with pytest.raises(_jit._StaleCache):
+            _jit._load_needs(([], [need]))

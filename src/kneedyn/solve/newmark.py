@@ -23,7 +23,7 @@ from typing import NamedTuple
 import numpy as np
 from numba.core.types import Tuple, float64, int64
 
-from .._jit import jit, jit_cold, jit_inner, jit_ir, jit_lazy, raise_bind_error
+from .._jit import clear_bind_error, jit, jit_cold, jit_inner, jit_ir, jit_lazy, raise_bind_error
 
 from ..model.assembly import (RunState, Unknown, assemble, borrowed, borrowed_array, borrowed_state, check_contacts,
                               contact_rows, element_state, load_forces, load_magnitude_limits, load_magnitudes,
@@ -882,7 +882,7 @@ def new_work(S, z0, nf, nl):
 def fixed_stepper(S, genalpha: bool = False):
     """The fixed-step kernel: :func:`newmark_run`, or with ``genalpha`` :func:`genalpha_run` (a
     system with a rigid-unilateral pair compiles its contact events' code, :data:`EVENT_CODE`, at
-    its first run's first event check)."""
+    the start of its first run, where the kernel first calls it)."""
     return genalpha_run if genalpha else newmark_run
 
 
@@ -890,6 +890,7 @@ def call_kernel(kernel, *args):
     """``kernel(*args)`` from Python: when a lazy function it calls (the contact events' code)
     could not be compiled, the error that stopped it rather than the kernel's RuntimeError saying so
     (:func:`kneedyn._jit.raise_bind_error`)."""
+    clear_bind_error()
     try:
         return kernel(*args)
     except RuntimeError:
