@@ -571,15 +571,12 @@ def _variable_home(builder, value):
     home = value.operands[0]
     if not (isinstance(home, llvm_ir.AllocaInstr) and home.type.pointee == value.type):
         return None
-    block = builder.block
-    if value.parent is not block:
-        return None
-    instructions = block.instructions
-    position = next(i for i, ins in enumerate(instructions) if ins is value)
-    for ins in instructions[position + 1:]:
+    for ins in reversed(builder.block.instructions):  # back from the call to the load (a few instructions)
+        if ins is value:
+            return home
         if not isinstance(ins, llvm_ir.LoadInstr) and any(op is home for op in ins.operands):
             return None
-    return home
+    return None  # loaded in another block
 
 
 class _ReadOnlyArgument(ArgumentAttributes):
