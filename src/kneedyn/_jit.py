@@ -12,8 +12,10 @@ inlines (:data:`jit_inner`, ``forceinline``); only the smallest helpers are inli
 itself (:data:`jit_ir`), since Numba copies an inlined function's IR afresh at every call site;
 a cold path's big operation is compiled once into machine code of its own, which its callers
 call by its symbol (:data:`jit_cold`, :class:`_ColdLibrary`), so that no kernel holds a copy of
-it. An inlined function emits no machine code of its own (:class:`_LinkedLibrary`): its callers
-link its IR. Every kneedyn function compiles without LLVM's loop vectorizer and at optimization
+it; a cold path most runs never take (the contact events) is compiled only when a call first
+reaches it, and its callers read its address from a slot (:data:`jit_lazy`), so one kernel serves
+models with and without it. An inlined function emits no machine code of its own
+(:class:`_LinkedLibrary`): its callers link its IR. Every kneedyn function compiles without LLVM's loop vectorizer and at optimization
 level 1 (:class:`_Compiler`).
 
 **Borrowed arrays.** A call from one kneedyn function to another compiles the callee for its

@@ -51,7 +51,7 @@ _announced: set[str] = set()
 
 class compile_notice:
     """Around a kernel's first call: when :data:`ANNOUNCE_ENV` is "1" and the call will compile
-    (:func:`needs_compile` of the kernel or of a lazy function in ``lazy``, which the run binds),
+    (:func:`needs_compile` of the kernel or of a lazy function in ``lazy``, which the run compiles),
     one line on stderr with the expected time, and a spinner while it runs (on a terminal).
     Nothing when the cache is warm."""
 

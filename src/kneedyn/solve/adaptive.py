@@ -442,7 +442,7 @@ def _make_adaptive():
     return adaptive_run
 
 
-#: the adaptive stepper (with the contact events of a rigid-unilateral pair, bound before such a run)
+#: the adaptive stepper (the contact events of a rigid-unilateral pair compiled when such a run first calls them)
 adaptive_run = _make_adaptive()
 
 
