@@ -836,24 +836,33 @@ def _bind(name: str) -> int:
     """Compile (or load) the lazy function of slot ``name`` for its callers' argument types, check
     that it returns what they were compiled to read, and give the slot its address. A bind that
     failed fails again at once with the same error (a sweep's every run would compile it again)."""
-    if name in _BIND_FAILED:
-        raise _BIND_FAILED[name]
+    if name in _BIND_FAILED:  # a new instance each time: one raised again would grow its traceback
+        kind, message = _BIND_FAILED[name]
+        raise kind(message)
     memory = _slot(name)
     if not memory.value:
         module, qualname, args, returns = _LAZY_SLOTS[name]
-        cold = _function(module, qualname).dispatcher
-        cold.compile(args)
-        cres = cold.overloads[args]
-        if cres.signature.return_type != returns:  # what its callers were compiled to read
-            _BIND_FAILED[name] = TypeError(f"{qualname} is declared to return {returns} but returns "
-                                           f"{cres.signature.return_type}: correct its jit_lazy declaration")
-            raise _BIND_FAILED[name]
+        try:
+            cold = _function(module, qualname).dispatcher
+            cold.compile(args)
+            cres = cold.overloads[args]
+            if cres.signature.return_type != returns:  # what its callers were compiled to read
+                raise TypeError(f"{qualname} is declared to return {returns} but returns "
+                                f"{cres.signature.return_type}: correct its jit_lazy declaration")
+        except Exception as exc:
+            kind = type(exc)
+            try:
+                kind(str(exc))
+            except Exception:  # an error type that needs more than a message
+                kind = RuntimeError
+            _BIND_FAILED[name] = (kind, str(exc))
+            raise
         memory.value = cres.library.get_pointer_to_function(cres.fndesc.mangled_name)
     return memory.value
 
 
-#: the slots whose bind failed, with the error (:func:`_bind`)
-_BIND_FAILED: dict[str, BaseException] = {}
+#: the slots whose bind failed, with the error's type and message (:func:`_bind`)
+_BIND_FAILED: dict[str, tuple[type, str]] = {}
 
 #: the error of the last bind that failed inside compiled code on this thread (:func:`_resolve`),
 #: for :func:`raise_bind_error` to raise after the call (a thread's call binds on that thread)

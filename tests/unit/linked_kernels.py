@@ -88,9 +88,11 @@ def copy_then_inline(x, flag):
 
 
 @jit
-def reassign_then_inline(x, z):
+def reassign_then_inline(x, z, flag):
+    if flag:
+        return -1.0
     y = x
-    x = z  # x's slot holds z now, y is still the first array
+    x = z  # y is still the first array
     return first_plus_length(y) + 10.0 * first_plus_length(x)
 
 
@@ -99,6 +101,6 @@ def loop_then_inline(x, z):
     s = 0.0
     y = x
     for i in range(3):
-        s += first_plus_length(y)
-        y = z  # stored again on every pass
+        s += first_plus_length(y)  # y's slot, stored before the loop and again at each pass's end, holds it here
+        y = z
     return s

@@ -458,6 +458,12 @@ try:
     k.misdeclared_kernel(x, True)
 except RuntimeError as e:
     print("RUNTIME", e)
+cold = k.misdeclared.dispatcher
+for attempt in range(2):  # the second fails at once: no compile again
+    try:
+        newmark.call_kernel(k.misdeclared_kernel, x, True)
+    except TypeError as e:
+        print("TYPE", attempt, sum(cold.stats.cache_misses.values()), e)
 newmark.call_kernel(k.misdeclared_kernel, x, True)
 """
 
@@ -473,6 +479,8 @@ def test_a_lazy_function_that_returns_another_type_than_declared_is_refused_when
     assert done.returncode != 0
     assert "RUNTIME misdeclared could not be compiled (kneedyn._jit.raise_bind_error raises why)" in done.stdout
     assert "TypeError: misdeclared is declared to return int64 but returns float64" in done.stderr
+    message = "misdeclared is declared to return int64 but returns float64: correct its jit_lazy declaration"
+    assert f"TYPE 0 1 {message}" in done.stdout and f"TYPE 1 1 {message}" in done.stdout
 
 
 EVENTS_CHILD = """
@@ -513,7 +521,7 @@ PASS_CHILD = """
 import json, numpy as np
 from tests.unit import linked_kernels as k
 x, z = np.array([5.0, 6.0, 7.0]), np.array([2.0, 1.0])
-print(json.dumps({"copy": k.copy_then_inline(x, False), "reassign": k.reassign_then_inline(x, z),
+print(json.dumps({"copy": k.copy_then_inline(x, False), "reassign": k.reassign_then_inline(x, z, False),
                   "loop": k.loop_then_inline(x, z)}))
 """
 
@@ -521,9 +529,10 @@ print(json.dumps({"copy": k.copy_then_inline(x, False), "reassign": k.reassign_t
 def test_an_inlined_call_passes_a_variable_only_while_its_slot_holds_the_value(tmp_path):
     """A call to a function LLVM inlines passes a borrowed argument as the caller's own variable
     (_jit._PassedByPointer), not a copy, only when the variable's slot still holds the value at
-    the call: a value loaded statements before (``y = x``, then x's slot cleared at its last use),
-    a variable assigned again, or one loaded in an earlier block is copied. Each kernel gives the
-    Python functions' value (passing the cleared slot made the first return -1.0)."""
+    the call: a value loaded statements before (``y = x``, then x's slot cleared at its last use)
+    is copied. Each kernel gives the Python functions' value: the first returned -1.0 when the
+    cleared slot was passed; the others pass a slot that holds the value (a loop's variable,
+    stored again after the call) or a reassigned variable's."""
     (got,) = _children(tmp_path, PASS_CHILD, ("compile",))  # compiled afresh, in an empty cache
     from tests.unit import linked_kernels as k
 
