@@ -544,7 +544,7 @@ class _PassedByPointer:
         return self.get_value_type().as_pointer()
 
     def as_argument(self, builder, value):
-        if _INLINED_CALL[0] is not None:
+        if _INLINED_CALL[0]:
             home = _variable_home(builder, value)
             if home is not None:
                 return home
@@ -556,9 +556,9 @@ class _PassedByPointer:
         return builder.load(value)
 
 
-#: the declaration of the function whose call kneedyn is lowering, while it is one LLVM inlines
-#: (:func:`_inlined_call`); else None. Compiles hold Numba's compiler lock: one call at a time
-_INLINED_CALL: list = [None]
+#: whether the call kneedyn is lowering is to a function LLVM inlines (:func:`_inlined_call`).
+#: Compiles hold Numba's compiler lock: one call at a time
+_INLINED_CALL: list[bool] = [False]
 
 
 def _variable_home(builder, value):
@@ -604,11 +604,11 @@ def _inlined_call(fndesc, libs):
             if isinstance(model, _PassedByPointer):
                 func.args[position].attributes = _ReadOnlyArgument(["captures(none)", "readonly"])
             position += count
-        _INLINED_CALL[0] = func
+        _INLINED_CALL[0] = True
         try:
             return numba_call(context, builder, sig, args)
         finally:
-            _INLINED_CALL[0] = None
+            _INLINED_CALL[0] = False
 
     call.signature = numba_call.signature
     call.libs = numba_call.libs
@@ -647,13 +647,19 @@ class BorrowedTuple(types.NamedTuple):
         return cls(t.types, instance_class) if isinstance(t, types.NamedTuple) else t
 
 
+def _has_nrt(t, dmm) -> bool:
+    """Whether values of type ``t`` hold memory Numba counts references of (``dmm``: the data
+    models)."""
+    model = dmm.lookup(t)
+    return model.has_nrt_meminfo() or model.contains_nrt_meminfo()
+
+
 @register_model(BorrowedTuple)
 class _BorrowedTupleModel(_PassedByPointer, TupleModel):
     """A named tuple's data model, counting only the members that need it (:class:`BorrowedTuple`)."""
 
     def _counted(self, t) -> bool:
-        model = self._dmm.lookup(t)
-        return model.has_nrt_meminfo() or model.contains_nrt_meminfo()
+        return _has_nrt(t, self._dmm)
 
     def traverse(self, builder):
         return [(t, get) for t, get in super().traverse(builder) if self._counted(t)]
@@ -934,7 +940,7 @@ class _LazyFunction:
     when the first call finds the slot null (:func:`_resolve`), not with them (:data:`jit_lazy`)."""
 
     def __init__(self, dispatcher, returns):
-        if _has_nrt(returns):
+        if _has_nrt(returns, cpu_target.target_context.data_model_manager):
             raise TypeError(f"{dispatcher.py_func.__qualname__}: a lazy function returns no arrays")
         self.dispatcher = dispatcher
         self.returns = returns
@@ -973,12 +979,6 @@ class _LazyFunction:
         with cgutils.if_unlikely(builder, status.is_error):
             context.call_conv.return_status_propagate(builder, status)
         return result
-
-
-def _has_nrt(t) -> bool:
-    """Whether values of type ``t`` hold memory Numba counts references of."""
-    model = cpu_target.target_context.data_model_manager.lookup(t)
-    return model.has_nrt_meminfo() or model.contains_nrt_meminfo()
 
 
 @typeof_impl.register(_LazyFunction)

@@ -260,15 +260,23 @@ print(json.dumps({"value": value, "linked": isinstance(cres.library, _jit._Linke
 """
 
 
+def _child(cache: Path | None, script: str, *args: str, timeout: float = 600) -> subprocess.CompletedProcess:
+    """A fresh interpreter running ``script`` with ``args``, this checkout's package and tests
+    importable, with the Numba cache ``cache`` (None: the package's own)."""
+    root = Path(__file__).resolve().parents[2]
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(root), str(PKG.parent)]))
+    if cache is not None:
+        env["NUMBA_CACHE_DIR"] = str(cache)
+    return subprocess.run([sys.executable, "-c", script, *args], env=env, capture_output=True, text=True, cwd=root,
+                          timeout=timeout)
+
+
 def _children(cache: Path, script: str, args: tuple[str, ...]) -> list[dict]:
     """The JSON line each fresh interpreter running ``script`` with one of ``args`` printed, one
-    after the other, all with the Numba cache ``cache`` and this checkout's tests importable."""
-    root = Path(__file__).resolve().parents[2]
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(root), str(PKG.parent)]), NUMBA_CACHE_DIR=str(cache))
+    after the other, all with the Numba cache ``cache`` (:func:`_child`)."""
     out = []
     for arg in args:
-        done = subprocess.run([sys.executable, "-c", script, arg], env=env, capture_output=True, text=True,
-                              cwd=root, timeout=600)
+        done = _child(cache, script, arg)
         assert done.returncode == 0, done.stderr[-2000:]
         out.append(json.loads(done.stdout.strip().splitlines()[-1]))
     return out
@@ -473,9 +481,7 @@ def test_a_lazy_function_that_returns_another_type_than_declared_is_refused_when
     than letting them read a value of another layout. The call raises a RuntimeError that says so;
     newmark.call_kernel, through which kneedyn calls its kernels, raises the refusal itself, naming
     the declaration."""
-    root = Path(__file__).resolve().parents[2]
-    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path), PYTHONPATH=os.pathsep.join([str(root), str(PKG.parent)]))
-    done = subprocess.run([sys.executable, "-c", MISDECLARED_CHILD], env=env, capture_output=True, text=True, timeout=600)
+    done = _child(tmp_path, MISDECLARED_CHILD)
     assert done.returncode != 0
     assert "RUNTIME misdeclared could not be compiled (kneedyn._jit.raise_bind_error raises why)" in done.stdout
     assert "TypeError: misdeclared is declared to return int64 but returns float64" in done.stderr
@@ -508,8 +514,7 @@ def test_a_model_without_contact_events_never_compiles_their_code_and_one_with_t
     lazy functions: the paper's knee runs fixed and adaptive steps without compiling or loading
     any of it (their slots stay null), the rigid-unilateral knee binds it and has its events. Runs
     in a child process with the package's own cache (warm after the suite's first runs)."""
-    env = dict(os.environ, PYTHONPATH=str(PKG.parent))
-    done = subprocess.run([sys.executable, "-c", EVENTS_CHILD], env=env, capture_output=True, text=True, timeout=900)
+    done = _child(None, EVENTS_CHILD, timeout=900)
     assert done.returncode == 0, done.stderr[-2000:]
     out = json.loads(done.stdout.strip().splitlines()[-1])
     assert not any(out["paper"]) and out["slots"] >= 4 and not any(out["bound"])
